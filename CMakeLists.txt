@@ -1,0 +1,67 @@
+cmake_minimum_required(VERSION 3.20)
+project(egk VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_C_STANDARD 99)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_C_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+
+option(EGK_BUILD_TESTS "Build the test suite" ON)
+option(EGK_BUILD_EXAMPLES "Build the egk program and examples" ON)
+
+# Build tree layout mirrors the install: bin/egk, lib/libegk.so, lib/egk/plugins/egk_plugin_*.so
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(EGK_PLUGIN_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib/egk/plugins)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(CGAL REQUIRED)
+find_package(NLopt REQUIRED)
+find_package(Threads REQUIRED)
+
+# --- impl/: the C++ core (the only room that includes CGAL) ---------------------------------------
+add_library(egk_impl STATIC
+  impl/geometry.cpp impl/ellipsoid_distance.cpp impl/triangulation.cpp impl/guides.cpp
+  impl/pca.cpp impl/energy.cpp impl/minimize.cpp impl/parallel.cpp impl/pipeline.cpp)
+target_include_directories(egk_impl PUBLIC ${CMAKE_SOURCE_DIR}/impl)
+target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL NLopt::nlopt Threads::Threads)
+target_compile_options(egk_impl PRIVATE -Wall -Wextra)
+
+# --- capi/: libegk.so, the stable C ABI ------------------------------------------------------------
+add_library(egk SHARED capi/egk_capi.cpp capi/errors.cpp plugins/loader.cpp)
+target_include_directories(egk PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/capi/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(egk PRIVATE egk_impl ${CMAKE_DL_LIBS} Threads::Threads)
+target_compile_options(egk PRIVATE -Wall -Wextra)
+set_target_properties(egk PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+target_link_options(egk PRIVATE "-Wl,--version-script=${CMAKE_SOURCE_DIR}/capi/egk.map" "-Wl,--no-undefined")
+set_property(TARGET egk APPEND PROPERTY LINK_DEPENDS ${CMAKE_SOURCE_DIR}/capi/egk.map)
+
+# --- plugins/ and exporters/: shared objects that use the public API only -------------------------
+function(egk_add_plugin name)
+  add_library(egk_plugin_${name} MODULE ${ARGN})
+  set_target_properties(egk_plugin_${name} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${EGK_PLUGIN_OUTPUT_DIRECTORY})
+  target_link_libraries(egk_plugin_${name} PRIVATE egk)
+  target_compile_options(egk_plugin_${name} PRIVATE -Wall -Wextra)
+  install(TARGETS egk_plugin_${name} LIBRARY DESTINATION lib/egk/plugins)
+endfunction()
+egk_add_plugin(plot3d plugins/plot3d.cpp)
+egk_add_plugin(csv_reader plugins/csv_reader.cpp)
+egk_add_plugin(csv_kernels exporters/csv_kernels.cpp)
+
+install(TARGETS egk LIBRARY DESTINATION lib)
+install(DIRECTORY capi/include/egk DESTINATION include)
+
+if(EGK_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(EGK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,439 @@
+// The extern "C" layer: check handles and arguments, call the C++ core, fence every exception.
+#include <memory>
+#include <mutex>
+#include <unordered_set>
+
+#include "../plugins/loader.hpp"
+#include "egk/egk_plugin.h"
+#include "handles.hpp"
+#include "status.hpp"
+
+using egk::capi::fail;
+using egk::capi::fenced;
+
+// The numbers the C ABI pins must match the core's.
+static_assert(EGK_KERNEL_DUPLICATE == egk::kFlagDuplicate && EGK_KERNEL_PCA_FALLBACK == egk::kFlagPcaFallback &&
+              EGK_KERNEL_BOUNDED == egk::kFlagBounded && EGK_KERNEL_DEGENERATE == egk::kFlagDegenerate &&
+              EGK_KERNEL_BOUNDARY == egk::kFlagBoundary && EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide);
+
+namespace {
+
+// Live handles: a released or foreign pointer is refused instead of dereferenced.
+std::mutex handle_mutex;
+std::unordered_set<const void*> live_handles;
+
+void register_handle(const void* handle) {
+  std::lock_guard<std::mutex> lock(handle_mutex);
+  live_handles.insert(handle);
+}
+bool unregister_handle(const void* handle) {
+  std::lock_guard<std::mutex> lock(handle_mutex);
+  return live_handles.erase(handle) > 0;
+}
+bool is_live(const void* handle) {
+  std::lock_guard<std::mutex> lock(handle_mutex);
+  return live_handles.count(handle) > 0;
+}
+
+egk_status check_handle(const void* handle, const char* what) {
+  if (!handle) return fail(EGK_ERROR_NULL_POINTER, std::string(what) + " is NULL");
+  if (!is_live(handle))
+    return fail(EGK_ERROR_INVALID_ARGUMENT, std::string(what) + " is not a live handle (released?)");
+  return EGK_OK;
+}
+
+egk_status check_struct(const void* options, std::size_t given, std::size_t expected, const char* name) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, std::string(name) + " is NULL");
+  if (given != expected)
+    return fail(EGK_ERROR_STRUCT_SIZE, std::string(name) + ".struct_size is " + std::to_string(given) +
+                                           ", this library expects " + std::to_string(expected) +
+                                           " (use the _default() function)");
+  return EGK_OK;
+}
+
+#define EGK_TRY(expression)                   \
+  do {                                        \
+    const egk_status egk_status_ = (expression); \
+    if (egk_status_ != EGK_OK) return egk_status_; \
+  } while (0)
+
+egk::FitInput gather_input(const egk_context_t& context) {
+  egk::FitInput input;
+  input.points.resize(context.count);
+  auto at = [&](const double* base, std::size_t i) {
+    return *reinterpret_cast<const double*>(reinterpret_cast<const char*>(base) + i * context.stride);
+  };
+  for (std::size_t i = 0; i < context.count; ++i)
+    input.points[i] = egk::Vec3(at(context.x, i), at(context.y, i), at(context.z, i));
+  if (context.values) {
+    input.values.resize(context.count);
+    for (std::size_t i = 0; i < context.count; ++i)
+      input.values[i] = *reinterpret_cast<const double*>(reinterpret_cast<const char*>(context.values) +
+                                                         i * context.value_stride);
+  }
+  input.cells.resize(context.tet_count);
+  for (std::size_t t = 0; t < context.tet_count; ++t)
+    for (int v = 0; v < 4; ++v) input.cells[t][v] = context.tets[4 * t + v];
+  input.nx = context.nx;
+  input.ny = context.ny;
+  input.nz = context.nz;
+  return input;
+}
+
+void clear_cells(egk_context_t& context) {
+  context.tets = nullptr;
+  context.tet_count = 0;
+  context.owned_tets.clear();
+  context.nx = context.ny = context.nz = 0;
+}
+
+}  // namespace
+
+extern "C" {
+
+egk_status egk_context_create(egk_context* out_context) {
+  return fenced([&] {
+    if (!out_context) return fail(EGK_ERROR_NULL_POINTER, "out_context is NULL");
+    auto* context = new egk_context_t();
+    register_handle(context);
+    *out_context = context;
+    return EGK_OK;
+  });
+}
+
+void egk_context_release(egk_context context) {
+  if (context && unregister_handle(context)) delete context;
+}
+
+egk_status egk_context_set_points(egk_context context, const double* x, const double* y, const double* z,
+                                  size_t count, size_t stride_bytes, egk_array_mode mode) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (count > 0 && (!x || !y || !z)) return fail(EGK_ERROR_NULL_POINTER, "x, y or z is NULL");
+    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+    const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
+    if (stride % alignof(double) != 0)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
+    std::vector<double> owned;
+    if (mode == EGK_ARRAY_COPY) {
+      owned.resize(3 * count);
+      auto at = [&](const double* base, std::size_t i) {
+        return *reinterpret_cast<const double*>(reinterpret_cast<const char*>(base) + i * stride);
+      };
+      for (std::size_t i = 0; i < count; ++i) {
+        owned[i] = at(x, i);
+        owned[count + i] = at(y, i);
+        owned[2 * count + i] = at(z, i);
+      }
+    }
+    context->owned_points.swap(owned);
+    if (mode == EGK_ARRAY_COPY) {
+      context->x = context->owned_points.data();
+      context->y = context->x + count;
+      context->z = context->y + count;
+      context->stride = sizeof(double);
+    } else {
+      context->x = x;
+      context->y = y;
+      context->z = z;
+      context->stride = stride;
+    }
+    context->count = count;
+    context->values = nullptr;
+    context->owned_values.clear();
+    clear_cells(*context);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_context_set_values(egk_context context, const double* values, size_t count,
+                                  size_t stride_bytes, egk_array_mode mode) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (count != context->count)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "values: count " + std::to_string(count) +
+                                                  " differs from the point count " + std::to_string(context->count));
+    if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
+    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+    const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
+    if (stride % alignof(double) != 0)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
+    if (mode == EGK_ARRAY_COPY) {
+      std::vector<double> owned(count);
+      for (std::size_t i = 0; i < count; ++i)
+        owned[i] = *reinterpret_cast<const double*>(reinterpret_cast<const char*>(values) + i * stride);
+      context->owned_values.swap(owned);
+      context->values = context->owned_values.data();
+      context->value_stride = sizeof(double);
+    } else {
+      context->owned_values.clear();
+      context->values = values;
+      context->value_stride = stride;
+    }
+    return EGK_OK;
+  });
+}
+
+egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indices, size_t tet_count,
+                                      egk_array_mode mode) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (tet_count > 0 && !indices) return fail(EGK_ERROR_NULL_POINTER, "indices is NULL");
+    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+    for (std::size_t k = 0; k < 4 * tet_count; ++k)
+      if (indices[k] < 0 || std::size_t(indices[k]) >= context->count)
+        return fail(EGK_ERROR_OUT_OF_RANGE, "tetrahedron " + std::to_string(k / 4) + " has vertex index " +
+                                                std::to_string(indices[k]) + " outside [0, " +
+                                                std::to_string(context->count) + ")");
+    std::vector<std::int64_t> owned;
+    if (mode == EGK_ARRAY_COPY) owned.assign(indices, indices + 4 * tet_count);
+    clear_cells(*context);
+    context->owned_tets.swap(owned);
+    context->tets = mode == EGK_ARRAY_COPY ? context->owned_tets.data() : indices;
+    context->tet_count = tet_count;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_context_set_structured(egk_context context, size_t nx, size_t ny, size_t nz) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (nx < 2 || ny < 2 || nz < 2)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "structured dimensions must each be >= 2");
+    if (nx > context->count || ny > context->count || nz > context->count ||
+        nx * ny * nz != context->count)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "structured dimensions " + std::to_string(nx) + "x" +
+                                                  std::to_string(ny) + "x" + std::to_string(nz) +
+                                                  " do not match the point count " + std::to_string(context->count));
+    clear_cells(*context);
+    context->nx = nx;
+    context->ny = ny;
+    context->nz = nz;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_context_get_info(egk_context context, size_t* point_count, int* has_values, int* has_cells) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (point_count) *point_count = context->count;
+    if (has_values) *has_values = context->values != nullptr;
+    if (has_cells) *has_cells = context->tet_count > 0 || context->nx > 0;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_fit_options_default(egk_fit_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  const egk::FitSettings defaults;
+  *options = egk_fit_options{};
+  options->struct_size = sizeof(egk_fit_options);
+  options->method = EGK_METHOD_LM;
+  options->energy = EGK_ENERGY_DEFAULT;
+  options->topology = EGK_TOPOLOGY_AUTO;
+  options->threads = 0;
+  options->far_factor = defaults.far_factor;
+  options->axis_bound = defaults.axis_bound;
+  options->penalty = defaults.penalty;
+  options->tolerance = defaults.tolerance;
+  options->max_iterations = defaults.max_iterations;
+  options->restarts = defaults.restarts;
+  return EGK_OK;
+}
+
+egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_fit_options), "options"));
+    if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
+    if (unsigned(options->method) > EGK_METHOD_PCA)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.method is not an egk_method");
+    if (unsigned(options->energy) > EGK_ENERGY_PAPER)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.energy is not an egk_energy");
+    if (unsigned(options->topology) > EGK_TOPOLOGY_CELLS)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
+    if (options->threads > 4096) return fail(EGK_ERROR_INVALID_ARGUMENT, "options.threads is above 4096");
+
+    egk::FitSettings settings;
+    settings.method = static_cast<egk::Method>(options->method);
+    settings.energy = static_cast<egk::EnergyKind>(options->energy);
+    settings.topology = static_cast<egk::Topology>(options->topology);
+    settings.threads = options->threads;
+    settings.far_factor = options->far_factor;
+    settings.axis_bound = options->axis_bound;
+    settings.penalty = options->penalty;
+    settings.tolerance = options->tolerance;
+    settings.max_iterations = options->max_iterations;
+    settings.restarts = options->restarts;
+    if (options->progress) {
+      const egk_progress_callback callback = options->progress;
+      void* user = options->progress_user_data;
+      settings.progress = [callback, user](egk::Phase phase, double fraction) {
+        return callback(user, static_cast<egk_phase>(phase), fraction) == 0;
+      };
+    }
+    auto ensemble = std::make_unique<egk_ensemble_t>();
+    ensemble->result = egk::fit(gather_input(*context), settings);
+    ensemble->method = options->method;
+    ensemble->energy = options->energy;
+    register_handle(ensemble.get());
+    *out_ensemble = ensemble.release();
+    return EGK_OK;
+  });
+}
+
+void egk_ensemble_release(egk_ensemble ensemble) {
+  if (ensemble && unregister_handle(ensemble)) delete ensemble;
+}
+
+egk_status egk_ensemble_count(egk_ensemble ensemble, size_t* out_count) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    if (!out_count) return fail(EGK_ERROR_NULL_POINTER, "out_count is NULL");
+    *out_count = ensemble->result.kernels.size();
+    return EGK_OK;
+  });
+}
+
+egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kernel* out) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_kernel), "kernel"));
+    const auto& kernels = ensemble->result.kernels;
+    if (index >= kernels.size())
+      return fail(EGK_ERROR_OUT_OF_RANGE, "kernel index " + std::to_string(index) + " >= count " +
+                                              std::to_string(kernels.size()));
+    const egk::Kernel& k = kernels[index];
+    const egk::Mat3 quadric = egk::quadric_of(k);
+    for (int r = 0; r < 3; ++r) {
+      out->center[r] = k.center[r];
+      out->axes[r] = k.axes[r];
+      for (int c = 0; c < 3; ++c) {
+        out->rotation[3 * r + c] = k.rotation(r, c);
+        out->quadric[3 * r + c] = quadric(r, c);
+      }
+    }
+    out->value = k.value;
+    out->energy = k.energy;
+    out->initial_energy = k.initial_energy;
+    out->paper_energy = k.paper_energy;
+    out->guide_radius = k.guide_radius;
+    out->guide_count = k.guide_count;
+    out->flags = k.flags;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_fit_stats), "stats"));
+    const egk::FitStats& s = ensemble->result.stats;
+    out->points = s.points;
+    out->unique_points = s.unique_points;
+    out->tetrahedra = s.tetrahedra;
+    out->topology = static_cast<egk_topology>(s.topology);
+    out->method = ensemble->method;
+    out->energy = ensemble->energy;
+    out->threads = s.threads;
+    out->seconds_triangulate = s.seconds_triangulate;
+    out->seconds_guides = s.seconds_guides;
+    out->seconds_fit = s.seconds_fit;
+    out->seconds_total = s.seconds_total;
+    out->energy_mean = s.energy_mean;
+    out->energy_median = s.energy_median;
+    out->fallbacks = s.fallbacks;
+    out->degenerate = s.degenerate;
+    out->bounded = s.bounded;
+    out->boundary = s.boundary;
+    out->far_guides = s.far_guides;
+    return EGK_OK;
+  });
+}
+
+/* ---- plugins -------------------------------------------------------------------------------- */
+
+egk_status egk_plugin_count(size_t* out_count) {
+  return fenced([&] {
+    if (!out_count) return fail(EGK_ERROR_NULL_POINTER, "out_count is NULL");
+    *out_count = egk::plugins::registry().entries.size();
+    return EGK_OK;
+  });
+}
+
+egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
+  return fenced([&] {
+    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_plugin_info), "info"));
+    const auto& entries = egk::plugins::registry().entries;
+    if (index >= entries.size())
+      return fail(EGK_ERROR_OUT_OF_RANGE, "plugin index " + std::to_string(index) + " >= count " +
+                                              std::to_string(entries.size()));
+    const auto& entry = entries[index];
+    out->kind = entry.kind;
+    out->name = entry.name;
+    out->extensions = entry.extensions;
+    out->description = entry.description;
+    out->path = entry.path.c_str();
+    return EGK_OK;
+  });
+}
+
+egk_status egk_read_options_default(egk_read_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  *options = egk_read_options{};
+  options->struct_size = sizeof(egk_read_options);
+  return EGK_OK;
+}
+
+egk_status egk_export_options_default(egk_export_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  *options = egk_export_options{};
+  options->struct_size = sizeof(egk_export_options);
+  return EGK_OK;
+}
+
+egk_status egk_read_file(egk_context context, const char* path, const egk_read_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
+    egk_read_options defaults;
+    egk_read_options_default(&defaults);
+    if (!options) options = &defaults;
+    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_read_options), "options"));
+    const auto* entry = egk::plugins::find(EGK_PLUGIN_READER, options->format, path);
+    if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::plugins::not_found_message(EGK_PLUGIN_READER, options->format, path));
+    // Read into a scratch context so that a failing reader leaves the caller's context unchanged.
+    auto scratch = std::make_unique<egk_context_t>();
+    register_handle(scratch.get());
+    const egk_status status = entry->read(scratch.get(), path, options);
+    unregister_handle(scratch.get());
+    if (status != EGK_OK) {
+      if (egk_last_error_message()[0] == '\0') fail(status, std::string("reader '") + entry->name + "' failed");
+      return status;
+    }
+    *context = std::move(*scratch);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
+    egk_export_options defaults;
+    egk_export_options_default(&defaults);
+    if (!options) options = &defaults;
+    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_export_options), "options"));
+    const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
+    if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::plugins::not_found_message(EGK_PLUGIN_EXPORTER, options->format, path));
+    const egk_status status = entry->write(ensemble, path, options);
+    if (status != EGK_OK && egk_last_error_message()[0] == '\0')
+      fail(status, std::string("exporter '") + entry->name + "' failed");
+    return status;
+  });
+}
+
+}  // extern "C"

@@ -1,0 +1,32 @@
+// What the opaque C handles hold. Private to the library (capi/ and plugins/loader).
+#pragma once
+#include <vector>
+
+#include "../impl/pipeline.hpp"
+#include "egk/egk.h"
+
+struct egk_context_t {
+  // Points and values either borrowed (pointers into the caller's arrays) or owned (copied below).
+  const double* x = nullptr;
+  const double* y = nullptr;
+  const double* z = nullptr;
+  std::size_t count = 0;
+  std::size_t stride = sizeof(double);
+  std::vector<double> owned_points;  // x..., y..., z... when copied
+
+  const double* values = nullptr;
+  std::size_t value_stride = sizeof(double);
+  std::vector<double> owned_values;
+
+  const std::int64_t* tets = nullptr;
+  std::size_t tet_count = 0;
+  std::vector<std::int64_t> owned_tets;
+
+  std::size_t nx = 0, ny = 0, nz = 0;
+};
+
+struct egk_ensemble_t {
+  egk::FitResult result;
+  egk_method method = EGK_METHOD_LM;
+  egk_energy energy = EGK_ENERGY_DEFAULT;
+};

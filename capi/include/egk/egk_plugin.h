@@ -1,0 +1,72 @@
+/* egk plugin ABI: what a reader or exporter shared object exports.
+ *
+ * A plugin is a shared object named egk_plugin_<name>.so that exports one C symbol,
+ *     const egk_plugin_desc* egk_plugin_entry(void);
+ * returning a static descriptor. egk checks desc->abi_version == EGK_PLUGIN_ABI_VERSION before it
+ * reads anything else, then registers the readers and exporters it lists. Plugins are never unloaded.
+ * A plugin talks to egk only through the public API (egk.h), which it links against.
+ */
+#ifndef EGK_EGK_PLUGIN_H
+#define EGK_EGK_PLUGIN_H
+
+#include "egk.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define EGK_PLUGIN_ABI_VERSION 1u
+#define EGK_PLUGIN_ENTRY_SYMBOL "egk_plugin_entry"
+
+#if defined(__GNUC__)
+#define EGK_PLUGIN_EXPORT __attribute__((visibility("default")))
+#else
+#define EGK_PLUGIN_EXPORT
+#endif
+
+/* Fills context from path (and options->aux_path). Called on a fresh, empty context: on failure egk
+ * discards it, so a reader need not clean up what it set. Report errors with egk_plugin_error. */
+typedef egk_status (*egk_reader_fn)(egk_context context, const char* path,
+                                    const egk_read_options* options);
+
+/* Writes ensemble to path. Report errors with egk_plugin_error. */
+typedef egk_status (*egk_exporter_fn)(egk_ensemble ensemble, const char* path,
+                                      const egk_export_options* options);
+
+typedef struct egk_reader_desc {
+  const char* name;        /* unique, lower case: "plot3d" */
+  const char* extensions;  /* ';'-separated, lower case, no dots: "bin;xyz;x" */
+  const char* description;
+  egk_reader_fn read;
+} egk_reader_desc;
+
+typedef struct egk_exporter_desc {
+  const char* name;
+  const char* extensions;
+  const char* description;
+  egk_exporter_fn write;
+} egk_exporter_desc;
+
+typedef struct egk_plugin_desc {
+  uint32_t abi_version; /* EGK_PLUGIN_ABI_VERSION: must stay the first member */
+  const char* name;
+  size_t reader_count;
+  const egk_reader_desc* readers;
+  size_t exporter_count;
+  const egk_exporter_desc* exporters;
+} egk_plugin_desc;
+
+typedef const egk_plugin_desc* (*egk_plugin_entry_fn)(void);
+
+/* For plugins: records status and a printf-style message as the calling thread's last error (and
+ * calls the error callback); returns status, so `return egk_plugin_error(EGK_ERROR_IO, ...)`. */
+EGK_API egk_status egk_plugin_error(egk_status status, const char* format, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* EGK_EGK_PLUGIN_H */

@@ -1,0 +1,7 @@
+# The egk program and the examples: written against the public C API only.
+add_executable(egk_cli egk/main.c egk/demo_data.c)
+set_target_properties(egk_cli PROPERTIES OUTPUT_NAME egk)
+target_link_libraries(egk_cli PRIVATE egk m)
+target_compile_options(egk_cli PRIVATE -Wall -Wextra)
+set_target_properties(egk_cli PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib" INSTALL_RPATH "$ORIGIN/../lib")
+install(TARGETS egk_cli RUNTIME DESTINATION bin)

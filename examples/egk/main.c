@@ -1,0 +1,312 @@
+/* egk — command-line program over the public C API.
+ *
+ *   egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca]
+ *                 [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]
+ *                 [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]
+ *   egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]
+ *   egk plugins
+ *   egk --version | --help
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <egk/egk.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "demo_data.h"
+
+static const char* const kUsage =
+    "usage:\n"
+    "  egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca]\n"
+    "                [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]\n"
+    "                [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]\n"
+    "  egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
+    "  egk plugins\n"
+    "  egk --version | --help\n"
+    "See docs/cli.md.\n";
+
+#define MAX_OUTPUTS 8
+
+typedef struct cli_args {
+  const char* command;
+  const char* input;
+  const char* q_path;
+  const char* format;
+  const char* variable;
+  const char* outputs[MAX_OUTPUTS];
+  int output_count;
+  int json;
+  egk_fit_options fit;
+} cli_args;
+
+static int usage_error(const char* message, const char* detail) {
+  fprintf(stderr, "egk: %s%s%s\n%s", message, detail ? " " : "", detail ? detail : "", kUsage);
+  return 2;
+}
+
+static int report_failure(const char* what, egk_status status) {
+  fprintf(stderr, "egk: %s failed: %s (%s)\n", what, egk_last_error_message(), egk_status_string(status));
+  return 1;
+}
+
+static double now_seconds(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* ---- progress bar on stderr (only for long fits, only on a terminal) ----------------------- */
+typedef struct progress_state {
+  double start;
+  int enabled;
+  int shown;
+} progress_state;
+
+static int progress_callback(void* user, egk_phase phase, double fraction) {
+  progress_state* state = (progress_state*)user;
+  static const char* const names[] = {"triangulate", "guides", "fit"};
+  if (!state->enabled || now_seconds() - state->start < 1.0) return 0;
+  const int width = 40, filled = (int)(fraction * width + 0.5);
+  fprintf(stderr, "\r%-11s [", names[phase]);
+  for (int k = 0; k < width; ++k) fputc(k < filled ? '#' : '.', stderr);
+  fprintf(stderr, "] %3d%%", (int)(100.0 * fraction + 0.5));
+  state->shown = 1;
+  return 0;
+}
+
+/* ---- argument parsing -------------------------------------------------------------------- */
+static int parse_choice(const char* value, const char* const* names, int count, int* out) {
+  for (int k = 0; k < count; ++k)
+    if (strcmp(value, names[k]) == 0) {
+      *out = k;
+      return 1;
+    }
+  return 0;
+}
+
+static int parse_number(const char* value, double* out) {
+  char* end = NULL;
+  *out = strtod(value, &end);
+  return end != value && *end == '\0';
+}
+
+static int parse_args(int argc, char** argv, cli_args* args) {
+  static const char* const methods[] = {"lm", "praxis", "pca"};
+  static const char* const energies[] = {"default", "paper"};
+  static const char* const topologies[] = {"auto", "delaunay", "cells"};
+  memset(args, 0, sizeof *args);
+  egk_fit_options_default(&args->fit);
+  args->command = argv[1];
+  for (int k = 2; k < argc; ++k) {
+    const char* flag = argv[k];
+    const int has_value = k + 1 < argc;
+    const char* value = has_value ? argv[k + 1] : NULL;
+    int choice = 0;
+    double number = 0.0;
+#define NEED_VALUE() \
+  if (!has_value) return usage_error("missing value after", flag); \
+  ++k
+    if (strcmp(flag, "--json") == 0) {
+      args->json = 1;
+    } else if (strcmp(flag, "-o") == 0 || strcmp(flag, "--output") == 0) {
+      NEED_VALUE();
+      if (args->output_count == MAX_OUTPUTS) return usage_error("too many outputs", NULL);
+      args->outputs[args->output_count++] = value;
+    } else if (strcmp(flag, "--q") == 0) {
+      NEED_VALUE();
+      args->q_path = value;
+    } else if (strcmp(flag, "--format") == 0) {
+      NEED_VALUE();
+      args->format = value;
+    } else if (strcmp(flag, "--variable") == 0) {
+      NEED_VALUE();
+      args->variable = value;
+    } else if (strcmp(flag, "--method") == 0) {
+      NEED_VALUE();
+      if (!parse_choice(value, methods, 3, &choice)) return usage_error("unknown --method", value);
+      args->fit.method = (egk_method)choice;
+    } else if (strcmp(flag, "--energy") == 0) {
+      NEED_VALUE();
+      if (!parse_choice(value, energies, 2, &choice)) return usage_error("unknown --energy", value);
+      args->fit.energy = (egk_energy)choice;
+    } else if (strcmp(flag, "--topology") == 0) {
+      NEED_VALUE();
+      if (!parse_choice(value, topologies, 3, &choice)) return usage_error("unknown --topology", value);
+      args->fit.topology = (egk_topology)choice;
+    } else if (strcmp(flag, "--threads") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &number) || number < 0 || number > 4096 || number != (unsigned)number)
+        return usage_error("--threads needs a whole number from 0 to 4096, got", value);
+      args->fit.threads = (unsigned)number;
+    } else if (strcmp(flag, "--far-factor") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->fit.far_factor)) return usage_error("--far-factor needs a number, got", value);
+    } else if (strcmp(flag, "--axis-bound") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->fit.axis_bound)) return usage_error("--axis-bound needs a number, got", value);
+    } else if (strcmp(flag, "--restarts") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &number) || number != (int)number) return usage_error("--restarts needs a whole number, got", value);
+      args->fit.restarts = (int)number;
+    } else if (strcmp(flag, "--penalty") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->fit.penalty)) return usage_error("--penalty needs a number, got", value);
+    } else if (flag[0] == '-' && flag[1] != '\0') {
+      return usage_error("unknown option", flag);
+    } else if (!args->input) {
+      args->input = flag;
+    } else {
+      return usage_error("unexpected argument", flag);
+    }
+#undef NEED_VALUE
+  }
+  return 0;
+}
+
+/* ---- output ------------------------------------------------------------------------------ */
+static const char* method_name(egk_method m) { return m == EGK_METHOD_PRAXIS ? "praxis" : m == EGK_METHOD_PCA ? "pca" : "lm"; }
+static const char* topology_name(egk_topology t) { return t == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay"; }
+
+/* Kernels whose largest semi-axis exceeds twice their largest guide distance. */
+static size_t count_oversized(egk_ensemble ensemble, size_t count) {
+  size_t oversized = 0;
+  egk_kernel k;
+  k.struct_size = sizeof k;
+  for (size_t i = 0; i < count; ++i)
+    if (egk_ensemble_get_kernel(ensemble, i, &k) == EGK_OK && !(k.flags & EGK_KERNEL_DUPLICATE) &&
+        k.axes[0] > 2.0 * k.guide_radius)
+      ++oversized;
+  return oversized;
+}
+
+static void print_summary(egk_ensemble ensemble, const cli_args* args, const char* input_name, double seconds_read,
+                          double seconds_export) {
+  egk_fit_stats s;
+  s.struct_size = sizeof s;
+  egk_ensemble_get_stats(ensemble, &s);
+  const size_t oversized = count_oversized(ensemble, s.points);
+  if (args->json) {
+    printf("{\"input\": \"%s\", \"points\": %zu, \"unique_points\": %zu, \"tetrahedra\": %zu, "
+           "\"topology\": \"%s\", \"method\": \"%s\", \"energy_kind\": \"%s\", \"threads\": %u, "
+           "\"seconds\": {\"read\": %.6f, \"triangulate\": %.6f, \"guides\": %.6f, \"fit\": %.6f, "
+           "\"total\": %.6f, \"export\": %.6f}, "
+           "\"energy\": {\"mean\": %.9g, \"median\": %.9g}, \"fallbacks\": %zu, \"degenerate\": %zu, \"bounded\": %zu, "
+           "\"boundary\": %zu, \"far_guides\": %zu, \"oversized\": %zu, \"outputs\": [",
+           input_name, s.points, s.unique_points, s.tetrahedra, topology_name(s.topology), method_name(s.method),
+           s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, seconds_read, s.seconds_triangulate,
+           s.seconds_guides, s.seconds_fit, s.seconds_total, seconds_export, s.energy_mean, s.energy_median,
+           s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides, oversized);
+    for (int k = 0; k < args->output_count; ++k) printf("%s\"%s\"", k ? ", " : "", args->outputs[k]);
+    printf("]}\n");
+  } else {
+    printf("%s: %zu points (%zu distinct), %zu tetrahedra (%s)\n", input_name, s.points, s.unique_points,
+           s.tetrahedra, topology_name(s.topology));
+    printf("fit: method %s, energy %s, %u threads: %.3f s (triangulate %.3f, guides %.3f, fit %.3f)\n",
+           method_name(s.method), s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, s.seconds_total,
+           s.seconds_triangulate, s.seconds_guides, s.seconds_fit);
+    printf("energy: mean %.6g, median %.6g; fallbacks %zu, degenerate %zu, bounded %zu, boundary %zu, "
+           "far guides %zu, largest axis > 2x guide radius: %zu\n",
+           s.energy_mean, s.energy_median, s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides, oversized);
+    for (int k = 0; k < args->output_count; ++k) printf("wrote %s\n", args->outputs[k]);
+  }
+}
+
+static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
+  progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)), 0};
+  args->fit.progress = progress_callback;
+  args->fit.progress_user_data = &progress;
+  egk_ensemble ensemble = NULL;
+  egk_status status = egk_fit(context, &args->fit, &ensemble);
+  if (progress.shown) fputc('\n', stderr);
+  if (status != EGK_OK) return report_failure("fit", status);
+  const double export_start = now_seconds();
+  for (int k = 0; k < args->output_count; ++k) {
+    egk_export_options options;
+    egk_export_options_default(&options);
+    status = egk_export_file(ensemble, args->outputs[k], &options);
+    if (status != EGK_OK) {
+      egk_ensemble_release(ensemble);
+      return report_failure("export", status);
+    }
+  }
+  print_summary(ensemble, args, input_name, seconds_read, now_seconds() - export_start);
+  egk_ensemble_release(ensemble);
+  return 0;
+}
+
+static int command_fit(cli_args* args) {
+  if (!args->input) return usage_error("fit needs an INPUT file", NULL);
+  if (args->output_count == 0 && !args->json) return usage_error("fit needs -o OUT (or --json)", NULL);
+  egk_context context = NULL;
+  egk_status status = egk_context_create(&context);
+  if (status != EGK_OK) return report_failure("context", status);
+  egk_read_options read;
+  egk_read_options_default(&read);
+  read.format = args->format;
+  read.aux_path = args->q_path;
+  read.variable = args->variable;
+  const double start = now_seconds();
+  status = egk_read_file(context, args->input, &read);
+  if (status != EGK_OK) {
+    egk_context_release(context);
+    return report_failure("read", status);
+  }
+  const int result = fit_and_export(context, args, args->input, now_seconds() - start);
+  egk_context_release(context);
+  return result;
+}
+
+static int command_demo(cli_args* args) {
+  enum { n = EGK_DEMO_NX * EGK_DEMO_NY * EGK_DEMO_NZ };
+  double* buffer = (double*)malloc(4 * n * sizeof(double));
+  if (!buffer) return report_failure("demo", EGK_ERROR_OUT_OF_MEMORY);
+  egk_demo_grid(buffer, buffer + n, buffer + 2 * n, buffer + 3 * n);
+  if (args->output_count == 0) args->outputs[args->output_count++] = "egk_demo_kernels.csv";
+  egk_context context = NULL;
+  egk_status status = egk_context_create(&context);
+  if (status == EGK_OK) status = egk_context_set_points(context, buffer, buffer + n, buffer + 2 * n, n, 0, EGK_ARRAY_BORROW);
+  if (status == EGK_OK) status = egk_context_set_values(context, buffer + 3 * n, n, 0, EGK_ARRAY_BORROW);
+  if (status == EGK_OK) status = egk_context_set_structured(context, EGK_DEMO_NX, EGK_DEMO_NY, EGK_DEMO_NZ);
+  int result = status == EGK_OK ? fit_and_export(context, args, "demo (twisted half annulus 40x32x32)", 0.0)
+                                : report_failure("demo", status);
+  egk_context_release(context);
+  free(buffer);
+  return result;
+}
+
+static int command_plugins(void) {
+  size_t count = 0;
+  egk_status status = egk_plugin_count(&count);
+  if (status != EGK_OK) return report_failure("plugins", status);
+  printf("%-9s %-12s %-18s %s\n", "kind", "name", "extensions", "description");
+  for (size_t i = 0; i < count; ++i) {
+    egk_plugin_info info;
+    info.struct_size = sizeof info;
+    if (egk_plugin_get_info(i, &info) != EGK_OK) continue;
+    printf("%-9s %-12s %-18s %s\n    %s\n", info.kind == EGK_PLUGIN_READER ? "reader" : "exporter", info.name,
+           info.extensions, info.description, info.path);
+  }
+  if (count == 0) printf("(none found: set EGK_PLUGIN_PATH, or EGK_PLUGIN_DEBUG=1 to trace the search)\n");
+  return 0;
+}
+
+int main(int argc, char** argv) {
+  if (argc < 2) return usage_error("no command", NULL);
+  if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "help") == 0) {
+    fputs(kUsage, stdout);
+    return 0;
+  }
+  if (strcmp(argv[1], "--version") == 0) {
+    printf("egk %s\n", egk_version_string());
+    return 0;
+  }
+  cli_args args;
+  const int parse = parse_args(argc, argv, &args);
+  if (parse != 0) return parse;
+  if (strcmp(args.command, "fit") == 0) return command_fit(&args);
+  if (strcmp(args.command, "demo") == 0) return command_demo(&args);
+  if (strcmp(args.command, "plugins") == 0) return command_plugins();
+  return usage_error("unknown command", args.command);
+}

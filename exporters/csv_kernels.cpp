@@ -1,0 +1,68 @@
+// Exporter plugin: the kernels as CSV, one row per input point in input order, header
+//   id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags
+// (R row-major; column j of R is the axis of semi-axis j). Numbers are written with %.17g, so doubles
+// round-trip exactly. The file is written to a temporary file beside the target and renamed on success:
+// on any failure the target is untouched.
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "egk/egk_plugin.h"
+
+namespace {
+
+egk_status write_rows(egk_ensemble ensemble, std::FILE* file) {
+  size_t count = 0;
+  egk_status status = egk_ensemble_count(ensemble, &count);
+  if (status != EGK_OK) return status;
+  std::fputs("id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n", file);
+  egk_kernel k;
+  k.struct_size = sizeof k;
+  for (size_t i = 0; i < count; ++i) {
+    status = egk_ensemble_get_kernel(ensemble, i, &k);
+    if (status != EGK_OK) return status;
+    std::fprintf(file, "%zu,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", i, k.center[0], k.center[1], k.center[2],
+                 k.value, k.axes[0], k.axes[1], k.axes[2]);
+    for (double r : k.rotation) std::fprintf(file, ",%.17g", r);
+    std::fprintf(file, ",%.17g,%" PRIu32 "\n", k.energy, k.flags);
+  }
+  return EGK_OK;
+}
+
+egk_status write_csv(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
+  (void)options;
+  std::string temporary = std::string(path) + ".tmp.XXXXXX";
+  const int descriptor = mkstemp(temporary.data());
+  if (descriptor < 0) return egk_plugin_error(EGK_ERROR_IO, "cannot create a file beside %s: %s", path, std::strerror(errno));
+  const mode_t mask = umask(0);  // mkstemp makes 0600 files: give the usual 0666 & ~umask
+  umask(mask);
+  fchmod(descriptor, 0666 & ~mask);
+  std::FILE* file = fdopen(descriptor, "w");
+  if (!file) {
+    close(descriptor);
+    unlink(temporary.c_str());
+    return egk_plugin_error(EGK_ERROR_IO, "cannot write %s: %s", temporary.c_str(), std::strerror(errno));
+  }
+  egk_status status = write_rows(ensemble, file);
+  const bool write_failed = std::ferror(file) != 0;
+  if (std::fclose(file) != 0 || write_failed) {
+    if (status == EGK_OK) status = egk_plugin_error(EGK_ERROR_IO, "writing %s failed: %s", path, std::strerror(errno));
+  }
+  if (status == EGK_OK && std::rename(temporary.c_str(), path) != 0)
+    status = egk_plugin_error(EGK_ERROR_IO, "cannot rename %s to %s: %s", temporary.c_str(), path, std::strerror(errno));
+  if (status != EGK_OK) unlink(temporary.c_str());
+  return status;
+}
+
+const egk_exporter_desc kExporters[] = {
+    {"csv", "csv", "kernels as CSV: id,x,y,z,value,a,b,c,R row-major,energy,flags", write_csv}};
+const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "csv_kernels", 0, nullptr, 1, kExporters};
+
+}  // namespace
+
+extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) { return &kPlugin; }

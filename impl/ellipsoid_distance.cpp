@@ -1,0 +1,118 @@
+#include "ellipsoid_distance.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+namespace egk {
+namespace {
+
+constexpr int kMaxDim = 3;
+
+// Largest root u = t + e_last^2 of F(u) = sum_i (e_i y_i / (u + e_i^2 - e_last^2))^2 - 1 (eq. 8 with
+// t shifted so the pole sits at u = 0). Every y_i > 0 and e is sorted descending. F is convex and
+// decreasing on u > 0, and the root lies in [e_last y_last, sqrt(sum e_i^2 y_i^2)].
+double largest_root(int n, const double* e, const double* y) {
+  const double e_last2 = e[n - 1] * e[n - 1];
+  std::array<double, kMaxDim> shift{}, ey{};
+  double radius2 = 0.0;
+  for (int i = 0; i < n; ++i) {
+    shift[i] = e[i] * e[i] - e_last2;
+    ey[i] = e[i] * y[i];
+    radius2 += ey[i] * ey[i];
+  }
+  double lo = ey[n - 1], hi = std::sqrt(radius2);
+  if (!(hi > lo)) return lo;
+  double u = lo;
+  for (int iteration = 0; iteration < 200; ++iteration) {
+    double f = -1.0, df = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double r = ey[i] / (u + shift[i]);
+      f += r * r;
+      df -= 2.0 * r * r / (u + shift[i]);
+    }
+    if (f == 0.0) return u;
+    (f > 0.0 ? lo : hi) = u;
+    double next = u - f / df;
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // Newton left the bracket: bisect
+    if (std::abs(next - u) <= 4e-16 * next || hi - lo <= 4e-16 * hi) return next;
+    u = next;
+  }
+  return u;
+}
+
+// Closest point for sorted axes e (descending) and a query with y >= 0; writes x >= 0, returns |x-y|.
+double closest_sorted(int n, const double* e, const double* y, double* x) {
+  if (y[n - 1] > 0.0) {
+    // Components with y_i = 0 (i < last) have x_i = 0: the root is > -e_last^2 > -e_i^2.
+    std::array<double, kMaxDim> sub_e{}, sub_y{};
+    std::array<int, kMaxDim> which{};
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      x[i] = 0.0;
+      if (y[i] > 0.0) {
+        sub_e[m] = e[i];
+        sub_y[m] = y[i];
+        which[m++] = i;
+      }
+    }
+    const double e_last2 = sub_e[m - 1] * sub_e[m - 1];
+    const double u = largest_root(m, sub_e.data(), sub_y.data());
+    for (int k = 0; k < m; ++k) {
+      const double shift = sub_e[k] * sub_e[k] - e_last2;
+      x[which[k]] = sub_e[k] * sub_e[k] * sub_y[k] / (u + shift);
+    }
+  } else if (n == 1) {
+    x[0] = e[0];  // query at the center of a segment
+  } else {
+    // y_last = 0: the closest point may leave the plane x_last = 0 (t = -e_last^2), which happens
+    // when the query is deep enough inside; otherwise solve the problem in that plane.
+    const double e_last2 = e[n - 1] * e[n - 1];
+    double discriminant = 1.0;
+    bool off_plane = true;
+    for (int i = 0; i < n - 1 && off_plane; ++i) {
+      const double denominator = e[i] * e[i] - e_last2;
+      const double numerator = e[i] * y[i];
+      if (!(numerator < denominator)) {
+        off_plane = false;
+        break;
+      }
+      const double ratio = numerator / denominator;
+      x[i] = e[i] * ratio;
+      discriminant -= ratio * ratio;
+    }
+    if (off_plane && discriminant > 0.0) {
+      x[n - 1] = e[n - 1] * std::sqrt(discriminant);
+    } else {
+      x[n - 1] = 0.0;
+      closest_sorted(n - 1, e, y, x);
+    }
+  }
+  double d2 = 0.0;
+  for (int i = 0; i < n; ++i) d2 += (x[i] - y[i]) * (x[i] - y[i]);
+  return std::sqrt(d2);
+}
+
+}  // namespace
+
+ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query) {
+  std::array<int, 3> order{0, 1, 2};
+  std::sort(order.begin(), order.end(), [&](int i, int j) { return axes[i] > axes[j]; });
+  double e[3], y[3], x[3];
+  for (int k = 0; k < 3; ++k) {
+    e[k] = axes[order[k]];
+    y[k] = std::abs(query[order[k]]);
+  }
+  const double distance = closest_sorted(3, e, y, x);
+  ClosestPoint result;
+  double level = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const int axis = order[k];
+    result.point[axis] = std::copysign(x[k], query[axis]);
+    level += (query[axis] / axes[axis]) * (query[axis] / axes[axis]);
+  }
+  result.distance = level > 1.0 ? distance : -distance;
+  return result;
+}
+
+}  // namespace egk

@@ -1,0 +1,33 @@
+// Step 2 of the data flow: weighted guide points of each point (paper section 3.1).
+#pragma once
+#include <vector>
+
+#include "triangulation.hpp"
+
+namespace egk {
+
+// For each point, the tetrahedra incident to it (compressed rows).
+struct Incidence {
+  std::vector<Index> start;  // size points + 1
+  std::vector<Index> tets;
+};
+Incidence build_incidence(std::size_t point_count, const std::vector<Tet>& tets);
+
+// Guide points of one point, relative to it, with solid-angle weights.
+struct GuideSet {
+  std::vector<Vec3> offsets;
+  std::vector<double> weights;
+  double weight_sum = 0.0;      // total solid angle: 4*pi when the tetrahedra surround the point
+  double max_radius = 0.0;       // largest |offset|
+  int far_replaced = 0;          // circumcenters replaced by the opposite face's circumcenter
+};
+
+// Gathers the guide points of `point`: the circumcenter of each incident tetrahedron, weighted by the
+// tetrahedron's solid angle at the point. A circumcenter farther than far_factor times the longest
+// edge of the tetrahedron at the point (or that of a flat tetrahedron) is replaced by the circumcenter
+// of the face opposite the point. Tetrahedra with no solid angle at the point (flat, or with a repeated
+// vertex) give no guide.
+void gather_guides(Index point, const std::vector<Vec3>& points, const std::vector<Tet>& tets,
+                   const Incidence& incidence, double far_factor, GuideSet& guides);
+
+}  // namespace egk

@@ -1,0 +1,106 @@
+#include "minimize.hpp"
+
+#include <nlopt.h>
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+
+#include "geometry.hpp"
+
+namespace egk {
+namespace {
+
+Vec3 clamp_log_axes(const Objective& objective, const Vec3& s) {
+  return s.cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
+}
+
+}  // namespace
+
+Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                    double tolerance, int max_iterations) {
+  Minimum current{clamp_log_axes(objective, log_axes), rotation, {}, 0};
+  Mat6 jtj;
+  Vec6 jtr;
+  current.value = energy_normal_equations(objective, current.log_axes, current.rotation, jtj, jtr);
+  double damping = 1e-3;
+  const double scale = objective.guides->weight_sum * objective.guides->max_radius *
+                       objective.guides->max_radius;
+  while (current.iterations < max_iterations && current.value.total > 1e-28 * scale) {
+    ++current.iterations;
+    Mat6 system = jtj;
+    for (int j = 0; j < 6; ++j) system(j, j) += damping * jtj(j, j) + 1e-15 * scale;
+    const Vec6 step = system.ldlt().solve(-jtr);
+    if (!step.allFinite()) break;
+    const Vec3 trial_axes = clamp_log_axes(objective, current.log_axes + step.head<3>());
+    const Mat3 trial_rotation = current.rotation * rotation_exp(step.tail<3>());
+    Mat6 trial_jtj;
+    Vec6 trial_jtr;
+    const EnergyValue trial =
+        energy_normal_equations(objective, trial_axes, trial_rotation, trial_jtj, trial_jtr);
+    if (trial.total < current.value.total) {
+      const double decrease = current.value.total - trial.total;
+      const bool converged = decrease <= tolerance * current.value.total;
+      current.log_axes = trial_axes;
+      current.rotation = trial_rotation;
+      current.value = trial;
+      jtj = trial_jtj;
+      jtr = trial_jtr;
+      damping = std::max(damping * 0.3, 1e-12);
+      if (converged) break;
+    } else {
+      damping *= 10.0;
+      if (damping > 1e12) break;
+    }
+  }
+  return current;
+}
+
+namespace {
+
+struct PraxisData {
+  const Objective* objective;
+  Mat3 base_rotation;
+  int evaluations = 0;
+};
+
+double praxis_objective(unsigned n, const double* x, double* gradient, void* data) {
+  (void)n;
+  (void)gradient;  // derivative free
+  auto* praxis = static_cast<PraxisData*>(data);
+  ++praxis->evaluations;
+  const Vec3 s = clamp_log_axes(*praxis->objective, Vec3(x[0], x[1], x[2]));
+  const Mat3 rotation = praxis->base_rotation * rotation_exp(Vec3(x[3], x[4], x[5]));
+  const double value = energy(*praxis->objective, s, rotation).total;
+  return std::isfinite(value) ? value : HUGE_VAL;
+}
+
+}  // namespace
+
+Minimum minimize_praxis(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                        double tolerance, int max_evaluations, unsigned long seed) {
+  Minimum start{clamp_log_axes(objective, log_axes), rotation, {}, 0};
+  start.value = energy(objective, start.log_axes, start.rotation);
+  PraxisData data{&objective, rotation};
+  nlopt_opt optimizer = nlopt_create(NLOPT_LN_PRAXIS, 6);
+  if (!optimizer) return start;
+  nlopt_srand(seed);
+  nlopt_set_min_objective(optimizer, praxis_objective, &data);
+  nlopt_set_ftol_rel(optimizer, tolerance);
+  nlopt_set_xtol_abs1(optimizer, 1e-9);
+  nlopt_set_maxeval(optimizer, max_evaluations);
+  const double initial_step[6] = {0.1, 0.1, 0.1, 0.1, 0.1, 0.1};
+  nlopt_set_initial_step(optimizer, initial_step);
+  double x[6] = {start.log_axes[0], start.log_axes[1], start.log_axes[2], 0.0, 0.0, 0.0};
+  double best = HUGE_VAL;
+  const nlopt_result status = nlopt_optimize(optimizer, x, &best);
+  nlopt_destroy(optimizer);
+  Minimum result{clamp_log_axes(objective, Vec3(x[0], x[1], x[2])),
+                 rotation * rotation_exp(Vec3(x[3], x[4], x[5])), {}, data.evaluations};
+  start.iterations = data.evaluations;
+  if (status < 0 || !std::isfinite(best)) return start;
+  result.value = energy(objective, result.log_axes, result.rotation);
+  return result.value.total <= start.value.total ? result : start;
+}
+
+}  // namespace egk

@@ -1,0 +1,72 @@
+#include "parallel.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "errors.hpp"
+
+namespace egk {
+
+void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
+                  const std::function<void(std::size_t, std::size_t)>& body,
+                  const ProgressPoll& progress) {
+  if (progress && !progress(0.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  if (chunk == 0) chunk = 1;
+  std::atomic<std::size_t> next{0}, done{0};
+  std::atomic<bool> stop{false};
+  std::exception_ptr failure;
+  std::mutex mutex;
+  std::condition_variable finished;
+  unsigned running = threads;
+
+  auto worker = [&] {
+    try {
+      for (;;) {
+        if (stop.load(std::memory_order_relaxed)) break;
+        const std::size_t begin = next.fetch_add(chunk);
+        if (begin >= count) break;
+        const std::size_t end = std::min(count, begin + chunk);
+        body(begin, end);
+        done.fetch_add(end - begin, std::memory_order_relaxed);
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (!failure) failure = std::current_exception();
+      stop = true;
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    if (--running == 0) finished.notify_all();
+  };
+
+  std::vector<std::thread> pool;
+  pool.reserve(threads);
+  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
+  bool cancelled = false;
+  {
+    std::unique_lock<std::mutex> lock(mutex);
+    while (running > 0) {
+      finished.wait_for(lock, std::chrono::milliseconds(50));
+      if (progress && running > 0 && !cancelled) {
+        lock.unlock();
+        const double fraction = count ? double(done.load()) / double(count) : 1.0;
+        if (!progress(fraction)) {
+          cancelled = true;
+          stop = true;
+        }
+        lock.lock();
+      }
+    }
+  }
+  for (auto& thread : pool) thread.join();
+  if (failure) std::rethrow_exception(failure);
+  if (cancelled) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  if (progress && !progress(1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+}
+
+}  // namespace egk

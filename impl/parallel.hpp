@@ -1,0 +1,19 @@
+// A deterministic parallel loop with progress reporting and cancellation on the calling thread.
+#pragma once
+#include <cstddef>
+#include <functional>
+
+namespace egk {
+
+// Returns true to go on, false to cancel. Called on the calling thread only.
+using ProgressPoll = std::function<bool(double fraction)>;
+
+// Runs body(begin, end) over [0, count) in chunks on `threads` worker threads (>= 1) while the calling
+// thread polls progress about every 50 ms. Each index is processed by exactly one call, so results that
+// depend only on the index do not depend on the thread count. Throws Error(Cancelled) if progress
+// returned false, and rethrows the first exception a worker threw.
+void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
+                  const std::function<void(std::size_t, std::size_t)>& body,
+                  const ProgressPoll& progress);
+
+}  // namespace egk

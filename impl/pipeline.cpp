@@ -1,0 +1,286 @@
+#include "pipeline.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <string>
+#include <thread>
+
+#include "errors.hpp"
+#include "geometry.hpp"
+#include "guides.hpp"
+#include "minimize.hpp"
+#include "parallel.hpp"
+#include "pca.hpp"
+
+namespace egk {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+void validate(const FitInput& input, const FitSettings& settings) {
+  const std::size_t n = input.points.size();
+  if (n < 4)
+    throw Error(ErrorCode::TooFewPoints, "need at least 4 points, got " + std::to_string(n));
+  for (std::size_t i = 0; i < n; ++i)
+    if (!input.points[i].allFinite())
+      throw Error(ErrorCode::NonFinite, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
+  if (!input.values.empty() && input.values.size() != n)
+    throw Error(ErrorCode::InvalidArgument, "values: expected " + std::to_string(n) + ", got " +
+                                                std::to_string(input.values.size()));
+  for (std::size_t i = 0; i < input.values.size(); ++i)
+    if (!std::isfinite(input.values[i]))
+      throw Error(ErrorCode::NonFinite, "value " + std::to_string(i) + " is NaN or infinite");
+  for (std::size_t t = 0; t < input.cells.size(); ++t)
+    for (Index v : input.cells[t])
+      if (v < 0 || v >= Index(n))
+        throw Error(ErrorCode::OutOfRange, "tetrahedron " + std::to_string(t) + " has vertex index " +
+                                               std::to_string(v) + " outside [0, " + std::to_string(n) + ")");
+  if (input.nx > 0 && input.nx * input.ny * input.nz != n)
+    throw Error(ErrorCode::InvalidArgument, "structured dimensions do not match the point count");
+  if (settings.topology == Topology::Cells && !input.has_cells())
+    throw Error(ErrorCode::InvalidArgument, "topology 'cells' needs tetrahedra or structured dimensions");
+  if (!(settings.far_factor > 0.0) || !std::isfinite(settings.far_factor))
+    throw Error(ErrorCode::InvalidArgument, "far_factor must be a finite number > 0");
+  if (!(settings.axis_bound >= 1.0) || !std::isfinite(settings.axis_bound))
+    throw Error(ErrorCode::InvalidArgument, "axis_bound must be a finite number >= 1");
+  if (!(settings.penalty >= 0.0) || !std::isfinite(settings.penalty))
+    throw Error(ErrorCode::InvalidArgument, "penalty must be a finite number >= 0");
+  if (!(settings.tolerance >= 0.0) || !std::isfinite(settings.tolerance))
+    throw Error(ErrorCode::InvalidArgument, "tolerance must be a finite number >= 0");
+  if (settings.max_iterations < 1)
+    throw Error(ErrorCode::InvalidArgument, "max_iterations must be >= 1");
+  if (settings.restarts < 0 || settings.restarts > 6)
+    throw Error(ErrorCode::InvalidArgument, "restarts must be in [0, 6]");
+}
+
+// W rbar^2 = sum_i w_i |u_i|^2: the scale of the energy.
+double mean_square_radius(const GuideSet& guides) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < guides.offsets.size(); ++i) sum += guides.weights[i] * guides.offsets[i].squaredNorm();
+  return sum;
+}
+
+// Typical spacing (bounding-box volume per point)^(1/3): the radius of a kernel without guides.
+double typical_spacing(const std::vector<Vec3>& points, std::size_t unique_count) {
+  Vec3 lo = points[0], hi = points[0];
+  for (const Vec3& p : points) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const Vec3 extent = hi - lo;
+  const double volume = extent.prod();
+  if (volume > 0.0) return std::cbrt(volume / double(unique_count));
+  return extent.norm() / std::cbrt(double(unique_count));
+}
+
+// Sort the semi-axes descending, permuting the columns of R and keeping det R = +1.
+void sort_axes(Kernel& kernel) {
+  int order[3] = {0, 1, 2};
+  std::sort(order, order + 3, [&](int i, int j) { return kernel.axes[i] > kernel.axes[j]; });
+  Mat3 rotation;
+  Vec3 axes;
+  for (int j = 0; j < 3; ++j) {
+    rotation.col(j) = kernel.rotation.col(order[j]);
+    axes[j] = kernel.axes[order[j]];
+  }
+  if (rotation.determinant() < 0.0) rotation.col(2) = -rotation.col(2);
+  kernel.rotation = rotation;
+  kernel.axes = axes;
+}
+
+std::vector<Tet> build_mesh(const FitInput& input, Topology topology, const UniquePoints& unique) {
+  std::vector<Tet> tets;
+  if (topology == Topology::Delaunay) {
+    if (delaunay_tetrahedra(input.points, unique, tets) < 3)
+      throw Error(ErrorCode::Degenerate, "the points span no volume (all coplanar or collinear)");
+    return tets;
+  }
+  tets = input.cells.empty() ? structured_tetrahedra(input.nx, input.ny, input.nz) : input.cells;
+  map_to_representatives(unique, tets);
+  return tets;
+}
+
+// True if some tetrahedron has a volume that is not negligible against its edge lengths.
+bool mesh_has_volume(const std::vector<Vec3>& points, const std::vector<Tet>& tets) {
+  for (const Tet& t : tets) {
+    const Vec3 a = points[t[1]] - points[t[0]], b = points[t[2]] - points[t[0]],
+               c = points[t[3]] - points[t[0]];
+    if (std::abs(a.dot(b.cross(c))) > 1e-12 * a.norm() * b.norm() * c.norm()) return true;
+  }
+  return false;
+}
+
+// LM from the PCA guess, then, where the result still misses its guides (normalised energy
+// E / (W rbar^2) above kRestartThreshold), up to settings.restarts further LM runs from the best result
+// rotated by kRestartAngle about its own axes (+x, +y, +z, -x, -y, -z): the orthogonal-distance energy
+// has several local minima over rotations, and these restarts find a lower one for about 1 point in 8
+// on scattered data (docs/fitting.md).
+constexpr double kRestartThreshold = 3e-3;
+constexpr double kRestartAngle = 0.8;
+
+Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                             const FitSettings& settings) {
+  Minimum best = minimize_lm(objective, log_axes, rotation, settings.tolerance, settings.max_iterations);
+  const double scale = objective.guides->weight_sum > 0.0 ? mean_square_radius(*objective.guides) : 0.0;
+  if (!(best.value.total > kRestartThreshold * scale)) return best;
+  for (int k = 0; k < settings.restarts; ++k) {
+    Vec3 axis = Vec3::Zero();
+    axis[k % 3] = (k / 3) % 2 == 0 ? kRestartAngle : -kRestartAngle;
+    Minimum other = minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
+                                settings.tolerance, settings.max_iterations);
+    other.iterations += best.iterations;
+    if (other.value.total < best.value.total) best = other;
+  }
+  return best;
+}
+
+}  // namespace
+
+Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
+                  unsigned long seed) {
+  Kernel kernel;
+  kernel.guide_count = std::uint32_t(guides.offsets.size());
+  kernel.guide_radius = guides.max_radius;
+  if (guides.weight_sum < 4.0 * M_PI * (1.0 - 1e-6)) kernel.flags |= kFlagBoundary;
+  if (guides.far_replaced > 0) kernel.flags |= kFlagFarGuide;
+
+  Ellipsoid guess;
+  if (!pca_guess(guides, guess)) {
+    // Flat or missing guides: an isotropic kernel of the RMS guide distance (or the typical spacing).
+    const double rms = guides.weight_sum > 0.0 ? std::sqrt(mean_square_radius(guides) / guides.weight_sum) : 0.0;
+    kernel.axes = Vec3::Constant(rms > 0.0 ? rms : fallback_radius);
+    kernel.flags |= kFlagDegenerate;
+    return kernel;
+  }
+
+  Objective objective;
+  objective.guides = &guides;
+  objective.log_lower = std::log(kAxisLowerBound * guides.max_radius);
+  objective.log_upper = std::log(settings.axis_bound * guides.max_radius);
+  objective.reference_log_axes =
+      guess.axes.array().log().cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
+  if (settings.energy == EnergyKind::Default)
+    objective.penalty_weight = settings.penalty * mean_square_radius(guides);  // mu * W * rbar^2
+  const Vec3 start_axes = objective.reference_log_axes;
+  const EnergyValue initial = energy(objective, start_axes, guess.rotation);
+
+  Minimum minimum{start_axes, guess.rotation, initial, 0};
+  if (settings.method == Method::Lm)
+    minimum = minimize_lm_restarts(objective, start_axes, guess.rotation, settings);
+  else if (settings.method == Method::Praxis)
+    minimum = minimize_praxis(objective, start_axes, guess.rotation, settings.tolerance,
+                              100 * settings.max_iterations, seed);
+  if (!(minimum.value.total <= initial.total) || !minimum.log_axes.allFinite() ||
+      !minimum.rotation.allFinite()) {
+    minimum = Minimum{start_axes, guess.rotation, initial, 0};
+    kernel.flags |= kFlagPcaFallback;
+  }
+  kernel.rotation = minimum.rotation;
+  kernel.axes = minimum.log_axes.array().exp();
+  kernel.energy = minimum.value.total;
+  kernel.paper_energy = minimum.value.paper;
+  kernel.initial_energy = initial.total;
+  const double margin = 1e-9;
+  if ((minimum.log_axes.array() >= objective.log_upper - margin).any() ||
+      (minimum.log_axes.array() <= objective.log_lower + margin).any())
+    kernel.flags |= kFlagBounded;
+  sort_axes(kernel);
+  return kernel;
+}
+
+FitResult fit(const FitInput& input, const FitSettings& requested) {
+  validate(input, requested);
+  const auto start = Clock::now();
+  FitSettings settings = requested;
+  if (settings.threads == 0) settings.threads = std::max(1u, std::thread::hardware_concurrency());
+  const Topology topology = settings.topology == Topology::Auto
+                                ? (input.has_cells() ? Topology::Cells : Topology::Delaunay)
+                                : settings.topology;
+  auto report = [&](Phase phase, double fraction) {
+    return !settings.progress || settings.progress(phase, fraction);
+  };
+
+  FitResult result;
+  FitStats& stats = result.stats;
+  stats.points = input.points.size();
+  stats.topology = topology;
+  stats.threads = settings.threads;
+
+  // 1. Tetrahedra.
+  if (!report(Phase::Triangulate, 0.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  const UniquePoints unique = find_unique_points(input.points);
+  stats.unique_points = unique.unique_count;
+  if (unique.unique_count < 4)
+    throw Error(ErrorCode::TooFewPoints,
+                "need at least 4 distinct points, got " + std::to_string(unique.unique_count));
+  result.tets = build_mesh(input, topology, unique);
+  if (!mesh_has_volume(input.points, result.tets))
+    throw Error(ErrorCode::Degenerate, "every tetrahedron is flat: the mesh spans no volume");
+  stats.tetrahedra = result.tets.size();
+  if (!report(Phase::Triangulate, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  stats.seconds_triangulate = seconds_since(start);
+
+  // 2. Incidence (the guide points themselves are gathered per point inside the fit loop).
+  const auto guides_start = Clock::now();
+  const Incidence incidence = build_incidence(input.points.size(), result.tets);
+  std::vector<Index> work;
+  work.reserve(unique.unique_count);
+  for (std::size_t i = 0; i < input.points.size(); ++i)
+    if (unique.representative[i] == Index(i)) work.push_back(Index(i));
+  if (!report(Phase::Guides, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  stats.seconds_guides = seconds_since(guides_start);
+
+  // 3-5. Guides, PCA guess and minimisation per distinct point, in parallel.
+  const auto fit_start = Clock::now();
+  const double fallback_radius = 0.5 * typical_spacing(input.points, unique.unique_count);
+  result.kernels.resize(input.points.size());
+  std::vector<int> far_counts(input.points.size(), 0);
+  parallel_for(
+      work.size(), settings.threads, 64,
+      [&](std::size_t begin, std::size_t end) {
+        GuideSet guides;
+        for (std::size_t w = begin; w < end; ++w) {
+          const Index i = work[w];
+          gather_guides(i, input.points, result.tets, incidence, settings.far_factor, guides);
+          result.kernels[i] = fit_kernel(guides, settings, fallback_radius, 1000003ul + std::size_t(i));
+          far_counts[i] = guides.far_replaced;
+        }
+      },
+      [&](double fraction) { return report(Phase::Fit, fraction); });
+
+  // Twins share their representative's kernel; every kernel gets its own center and value.
+  for (std::size_t i = 0; i < input.points.size(); ++i) {
+    const Index r = unique.representative[i];
+    if (r != Index(i)) {
+      result.kernels[i] = result.kernels[r];
+      result.kernels[i].flags |= kFlagDuplicate;
+    }
+    result.kernels[i].center = input.points[i];
+    result.kernels[i].value = input.values.empty() ? 0.0 : input.values[i];
+  }
+  stats.seconds_fit = seconds_since(fit_start);
+
+  std::vector<double> energies;
+  energies.reserve(work.size());
+  for (Index i : work) {
+    const Kernel& k = result.kernels[i];
+    energies.push_back(k.energy);
+    stats.fallbacks += (k.flags & kFlagPcaFallback) ? 1 : 0;
+    stats.degenerate += (k.flags & kFlagDegenerate) ? 1 : 0;
+    stats.bounded += (k.flags & kFlagBounded) ? 1 : 0;
+    stats.boundary += (k.flags & kFlagBoundary) ? 1 : 0;
+    stats.far_guides += std::size_t(far_counts[i]);
+  }
+  stats.energy_mean = std::accumulate(energies.begin(), energies.end(), 0.0) / double(energies.size());
+  std::nth_element(energies.begin(), energies.begin() + energies.size() / 2, energies.end());
+  stats.energy_median = energies[energies.size() / 2];
+  stats.seconds_total = seconds_since(start);
+  return result;
+}
+
+}  // namespace egk

@@ -1,0 +1,64 @@
+// The whole fit of paper section 3: points -> tetrahedra -> guide points -> PCA -> minimisation.
+#pragma once
+#include <functional>
+#include <vector>
+
+#include "guides.hpp"
+#include "triangulation.hpp"
+
+namespace egk {
+
+enum class Method { Lm, Praxis, Pca };
+enum class EnergyKind { Default, Paper };
+enum class Topology { Auto, Delaunay, Cells };
+enum class Phase { Triangulate, Guides, Fit };
+
+struct FitInput {
+  std::vector<Vec3> points;
+  std::vector<double> values;  // empty or one per point
+  std::vector<Tet> cells;      // caller's tetrahedra (may be empty)
+  std::size_t nx = 0, ny = 0, nz = 0;  // structured grid dimensions (0 = none)
+  bool has_cells() const { return !cells.empty() || nx > 0; }
+};
+
+struct FitSettings {
+  Method method = Method::Lm;
+  EnergyKind energy = EnergyKind::Default;
+  Topology topology = Topology::Auto;
+  unsigned threads = 0;  // 0 = hardware threads
+  double far_factor = 2.0;
+  double axis_bound = 3.0;
+  double penalty = 0.05;
+  double tolerance = 1e-10;
+  int max_iterations = 100;
+  int restarts = 4;  // extra LM runs from rotated starts where the fit stays poor (LM only)
+  // Returns false to cancel. Called on the calling thread.
+  std::function<bool(Phase, double)> progress;
+};
+
+// Lower bound of the semi-axes, relative to the largest guide distance.
+constexpr double kAxisLowerBound = 1e-3;
+
+struct FitStats {
+  std::size_t points = 0, unique_points = 0, tetrahedra = 0;
+  Topology topology = Topology::Delaunay;
+  unsigned threads = 1;
+  double seconds_triangulate = 0, seconds_guides = 0, seconds_fit = 0, seconds_total = 0;
+  double energy_mean = 0, energy_median = 0;
+  std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0;
+};
+
+struct FitResult {
+  std::vector<Kernel> kernels;  // one per input point, input order
+  std::vector<Tet> tets;        // the mesh used (representative indices)
+  FitStats stats;
+};
+
+// Validates the input (throws Error) and fits. Deterministic: the result does not depend on threads.
+FitResult fit(const FitInput& input, const FitSettings& settings);
+
+// Fits the kernel of one point from its guide set (exposed for tests).
+Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
+                  unsigned long seed);
+
+}  // namespace egk

@@ -1,0 +1,88 @@
+#include "triangulation.hpp"
+
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+
+#include <algorithm>
+#include <numeric>
+
+namespace egk {
+
+UniquePoints find_unique_points(const std::vector<Vec3>& points) {
+  const std::size_t n = points.size();
+  std::vector<Index> order(n);
+  std::iota(order.begin(), order.end(), Index{0});
+  auto less = [&](Index i, Index j) {
+    const Vec3 &p = points[i], &q = points[j];
+    if (p.x() != q.x()) return p.x() < q.x();
+    if (p.y() != q.y()) return p.y() < q.y();
+    if (p.z() != q.z()) return p.z() < q.z();
+    return i < j;
+  };
+  std::sort(order.begin(), order.end(), less);
+  UniquePoints unique;
+  unique.representative.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Index i = order[k];
+    if (k > 0 && points[order[k - 1]] == points[i]) {
+      unique.representative[i] = unique.representative[order[k - 1]];
+    } else {
+      unique.representative[i] = i;  // the smallest index of its run, since ties sort by index
+      ++unique.unique_count;
+    }
+  }
+  return unique;
+}
+
+int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique,
+                        std::vector<Tet>& tets) {
+  using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+  using Vb = CGAL::Triangulation_vertex_base_with_info_3<Index, K>;
+  using Tds = CGAL::Triangulation_data_structure_3<Vb>;
+  using Delaunay = CGAL::Delaunay_triangulation_3<K, Tds>;
+
+  std::vector<std::pair<K::Point_3, Index>> input;
+  input.reserve(unique.unique_count);
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (unique.representative[i] == static_cast<Index>(i))
+      input.emplace_back(K::Point_3(points[i].x(), points[i].y(), points[i].z()), Index(i));
+  Delaunay triangulation(input.begin(), input.end());  // spatially sorted insertion
+
+  tets.clear();
+  if (triangulation.dimension() < 3) return triangulation.dimension();
+  tets.reserve(triangulation.number_of_finite_cells());
+  for (auto cell = triangulation.finite_cells_begin(); cell != triangulation.finite_cells_end();
+       ++cell)
+    tets.push_back({cell->vertex(0)->info(), cell->vertex(1)->info(), cell->vertex(2)->info(),
+                    cell->vertex(3)->info()});
+  return 3;
+}
+
+std::vector<Tet> structured_tetrahedra(std::size_t nx, std::size_t ny, std::size_t nz) {
+  std::vector<Tet> tets;
+  if (nx < 2 || ny < 2 || nz < 2) return tets;
+  tets.reserve((nx - 1) * (ny - 1) * (nz - 1) * 5);
+  // Corner c = di + 2 dj + 4 dk of a cell. Even cells use the central tet {000,110,101,011}, odd cells
+  // the complementary one {100,010,001,111}; the other 4 tets cut off the remaining corners.
+  static const int even[5][4] = {{0, 3, 5, 6}, {1, 0, 3, 5}, {2, 0, 3, 6}, {4, 0, 5, 6}, {7, 3, 5, 6}};
+  static const int odd[5][4] = {{1, 2, 4, 7}, {0, 1, 2, 4}, {3, 1, 2, 7}, {5, 1, 4, 7}, {6, 2, 4, 7}};
+  for (std::size_t k = 0; k + 1 < nz; ++k)
+    for (std::size_t j = 0; j + 1 < ny; ++j)
+      for (std::size_t i = 0; i + 1 < nx; ++i) {
+        Index corner[8];
+        for (int c = 0; c < 8; ++c)
+          corner[c] = Index((i + (c & 1)) + nx * ((j + ((c >> 1) & 1)) + ny * (k + ((c >> 2) & 1))));
+        const auto& split = ((i + j + k) % 2 == 0) ? even : odd;
+        for (const auto& t : split)
+          tets.push_back({corner[t[0]], corner[t[1]], corner[t[2]], corner[t[3]]});
+      }
+  return tets;
+}
+
+void map_to_representatives(const UniquePoints& unique, std::vector<Tet>& tets) {
+  for (Tet& t : tets)
+    for (Index& v : t) v = unique.representative[v];
+}
+
+}  // namespace egk

@@ -1,0 +1,42 @@
+// Shared numeric types of the egk core.
+#pragma once
+#include <Eigen/Dense>
+#include <cstdint>
+#include <vector>
+
+namespace egk {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+using Index = std::int64_t;
+
+// Kernel flag bits; the C ABI pins the same numbers (capi static_asserts them).
+enum KernelFlag : std::uint32_t {
+  kFlagDuplicate = 1u,
+  kFlagPcaFallback = 2u,
+  kFlagBounded = 4u,
+  kFlagDegenerate = 8u,
+  kFlagBoundary = 16u,
+  kFlagFarGuide = 32u,
+};
+
+// One fitted kernel (DESIGN.md conventions: world = center + R * local, axes of the 0.25 iso-surface).
+struct Kernel {
+  Vec3 center = Vec3::Zero();
+  double value = 0.0;
+  Mat3 rotation = Mat3::Identity();
+  Vec3 axes = Vec3::Ones();
+  double energy = 0.0;          // minimised objective
+  double initial_energy = 0.0;  // objective at the PCA guess
+  double paper_energy = 0.0;    // eq. 6 alone
+  double guide_radius = 0.0;    // largest guide distance
+  std::uint32_t guide_count = 0;
+  std::uint32_t flags = 0;
+};
+
+// Q = R diag(1/a^2, 1/b^2, 1/c^2) R^T (paper eq. 4).
+inline Mat3 quadric_of(const Kernel& k) {
+  return k.rotation * k.axes.cwiseInverse().cwiseAbs2().asDiagonal() * k.rotation.transpose();
+}
+
+}  // namespace egk
