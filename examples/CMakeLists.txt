@@ -5,3 +5,8 @@ target_link_libraries(egk_cli PRIVATE egk m)
 target_compile_options(egk_cli PRIVATE -Wall -Wextra)
 set_target_properties(egk_cli PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib" INSTALL_RPATH "$ORIGIN/../lib")
 install(TARGETS egk_cli RUNTIME DESTINATION bin)
+
+# The fit-time benchmark (docs/benchmarks.md); not a test.
+add_executable(egk_bench bench/bench.c)
+target_link_libraries(egk_bench PRIVATE egk)
+set_target_properties(egk_bench PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -9,33 +9,38 @@ namespace {
 
 constexpr int kMaxDim = 3;
 
-// Largest root u = t + e_last^2 of F(u) = sum_i (e_i y_i / (u + e_i^2 - e_last^2))^2 - 1 (eq. 8 with
-// t shifted so the pole sits at u = 0). Every y_i > 0 and e is sorted descending. F is convex and
-// decreasing on u > 0, and the root lies in [e_last y_last, sqrt(sum e_i^2 y_i^2)].
+// Largest root u = t + e_last^2 of F(u) = sum_i (k_i / (u + d_i))^2 - 1, k_i = e_i y_i, d_i = e_i^2 -
+// e_last^2 (eq. 8 with t shifted so that the pole sits at u = 0). Every y_i > 0 and e is sorted
+// descending. The root lies in [k_last, |k|]. Newton's method runs on psi(u) = (F(u) + 1)^(-1/2) - 1,
+// which is exactly linear for a sphere and nearly linear otherwise (F itself has a pole at u = 0 that
+// makes plain Newton crawl), and is safeguarded by bisection inside the shrinking bracket.
 double largest_root(int n, const double* e, const double* y) {
   const double e_last2 = e[n - 1] * e[n - 1];
-  std::array<double, kMaxDim> shift{}, ey{};
-  double radius2 = 0.0;
+  std::array<double, kMaxDim> shift{}, k{};
+  double norm2 = 0.0;
   for (int i = 0; i < n; ++i) {
     shift[i] = e[i] * e[i] - e_last2;
-    ey[i] = e[i] * y[i];
-    radius2 += ey[i] * ey[i];
+    k[i] = e[i] * y[i];
+    norm2 += k[i] * k[i];
   }
-  double lo = ey[n - 1], hi = std::sqrt(radius2);
+  double lo = k[n - 1], hi = std::sqrt(norm2);
   if (!(hi > lo)) return lo;
   double u = lo;
-  for (int iteration = 0; iteration < 200; ++iteration) {
-    double f = -1.0, df = 0.0;
+  for (int iteration = 0; iteration < 100; ++iteration) {
+    double sum = 0.0, slope = 0.0;  // S = sum (k/(u+d))^2, and sum k^2/(u+d)^3 = -S'/2
     for (int i = 0; i < n; ++i) {
-      const double r = ey[i] / (u + shift[i]);
-      f += r * r;
-      df -= 2.0 * r * r / (u + shift[i]);
+      const double r = k[i] / (u + shift[i]);
+      sum += r * r;
+      slope += r * r / (u + shift[i]);
     }
-    if (f == 0.0) return u;
-    (f > 0.0 ? lo : hi) = u;
-    double next = u - f / df;
+    if (sum == 1.0) return u;
+    (sum > 1.0 ? lo : hi) = u;
+    const double psi = 1.0 / std::sqrt(sum);
+    const double dpsi = slope * psi * psi * psi;  // psi' = S^(-3/2) sum k^2/(u+d)^3 > 0
+    double next = u - (psi - 1.0) / dpsi;
+    if (std::abs(next - u) <= 1e-15 * u) return next;         // converged (Newton steps shrink quadratically)
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // Newton left the bracket: bisect
-    if (std::abs(next - u) <= 4e-16 * next || hi - lo <= 4e-16 * hi) return next;
+    if (hi - lo <= 1e-15 * hi) return next;
     u = next;
   }
   return u;

@@ -118,23 +118,27 @@ bool mesh_has_volume(const std::vector<Vec3>& points, const std::vector<Tet>& te
 // LM from the PCA guess, then, where the result still misses its guides (normalised energy
 // E / (W rbar^2) above kRestartThreshold), up to settings.restarts further LM runs from the best result
 // rotated by kRestartAngle about its own axes (+x, +y, +z, -x, -y, -z): the orthogonal-distance energy
-// has several local minima over rotations, and these restarts find a lower one for about 1 point in 8
-// on scattered data (docs/fitting.md).
+// has several local minima over rotations, and on uniform random points these restarts find a lower
+// one for about 1 point in 8 (docs/fitting.md).
 constexpr double kRestartThreshold = 3e-3;
 constexpr double kRestartAngle = 0.8;
+constexpr int kRestartBudget = 20;
 
 Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                              const FitSettings& settings) {
   Minimum best = minimize_lm(objective, log_axes, rotation, settings.tolerance, settings.max_iterations);
   const double scale = objective.guides->weight_sum > 0.0 ? mean_square_radius(*objective.guides) : 0.0;
   if (!(best.value.total > kRestartThreshold * scale)) return best;
+  // Each restart gets kRestartBudget iterations; only one that has gone below the best is polished.
   for (int k = 0; k < settings.restarts; ++k) {
     Vec3 axis = Vec3::Zero();
     axis[k % 3] = (k / 3) % 2 == 0 ? kRestartAngle : -kRestartAngle;
     Minimum other = minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
-                                settings.tolerance, settings.max_iterations);
+                                settings.tolerance, std::min(kRestartBudget, settings.max_iterations));
+    if (!(other.value.total < best.value.total)) continue;
+    other = minimize_lm(objective, other.log_axes, other.rotation, settings.tolerance, settings.max_iterations);
     other.iterations += best.iterations;
-    if (other.value.total < best.value.total) best = other;
+    best = other;
   }
   return best;
 }

@@ -1,1 +1,41 @@
+find_package(cmocka REQUIRED)
 
+set(EGK_TEST_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "The paper's datasets (PLOT3D)")
+
+function(egk_add_test name)
+  add_executable(${name} ${ARGN})
+  target_include_directories(${name} PRIVATE ${CMOCKA_INCLUDE_DIR})
+  target_link_libraries(${name} PRIVATE ${CMOCKA_LIBRARIES})
+  target_compile_options(${name} PRIVATE -Wall -Wextra -Wno-format-truncation)
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES
+    ENVIRONMENT "EGK_DATA_DIR=${EGK_TEST_DATA_DIR};EGK_CLI=$<TARGET_FILE:egk_cli>;EGK_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}"
+    SKIP_RETURN_CODE 77)
+endfunction()
+
+# C++ unit tests of impl/
+egk_add_test(test_core test_core.cpp)
+target_link_libraries(test_core PRIVATE egk_impl)
+
+# Tests through the C ABI
+egk_add_test(test_fit test_fit.c)
+target_link_libraries(test_fit PRIVATE egk m)
+egk_add_test(test_plugins test_plugins.c)
+target_link_libraries(test_plugins PRIVATE egk m)
+egk_add_test(test_datasets test_datasets.c)
+target_link_libraries(test_datasets PRIVATE egk m)
+egk_add_test(test_cli test_cli.c)
+target_link_libraries(test_cli PRIVATE m)
+add_dependencies(test_cli egk_cli)
+
+# The plugin ABI check: a good and a wrong-ABI dummy plugin in their own folder.
+foreach(kind good bad)
+  add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)
+  target_compile_definitions(egk_plugin_dummy_${kind} PRIVATE DUMMY_$<UPPER_CASE:${kind}>)
+  target_link_libraries(egk_plugin_dummy_${kind} PRIVATE egk)
+  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins)
+endforeach()
+egk_add_test(test_plugin_abi test_plugin_abi.c)
+target_link_libraries(test_plugin_abi PRIVATE egk)
+add_dependencies(test_plugin_abi egk_plugin_dummy_good egk_plugin_dummy_bad)
+set_tests_properties(test_plugin_abi PROPERTIES ENVIRONMENT "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins")

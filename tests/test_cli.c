@@ -1,0 +1,145 @@
+/* The egk program: `egk fit` on both datasets and both topologies with --json and a CSV output,
+ * `egk demo`, `egk plugins`, and its usage errors. Dataset runs exit 77 (skipped, printed) where
+ * ../shared/data is absent; the demo and error checks always run. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+static const char* cli;
+static char tmp[1024];
+static char data_dir[1024];
+
+/* Runs a shell command, captures stdout into out, returns the exit code. */
+static int run(const char* command, char* out, size_t size) {
+  FILE* pipe = popen(command, "r");
+  assert_non_null(pipe);
+  size_t used = 0;
+  size_t got;
+  while (used + 1 < size && (got = fread(out + used, 1, size - 1 - used, pipe)) > 0) used += got;
+  out[used] = '\0';
+  const int status = pclose(pipe);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+static size_t count_lines(const char* path, char* first_line, size_t size) {
+  FILE* f = fopen(path, "r");
+  if (!f) return 0;
+  size_t lines = 0;
+  char buffer[8192];
+  while (fgets(buffer, sizeof buffer, f)) {
+    if (lines == 0) snprintf(first_line, size, "%s", buffer);
+    ++lines;
+  }
+  fclose(f);
+  return lines;
+}
+
+static const char* const kHeader = "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n";
+
+static void check_json_keys(const char* json) {
+  static const char* const keys[] = {"\"points\"", "\"unique_points\"", "\"tetrahedra\"", "\"topology\"", "\"method\"",
+                                     "\"threads\"", "\"seconds\"", "\"triangulate\"", "\"guides\"", "\"fit\"",
+                                     "\"total\"", "\"energy\"", "\"mean\"", "\"median\"", "\"fallbacks\"",
+                                     "\"bounded\""};
+  for (size_t k = 0; k < sizeof keys / sizeof *keys; ++k)
+    if (!strstr(json, keys[k])) fail_msg("JSON lacks %s: %s", keys[k], json);
+  assert_true(json[0] == '{' && strchr(json, '}') != NULL);
+}
+
+static void fit_dataset(const char* xyz, const char* q, const char* topology, const char* points, const char* tets) {
+  char command[4096], out[8192], csv[1200], header[512];
+  snprintf(csv, sizeof csv, "%s/cli_%s.csv", tmp, topology);
+  snprintf(command, sizeof command, "'%s' fit '%s/%s' --q '%s/%s' --topology %s -o '%s' --json", cli, data_dir, xyz,
+           data_dir, q, topology, csv);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  check_json_keys(out);
+  char expect[128];
+  snprintf(expect, sizeof expect, "\"points\": %s,", points);
+  assert_non_null(strstr(out, expect));
+  snprintf(expect, sizeof expect, "\"topology\": \"%s\"", topology);
+  assert_non_null(strstr(out, expect));
+  if (tets) {
+    snprintf(expect, sizeof expect, "\"tetrahedra\": %s,", tets);
+    assert_non_null(strstr(out, expect));
+  }
+  assert_int_equal(count_lines(csv, header, sizeof header), (size_t)atoi(points) + 1);
+  assert_string_equal(header, kHeader);
+}
+
+static int have_data(void) {
+  char probe[1100];
+  snprintf(probe, sizeof probe, "%s/bluntfinxyz.bin", data_dir);
+  return access(probe, R_OK) == 0;
+}
+
+static void test_fit_blunt_fin(void** state) {
+  (void)state;
+  if (!have_data()) skip();
+  fit_dataset("bluntfinxyz.bin", "bluntfinq.bin", "cells", "40960", "187395");
+  fit_dataset("bluntfinxyz.bin", "bluntfinq.bin", "delaunay", "40960", NULL);
+}
+
+static void test_fit_combustion(void** state) {
+  (void)state;
+  if (!have_data()) skip();
+  fit_dataset("combxyz.bin", "combq.bin", "cells", "47025", "215040");
+  fit_dataset("combxyz.bin", "combq.bin", "delaunay", "47025", NULL);
+}
+
+static void test_demo_and_plugins(void** state) {
+  (void)state;
+  char command[2048], out[8192], csv[1200], header[512];
+  snprintf(csv, sizeof csv, "%s/cli_demo.csv", tmp);
+  snprintf(command, sizeof command, "'%s' demo -o '%s' --json", cli, csv);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  check_json_keys(out);
+  assert_non_null(strstr(out, "\"points\": 40960,"));
+  assert_int_equal(count_lines(csv, header, sizeof header), 40961);
+  assert_string_equal(header, kHeader);
+  snprintf(command, sizeof command, "'%s' plugins", cli);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  assert_non_null(strstr(out, "plot3d"));
+  assert_non_null(strstr(out, "csv"));
+}
+
+static void test_usage_errors(void** state) {
+  (void)state;
+  char command[2048], out[4096];
+  const char* bad[] = {"fit", "fit x.csv --method newton -o k.csv", "fit x.csv --threads -1 -o k.csv", "frobnicate",
+                       "fit --q"};
+  for (size_t k = 0; k < sizeof bad / sizeof *bad; ++k) {
+    snprintf(command, sizeof command, "'%s' %s 2>/dev/null", cli, bad[k]);
+    assert_int_equal(run(command, out, sizeof out), 2);
+  }
+  snprintf(command, sizeof command, "'%s' fit '%s/does-not-exist.csv' -o '%s/x.csv' 2>&1", cli, tmp, tmp);
+  assert_int_equal(run(command, out, sizeof out), 1);
+  assert_non_null(strstr(out, "cannot open"));
+}
+
+int main(void) {
+  cli = getenv("EGK_CLI");
+  if (!cli) {
+    printf("EGK_CLI is not set (run through ctest)\n");
+    return 1;
+  }
+  const char* base = getenv("EGK_TEST_TMP");
+  snprintf(tmp, sizeof tmp, "%s", base ? base : ".");
+  const char* dir = getenv("EGK_DATA_DIR");
+  snprintf(data_dir, sizeof data_dir, "%s", dir ? dir : "../shared/data");
+  if (!have_data()) printf("NOTE: the paper's datasets are not at %s: the dataset runs are skipped\n", data_dir);
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_demo_and_plugins),
+      cmocka_unit_test(test_usage_errors),
+      cmocka_unit_test(test_fit_blunt_fin),
+      cmocka_unit_test(test_fit_combustion),
+  };
+  const int failures = cmocka_run_group_tests(tests, NULL, NULL);
+  if (failures == 0 && !have_data()) return 77; /* ctest reports the skip */
+  return failures;
+}

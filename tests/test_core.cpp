@@ -1,0 +1,290 @@
+// C++ unit tests of impl/ (what the C ABI cannot reach): distance, solid angles, circumcenters,
+// the far-circumcenter rule, the hex -> 5 tet split and the energy derivatives.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "ellipsoid_distance.hpp"
+#include "energy.hpp"
+#include "geometry.hpp"
+#include "guides.hpp"
+#include "pca.hpp"
+#include "triangulation.hpp"
+
+// cmocka last: its macros clash with the C++ standard headers.
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+extern "C" {  // Debian's cmocka.h closes its own extern "C" block before the declarations
+#include <cmocka.h>
+}
+
+using namespace egk;
+
+namespace {
+
+// Brute force: the distance from q to the surface (a sin t cos p, b sin t sin p, c cos t), sampled on a
+// dense (t, p) grid and refined by a pattern search around the best sample. The parameterisation is
+// singular at its poles, so it is run three times with the pole on each axis and the least is taken.
+double brute_force_distance_with_pole(const Vec3& axes, const Vec3& q, int pole) {
+  const int u = (pole + 1) % 3, v = (pole + 2) % 3;
+  auto surface = [&](double t, double p) {
+    Vec3 x;
+    x[u] = axes[u] * std::sin(t) * std::cos(p);
+    x[v] = axes[v] * std::sin(t) * std::sin(p);
+    x[pole] = axes[pole] * std::cos(t);
+    return x;
+  };
+  auto distance = [&](double t, double p) { return (surface(t, p) - q).norm(); };
+  const int nt = 60, np = 120;
+  double best = HUGE_VAL, best_t = 0, best_p = 0;
+  for (int i = 0; i <= nt; ++i)
+    for (int j = 0; j < np; ++j) {
+      const double t = M_PI * i / nt, p = 2 * M_PI * j / np;
+      const double d = distance(t, p);
+      if (d < best) best = d, best_t = t, best_p = p;
+    }
+  // Pattern search that doubles its step after a success (to follow curved valleys) and halves it
+  // after a failure, down to 1e-13.
+  const double initial_step = M_PI / nt;
+  double step = initial_step;
+  for (int iteration = 0; iteration < 200000 && step > 1e-13; ++iteration) {
+    bool moved = false;
+    for (int k = 0; k < 16; ++k) {
+      const double dt = step * std::cos(k * M_PI / 8), dp = step * std::sin(k * M_PI / 8);
+      const double d = distance(best_t + dt, best_p + dp);
+      if (d < best) best = d, best_t += dt, best_p += dp, moved = true;
+    }
+    step = moved ? std::min(2.0 * step, initial_step) : 0.5 * step;
+  }
+  return best;
+}
+
+double brute_force_distance(const Vec3& axes, const Vec3& q) {
+  return std::min({brute_force_distance_with_pole(axes, q, 0), brute_force_distance_with_pole(axes, q, 1),
+                   brute_force_distance_with_pole(axes, q, 2)});
+}
+
+void check_distance_case(const Vec3& axes, const Vec3& q, int* failures) {
+  const ClosestPoint closest = closest_point_on_ellipsoid(axes, q);
+  const double scale = axes.maxCoeff();
+  const double brute = brute_force_distance(axes, q);
+  const double level = (closest.point.cwiseQuotient(axes)).squaredNorm();
+  const bool inside = q.cwiseQuotient(axes).squaredNorm() <= 1.0;
+  bool ok = std::abs(std::abs(closest.distance) - brute) <= 1e-7 * scale &&  // the same minimum
+            std::abs(level - 1.0) <= 1e-9 &&                                  // the point is on the surface
+            std::abs((closest.point - q).norm() - std::abs(closest.distance)) <= 1e-12 * scale &&
+            (std::abs(closest.distance) <= 1e-12 * scale || (closest.distance < 0.0) == inside);
+  if (!ok && ++*failures <= 5)
+    print_message("distance mismatch: axes (%g %g %g) q (%.17g %.17g %.17g): solver %.17g brute %.17g level %.17g\n",
+                axes[0], axes[1], axes[2], q[0], q[1], q[2], closest.distance, brute, level);
+}
+
+void test_distance_against_brute_force(void**) {
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), positive(0.1, 3.0);
+  int failures = 0, cases = 0;
+  auto random_axes = [&](int kind) -> Vec3 {
+    if (kind == 0) return Vec3(positive(rng), positive(rng), positive(rng));
+    const double a = positive(rng);
+    if (kind == 1) return Vec3(a, a, a);                                // sphere
+    if (kind == 2) return Vec3(a, a * (1 + 1e-9), a * (1 - 1e-9));      // nearly equal
+    return Vec3(a, a, positive(rng));                                   // spheroid
+  };
+  for (int n = 0; n < 10400; ++n, ++cases) {
+    const Vec3 axes = random_axes(n % 4);
+    const double reach = 2.0 * axes.maxCoeff();
+    Vec3 q(unit(rng) * reach, unit(rng) * reach, unit(rng) * reach);
+    switch ((n / 4) % 7) {
+      case 0: break;                                           // anywhere
+      case 1: q = q.cwiseQuotient(axes).normalized().cwiseProduct(axes); break;  // on the surface
+      case 2: q[(n / 28) % 3] = 0.0; q *= 0.3; break;          // on a coordinate plane, inside
+      case 3: { const int keep = (n / 28) % 3; for (int j = 0; j < 3; ++j) if (j != keep) q[j] = 0.0; } break;  // on an axis
+      case 4: q *= 0.2; break;                                 // deep inside
+      case 5: q = q.cwiseQuotient(axes).normalized().cwiseProduct(axes) * (1.0 + 1e-7 * unit(rng)); break;  // near the surface
+      case 6: if (n % 3 == 0) q = Vec3::Zero(); else q *= 1e-6; break;  // at / near the center
+    }
+    check_distance_case(axes, q, &failures);
+  }
+  print_message("%d distance cases, %d failures\n", cases, failures);
+  assert_int_equal(failures, 0);
+}
+
+void test_solid_angles(void**) {
+  const double cube_corner = solid_angle(Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(0, 0, 1));
+  assert_true(std::abs(cube_corner - M_PI / 2) < 1e-14);
+  // Regular tetrahedron: vertices of alternate cube corners; the solid angle at one vertex.
+  const Vec3 v(1, 1, 1), a(1, -1, -1), b(-1, 1, -1), c(-1, -1, 1);
+  const double regular = solid_angle(a - v, b - v, c - v);
+  // Closed form: arccos(23/27) = 0.5512855984...
+  assert_true(std::abs(regular - std::acos(23.0 / 27.0)) < 1e-12);
+  assert_true(std::abs(regular - 0.551286) < 5e-7);
+  // The eight octant trihedra around a point fill the sphere.
+  double total = 0;
+  for (int s = 0; s < 8; ++s)
+    total += solid_angle(Vec3(s & 1 ? 1 : -1, 0, 0), Vec3(0, s & 2 ? 1 : -1, 0), Vec3(0, 0, s & 4 ? 1 : -1));
+  assert_true(std::abs(total - 4 * M_PI) < 1e-12);
+  // A flat trihedron has no solid angle; one past the half space is above 2*pi is impossible.
+  assert_true(solid_angle(Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0)) < 1e-15);
+}
+
+void test_circumcenters(void**) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal;
+  for (int n = 0; n < 1000; ++n) {
+    const Vec3 a(normal(rng), normal(rng), normal(rng)), b(normal(rng), normal(rng), normal(rng)),
+        c(normal(rng), normal(rng), normal(rng));
+    Vec3 center;
+    assert_true(tet_circumcenter(a, b, c, center));
+    const double r = center.norm();  // the 4th vertex is the origin
+    assert_true(std::abs((center - a).norm() - r) < 1e-8 * (1 + r));
+    assert_true(std::abs((center - b).norm() - r) < 1e-8 * (1 + r));
+    assert_true(std::abs((center - c).norm() - r) < 1e-8 * (1 + r));
+    Vec3 face;
+    assert_true(triangle_circumcenter(a, b, c, face));
+    const double rf = (face - a).norm();
+    assert_true(std::abs((face - b).norm() - rf) < 1e-8 * (1 + rf));
+    assert_true(std::abs((face - c).norm() - rf) < 1e-8 * (1 + rf));
+    assert_true(std::abs((face - a).dot((b - a).cross(c - a))) < 1e-8 * (1 + rf) * (b - a).cross(c - a).norm());
+  }
+  Vec3 unused;
+  assert_false(tet_circumcenter(Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0), unused));
+}
+
+void test_far_circumcenter_rule(void**) {
+  // A sliver: the fourth vertex just above the plane of the other three and not on their circle, so
+  // the circumsphere is huge and its center flies off along the normal (z = -240 here).
+  const double eps = 1e-3;
+  std::vector<Vec3> points = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(0.6, 0.6, eps)};
+  std::vector<Tet> tets = {{0, 1, 2, 3}};
+  const Incidence incidence = build_incidence(points.size(), tets);
+  GuideSet guides;
+  gather_guides(0, points, tets, incidence, 2.0, guides);
+  assert_int_equal(guides.offsets.size(), 1);
+  assert_int_equal(guides.far_replaced, 1);
+  Vec3 tet_center, face_center;
+  assert_true(tet_circumcenter(points[1], points[2], points[3], tet_center));
+  assert_true(tet_center.norm() > 200.0);  // far indeed: beyond 2 x the longest edge (1)
+  assert_true(triangle_circumcenter(points[1], points[2], points[3], face_center));
+  assert_true((guides.offsets[0] - face_center).norm() < 1e-12);
+  assert_true(std::abs(guides.weights[0] - solid_angle(points[1], points[2], points[3])) < 1e-15);
+
+  // A well-shaped tetrahedron keeps its circumcenter.
+  points[3] = Vec3(0, 0, 1);
+  gather_guides(0, points, tets, incidence, 2.0, guides);
+  assert_int_equal(guides.far_replaced, 0);
+  assert_true((guides.offsets[0] - Vec3(0.5, 0.5, 0.5)).norm() < 1e-12);
+  // ... unless the threshold is below its distance (sqrt(3)/2 against a longest edge of 1).
+  gather_guides(0, points, tets, incidence, 0.8, guides);
+  assert_int_equal(guides.far_replaced, 1);
+}
+
+// Signed volume of a tetrahedron.
+double volume(const std::vector<Vec3>& p, const Tet& t) {
+  return (p[t[1]] - p[t[0]]).dot((p[t[2]] - p[t[0]]).cross(p[t[3]] - p[t[0]])) / 6.0;
+}
+
+void check_structured(std::size_t nx, std::size_t ny, std::size_t nz, std::size_t expected) {
+  const std::vector<Tet> tets = structured_tetrahedra(nx, ny, nz);
+  assert_int_equal(tets.size(), expected);
+  std::vector<Vec3> points;
+  for (std::size_t k = 0; k < nz; ++k)
+    for (std::size_t j = 0; j < ny; ++j)
+      for (std::size_t i = 0; i < nx; ++i) points.emplace_back(double(i), double(j), double(k));
+  // The tetrahedra tile the box: volumes add up, and every inner face is shared by exactly two.
+  double total = 0;
+  std::map<std::array<Index, 3>, int> faces;
+  for (const Tet& t : tets) {
+    const double v = std::abs(volume(points, t));
+    assert_true(v > 0.1);
+    total += v;
+    for (int skip = 0; skip < 4; ++skip) {
+      std::array<Index, 3> face;
+      int m = 0;
+      for (int j = 0; j < 4; ++j)
+        if (j != skip) face[m++] = t[j];
+      std::sort(face.begin(), face.end());
+      ++faces[face];
+    }
+  }
+  assert_true(std::abs(total - double((nx - 1) * (ny - 1) * (nz - 1))) < 1e-6);
+  std::size_t boundary_faces = 0;
+  for (const auto& [face, count] : faces) {
+    assert_true(count == 1 || count == 2);
+    boundary_faces += count == 1;
+  }
+  // Each boundary quad is split into 2 triangles.
+  assert_int_equal(boundary_faces, 4 * ((nx - 1) * (ny - 1) + (ny - 1) * (nz - 1) + (nx - 1) * (nz - 1)));
+}
+
+void test_structured_tetrahedra(void**) {
+  check_structured(40, 32, 32, 187395);  // the paper's Blunt Fin count
+  check_structured(57, 33, 25, 215040);  // the paper's Combustion count
+  check_structured(3, 4, 5, 2 * 3 * 4 * 5);
+  assert_int_equal(structured_tetrahedra(1, 4, 5).size(), 0);
+}
+
+void test_energy_derivatives(void**) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> normal;
+  for (int trial = 0; trial < 20; ++trial) {
+    GuideSet guides;
+    for (int i = 0; i < 24; ++i) {
+      guides.offsets.emplace_back(normal(rng), 0.5 * normal(rng), 0.3 * normal(rng));
+      guides.weights.push_back(0.2 + std::abs(normal(rng)));
+      guides.weight_sum += guides.weights.back();
+    }
+    Objective objective;
+    objective.guides = &guides;
+    objective.penalty_weight = 0.3;
+    objective.reference_log_axes = Vec3(0.1, -0.2, -0.5);
+    const Vec3 s(0.3 * normal(rng), -0.3 + 0.3 * normal(rng), -0.7 + 0.3 * normal(rng));
+    const Mat3 rotation = rotation_exp(Vec3(normal(rng), normal(rng), normal(rng)));
+    Mat6 jtj;
+    Vec6 jtr;
+    const EnergyValue value = energy_normal_equations(objective, s, rotation, jtj, jtr);
+    assert_true(std::abs(value.total - energy(objective, s, rotation).total) < 1e-12 * value.total);
+    const double h = 1e-6;
+    for (int k = 0; k < 6; ++k) {
+      Vec6 d = Vec6::Zero();
+      d[k] = h;
+      const double plus = energy(objective, s + d.head<3>(), rotation * rotation_exp(d.tail<3>())).total;
+      const double minus = energy(objective, s - d.head<3>(), rotation * rotation_exp(-d.tail<3>())).total;
+      const double numeric = (plus - minus) / (2 * h);
+      // gradient of sum r^2 is 2 J^T r
+      assert_true(std::abs(2 * jtr[k] - numeric) <= 1e-5 * (1 + std::abs(numeric)));
+    }
+  }
+}
+
+void test_pca_box(void**) {
+  // The eight corners of a box cell (half sides h), equal weights: a = sqrt(3) h along the box axes.
+  const Vec3 h(0.5, 1.0, 2.0);
+  GuideSet guides;
+  for (int s = 0; s < 8; ++s) {
+    guides.offsets.emplace_back(s & 1 ? h[0] : -h[0], s & 2 ? h[1] : -h[1], s & 4 ? h[2] : -h[2]);
+    guides.weights.push_back(M_PI / 2);
+    guides.weight_sum += M_PI / 2;
+  }
+  Ellipsoid guess;
+  assert_true(pca_guess(guides, guess));
+  for (int j = 0; j < 3; ++j) assert_true(std::abs(guess.axes[j] - std::sqrt(3.0) * h[2 - j]) < 1e-12);
+  assert_true(std::abs(std::abs(guess.rotation(2, 0)) - 1.0) < 1e-12);
+  assert_true(std::abs(guess.rotation.determinant() - 1.0) < 1e-12);
+  // Flat guides are refused.
+  for (auto& o : guides.offsets) o[2] = 0.0;
+  assert_false(pca_guess(guides, guess));
+}
+
+}  // namespace
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_distance_against_brute_force), cmocka_unit_test(test_solid_angles),
+      cmocka_unit_test(test_circumcenters),                cmocka_unit_test(test_far_circumcenter_rule),
+      cmocka_unit_test(test_structured_tetrahedra),        cmocka_unit_test(test_energy_derivatives),
+      cmocka_unit_test(test_pca_box),
+  };
+  return cmocka_run_group_tests(tests, nullptr, nullptr);
+}

@@ -1,0 +1,90 @@
+/* The paper's datasets (../shared/data) through the C ABI: PLOT3D read, both topologies, default
+ * energy: the kernels stay compact (largest semi-axis <= 2 x largest guide distance for >= 99.9 %).
+ * Exits 77 (ctest: skipped, and says so) where the data folder is absent. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <unistd.h>
+
+#include "test_util.h"
+
+static char data_dir[1024];
+
+typedef struct dataset {
+  const char* xyz;
+  const char* q;
+  size_t points, unique_points, cell_tets;
+} dataset;
+
+static const dataset kDatasets[2] = {
+    {"bluntfinxyz.bin", "bluntfinq.bin", 40960, 40921, 187395},
+    {"combxyz.bin", "combq.bin", 47025, 47025, 215040},
+};
+
+static void check_dataset(const dataset* d) {
+  char xyz[1200], q[1200];
+  snprintf(xyz, sizeof xyz, "%s/%s", data_dir, d->xyz);
+  snprintf(q, sizeof q, "%s/%s", data_dir, d->q);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  egk_read_options read;
+  egk_read_options_default(&read);
+  read.aux_path = q;
+  CHECK_OK(egk_read_file(context, xyz, &read));
+  for (int topology = EGK_TOPOLOGY_DELAUNAY; topology <= EGK_TOPOLOGY_CELLS; ++topology) {
+    egk_fit_options options;
+    egk_fit_options_default(&options);
+    options.topology = (egk_topology)topology;
+    egk_ensemble ensemble = NULL;
+    CHECK_OK(egk_fit(context, &options, &ensemble));
+    const egk_fit_stats s = test_stats(ensemble);
+    assert_int_equal(s.points, d->points);
+    assert_int_equal(s.unique_points, d->unique_points);
+    if (topology == EGK_TOPOLOGY_CELLS) assert_int_equal(s.tetrahedra, d->cell_tets);
+    size_t compact = 0, kernels = 0, bounded = 0;
+    double density_min = 1e300, density_max = -1e300;
+    for (size_t i = 0; i < s.points; ++i) {
+      const egk_kernel k = test_kernel(ensemble, i);
+      for (int a = 0; a < 3; ++a) assert_true(isfinite(k.axes[a]) && k.axes[a] > 0);
+      assert_true(k.axes[0] <= options.axis_bound * k.guide_radius * (1 + 1e-9) || (k.flags & EGK_KERNEL_DEGENERATE));
+      if (k.value < density_min) density_min = k.value;
+      if (k.value > density_max) density_max = k.value;
+      if (k.flags & EGK_KERNEL_DUPLICATE) continue;
+      ++kernels;
+      compact += k.axes[0] <= 2.0 * k.guide_radius;
+      bounded += (k.flags & EGK_KERNEL_BOUNDED) != 0;
+    }
+    assert_int_equal(bounded, s.bounded);
+    print_message("%s %s: %zu of %zu kernels within 2x guide radius (%.4f %%), bounded %zu, density [%g, %g]\n",
+                  d->xyz, topology == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay", compact, kernels,
+                  100.0 * (double)compact / (double)kernels, s.bounded, density_min, density_max);
+    assert_true((double)compact >= 0.999 * (double)kernels);
+    assert_true(density_min > 0.0 && density_max < 10.0); /* density (q array 0), not momentum */
+    egk_ensemble_release(ensemble);
+  }
+  egk_context_release(context);
+}
+
+static void test_blunt_fin(void** state) {
+  (void)state;
+  check_dataset(&kDatasets[0]);
+}
+
+static void test_combustion(void** state) {
+  (void)state;
+  check_dataset(&kDatasets[1]);
+}
+
+int main(void) {
+  const char* dir = getenv("EGK_DATA_DIR");
+  snprintf(data_dir, sizeof data_dir, "%s", dir ? dir : "../shared/data");
+  char probe[1100];
+  snprintf(probe, sizeof probe, "%s/bluntfinxyz.bin", data_dir);
+  if (access(probe, R_OK) != 0) {
+    printf("SKIPPED: the paper's datasets are not at %s (set EGK_DATA_DIR)\n", data_dir);
+    return 77;
+  }
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_blunt_fin), cmocka_unit_test(test_combustion)};
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}

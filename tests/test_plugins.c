@@ -1,0 +1,248 @@
+/* Reader and exporter plugins through the C ABI: PLOT3D (both endiannesses, float and double, with
+ * and without a q file), CSV points, CSV kernels, and their errors. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <stdint.h>
+#include <unistd.h>
+
+#include "test_util.h"
+
+static char temp_dir[512];
+
+static const char* temp_path(const char* name) {
+  static char path[4][1024];
+  static int slot = 0;
+  slot = (slot + 1) % 4;
+  snprintf(path[slot], sizeof path[slot], "%s/%s", temp_dir, name);
+  return path[slot];
+}
+
+static void put_u32(FILE* f, uint32_t v, int big) {
+  unsigned char b[4];
+  for (int k = 0; k < 4; ++k) b[k] = (unsigned char)(v >> (big ? 24 - 8 * k : 8 * k));
+  fwrite(b, 1, 4, f);
+}
+
+static void put_real(FILE* f, double v, int big, int size) {
+  unsigned char raw[8], out[8];
+  if (size == 4) {
+    float x = (float)v;
+    memcpy(raw, &x, 4);
+  } else {
+    memcpy(raw, &v, 8);
+  }
+  for (int k = 0; k < size; ++k) out[k] = raw[big ? size - 1 - k : k]; /* host is little endian */
+  fwrite(out, 1, (size_t)size, f);
+}
+
+enum { NX = 4, NY = 3, NZ = 3, N = NX * NY * NZ };
+
+static double grid_coordinate(int axis, int p) {
+  const int i = p % NX, j = (p / NX) % NY, k = p / (NX * NY);
+  return axis == 0 ? i + 0.125 * j : axis == 1 ? j * 1.5 : k * 0.75 + 0.0625 * i;
+}
+
+static void write_plot3d(const char* xyz_path, const char* q_path, int big, int size, size_t trailing) {
+  FILE* f = fopen(xyz_path, "wb");
+  put_u32(f, NX, big), put_u32(f, NY, big), put_u32(f, NZ, big);
+  for (int axis = 0; axis < 3; ++axis)
+    for (int p = 0; p < N; ++p) put_real(f, grid_coordinate(axis, p), big, size);
+  fclose(f);
+  if (!q_path) return;
+  f = fopen(q_path, "wb");
+  put_u32(f, NX, big), put_u32(f, NY, big), put_u32(f, NZ, big);
+  for (int k = 0; k < 4; ++k) put_real(f, 0.5 * k, big, size);
+  for (int var = 0; var < 5; ++var)
+    for (int p = 0; p < N; ++p) put_real(f, 100.0 * var + p, big, size);
+  for (size_t k = 0; k < trailing; ++k) fputc(0, f);
+  fclose(f);
+}
+
+static egk_ensemble fit_context(egk_context context, egk_method method) {
+  egk_fit_options options;
+  egk_fit_options_default(&options);
+  options.method = method;
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, &options, &ensemble));
+  return ensemble;
+}
+
+static void test_plot3d_layouts(void** state) {
+  (void)state;
+  for (int big = 0; big <= 1; ++big)
+    for (int size = 4; size <= 8; size += 4) {
+      const char* xyz = temp_path("grid.xyz");
+      const char* q = temp_path("grid.q");
+      write_plot3d(xyz, q, big, size, big ? 20 : 0); /* trailing bytes shorter than an array are ignored */
+      egk_context context = NULL;
+      CHECK_OK(egk_context_create(&context));
+      egk_read_options read;
+      egk_read_options_default(&read);
+      read.format = "plot3d";
+      read.aux_path = q;
+      read.variable = "momentum_y"; /* array 2 */
+      CHECK_OK(egk_read_file(context, xyz, &read));
+      size_t points = 0;
+      int has_values = 0, has_cells = 0;
+      CHECK_OK(egk_context_get_info(context, &points, &has_values, &has_cells));
+      assert_int_equal(points, N);
+      assert_true(has_values && has_cells);
+      egk_fit_options options;
+      egk_fit_options_default(&options);
+      options.method = EGK_METHOD_PCA;
+      options.topology = EGK_TOPOLOGY_CELLS;
+      egk_ensemble ensemble = NULL;
+      CHECK_OK(egk_fit(context, &options, &ensemble));
+      assert_int_equal(test_stats(ensemble).tetrahedra, 5 * (NX - 1) * (NY - 1) * (NZ - 1));
+      for (int p = 0; p < N; ++p) {
+        const egk_kernel k = test_kernel(ensemble, (size_t)p);
+        for (int axis = 0; axis < 3; ++axis) assert_true(k.center[axis] == grid_coordinate(axis, p));
+        assert_true(k.value == 200.0 + p);
+      }
+      egk_ensemble_release(ensemble);
+      egk_context_release(context);
+    }
+}
+
+static void test_plot3d_errors_leave_context_unchanged(void** state) {
+  (void)state;
+  const char* xyz = temp_path("bad.xyz");
+  const char* q = temp_path("bad.q");
+  write_plot3d(xyz, q, 1, 4, 0);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_read_file(context, xyz, NULL)); /* by extension .xyz */
+  size_t points = 0;
+  CHECK_OK(egk_context_get_info(context, &points, NULL, NULL));
+  assert_int_equal(points, N);
+
+  /* truncate the grid file by 5 bytes */
+  FILE* f = fopen(xyz, "r+b");
+  assert_int_equal(ftruncate(fileno(f), 12 + 3 * N * 4 - 5), 0);
+  fclose(f);
+  assert_int_equal(egk_read_file(context, xyz, NULL), EGK_ERROR_FORMAT);
+  assert_non_null(strstr(egk_last_error_message(), "match no PLOT3D"));
+  CHECK_OK(egk_context_get_info(context, &points, NULL, NULL));
+  assert_int_equal(points, N); /* unchanged */
+
+  /* q file of other dimensions */
+  write_plot3d(xyz, NULL, 1, 4, 0);
+  f = fopen(q, "wb");
+  put_u32(f, 2, 1), put_u32(f, 2, 1), put_u32(f, 2, 1);
+  for (int k = 0; k < 4 + 5 * 8; ++k) put_real(f, 1.0, 1, 4);
+  fclose(f);
+  egk_read_options read;
+  egk_read_options_default(&read);
+  read.aux_path = q;
+  assert_int_equal(egk_read_file(context, xyz, &read), EGK_ERROR_FORMAT);
+  read.aux_path = NULL;
+  read.variable = "density";
+  assert_int_equal(egk_read_file(context, xyz, &read), EGK_ERROR_INVALID_ARGUMENT);
+  assert_int_equal(egk_read_file(context, temp_path("missing.xyz"), NULL), EGK_ERROR_IO);
+  assert_int_equal(egk_read_file(context, temp_path("points.unknown"), NULL), EGK_ERROR_NOT_FOUND);
+  read.variable = NULL;
+  read.format = "no-such-reader";
+  assert_int_equal(egk_read_file(context, xyz, &read), EGK_ERROR_NOT_FOUND);
+  read.struct_size = 1;
+  assert_int_equal(egk_read_file(context, xyz, &read), EGK_ERROR_STRUCT_SIZE);
+  egk_context_release(context);
+}
+
+static void write_text(const char* path, const char* text) {
+  FILE* f = fopen(path, "w");
+  fputs(text, f);
+  fclose(f);
+}
+
+static void test_csv_reader(void** state) {
+  (void)state;
+  const char* path = temp_path("points.csv");
+  /* columns in another order, spaces, comments, CRLF */
+  write_text(path,
+             "# a comment\r\n temperature , Z,x ,y\r\n"
+             "1.5,0,0,0\r\n2.5,0,1,0\r\n3.5,0,0,1\r\n4.5,1,0,0\r\n\r\n5.5,1,1,1\r\n");
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_read_file(context, path, NULL));
+  egk_ensemble ensemble = fit_context(context, EGK_METHOD_PCA);
+  size_t count = 0;
+  CHECK_OK(egk_ensemble_count(ensemble, &count));
+  assert_int_equal(count, 5);
+  const egk_kernel second = test_kernel(ensemble, 1), fourth = test_kernel(ensemble, 3);
+  assert_true(second.center[0] == 1 && second.center[1] == 0 && second.center[2] == 0 && second.value == 2.5);
+  assert_true(fourth.center[0] == 0 && fourth.center[1] == 0 && fourth.center[2] == 1 && fourth.value == 4.5);
+  egk_ensemble_release(ensemble);
+
+  write_text(path, "x,y,z\n0,0,0\n1,0,zero\n");
+  assert_int_equal(egk_read_file(context, path, NULL), EGK_ERROR_FORMAT);
+  assert_non_null(strstr(egk_last_error_message(), "line 3"));
+  write_text(path, "x,y,w\n0,0,0\n");
+  assert_int_equal(egk_read_file(context, path, NULL), EGK_ERROR_FORMAT);
+  assert_non_null(strstr(egk_last_error_message(), "'z'"));
+  write_text(path, "x,y,z\n0,0\n");
+  assert_int_equal(egk_read_file(context, path, NULL), EGK_ERROR_FORMAT);
+  egk_context_release(context);
+}
+
+static void test_csv_kernel_export(void** state) {
+  (void)state;
+  /* 300 random points with values */
+  double xyz[900], values[300];
+  unsigned long long seed = 11;
+  for (int i = 0; i < 900; ++i) xyz[i] = test_random(&seed);
+  for (int i = 0; i < 300; ++i) values[i] = sin((double)i);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 300, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values, 300, 0, EGK_ARRAY_BORROW));
+  egk_ensemble ensemble = fit_context(context, EGK_METHOD_LM);
+  const char* path = temp_path("kernels.csv");
+  CHECK_OK(egk_export_file(ensemble, path, NULL));
+
+  FILE* f = fopen(path, "r");
+  assert_non_null(f);
+  char line[4096];
+  assert_non_null(fgets(line, sizeof line, f));
+  assert_string_equal(line, "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n");
+  size_t rows = 0;
+  while (fgets(line, sizeof line, f)) {
+    double field[19];
+    char* cursor = line;
+    for (int c = 0; c < 19; ++c) {
+      field[c] = strtod(cursor, &cursor);
+      if (c < 18) assert_true(*cursor++ == ',');
+    }
+    const egk_kernel k = test_kernel(ensemble, rows);
+    assert_true(field[0] == (double)rows);
+    for (int a = 0; a < 3; ++a) assert_true(field[1 + a] == k.center[a] && field[5 + a] == k.axes[a]);
+    assert_true(field[4] == k.value);
+    for (int r = 0; r < 9; ++r) assert_true(field[8 + r] == k.rotation[r]); /* %.17g round-trips */
+    assert_true(field[17] == k.energy && field[18] == (double)k.flags);
+    ++rows;
+  }
+  fclose(f);
+  assert_int_equal(rows, 300);
+
+  /* a failing export (no such folder) reports IO and leaves nothing behind */
+  assert_int_equal(egk_export_file(ensemble, "/nonexistent-folder/k.csv", NULL), EGK_ERROR_IO);
+  assert_int_equal(egk_export_file(ensemble, temp_path("k.unknown"), NULL), EGK_ERROR_NOT_FOUND);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
+int main(void) {
+  const char* base = getenv("EGK_TEST_TMP");
+  snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", base ? base : ".");
+  char command[600];
+  snprintf(command, sizeof command, "mkdir -p '%s'", temp_dir);
+  if (system(command) != 0) return 1;
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_plot3d_layouts),
+      cmocka_unit_test(test_plot3d_errors_leave_context_unchanged),
+      cmocka_unit_test(test_csv_reader),
+      cmocka_unit_test(test_csv_kernel_export),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
