@@ -12,9 +12,10 @@ using egk::capi::fail;
 using egk::capi::fenced;
 
 // The numbers the C ABI pins must match the core's.
-static_assert(EGK_KERNEL_DUPLICATE == egk::kFlagDuplicate && EGK_KERNEL_PCA_FALLBACK == egk::kFlagPcaFallback &&
-              EGK_KERNEL_BOUNDED == egk::kFlagBounded && EGK_KERNEL_DEGENERATE == egk::kFlagDegenerate &&
-              EGK_KERNEL_BOUNDARY == egk::kFlagBoundary && EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide);
+static_assert(EGK_KERNEL_DUPLICATE == egk::kFlagDuplicate &&
+              EGK_KERNEL_PCA_FALLBACK == egk::kFlagPcaFallback && EGK_KERNEL_BOUNDED == egk::kFlagBounded &&
+              EGK_KERNEL_DEGENERATE == egk::kFlagDegenerate && EGK_KERNEL_BOUNDARY == egk::kFlagBoundary &&
+              EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide);
 
 namespace {
 
@@ -51,25 +52,28 @@ egk_status check_struct(const void* options, std::size_t given, std::size_t expe
   return EGK_OK;
 }
 
-#define EGK_TRY(expression)                   \
-  do {                                        \
-    const egk_status egk_status_ = (expression); \
+#define EGK_TRY(expression)                        \
+  do {                                             \
+    const egk_status egk_status_ = (expression);   \
     if (egk_status_ != EGK_OK) return egk_status_; \
   } while (0)
+
+// Element i of a strided array of doubles (stride in bytes).
+double strided(const double* base, std::size_t i, std::size_t stride) {
+  return *reinterpret_cast<const double*>(reinterpret_cast<const char*>(base) + i * stride);
+}
 
 egk::FitInput gather_input(const egk_context_t& context) {
   egk::FitInput input;
   input.points.resize(context.count);
-  auto at = [&](const double* base, std::size_t i) {
-    return *reinterpret_cast<const double*>(reinterpret_cast<const char*>(base) + i * context.stride);
-  };
+  const std::size_t stride = context.stride;
   for (std::size_t i = 0; i < context.count; ++i)
-    input.points[i] = egk::Vec3(at(context.x, i), at(context.y, i), at(context.z, i));
+    input.points[i] = egk::Vec3(strided(context.x, i, stride), strided(context.y, i, stride),
+                                strided(context.z, i, stride));
   if (context.values) {
     input.values.resize(context.count);
     for (std::size_t i = 0; i < context.count; ++i)
-      input.values[i] = *reinterpret_cast<const double*>(reinterpret_cast<const char*>(context.values) +
-                                                         i * context.value_stride);
+      input.values[i] = strided(context.values, i, context.value_stride);
   }
   input.cells.resize(context.tet_count);
   for (std::size_t t = 0; t < context.tet_count; ++t)
@@ -118,13 +122,10 @@ egk_status egk_context_set_points(egk_context context, const double* x, const do
     std::vector<double> owned;
     if (mode == EGK_ARRAY_COPY) {
       owned.resize(3 * count);
-      auto at = [&](const double* base, std::size_t i) {
-        return *reinterpret_cast<const double*>(reinterpret_cast<const char*>(base) + i * stride);
-      };
       for (std::size_t i = 0; i < count; ++i) {
-        owned[i] = at(x, i);
-        owned[count + i] = at(y, i);
-        owned[2 * count + i] = at(z, i);
+        owned[i] = strided(x, i, stride);
+        owned[count + i] = strided(y, i, stride);
+        owned[2 * count + i] = strided(z, i, stride);
       }
     }
     context->owned_points.swap(owned);
@@ -153,7 +154,8 @@ egk_status egk_context_set_values(egk_context context, const double* values, siz
     EGK_TRY(check_handle(context, "context"));
     if (count != context->count)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "values: count " + std::to_string(count) +
-                                                  " differs from the point count " + std::to_string(context->count));
+                                                  " differs from the point count " +
+                                                  std::to_string(context->count));
     if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
     if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
@@ -162,8 +164,7 @@ egk_status egk_context_set_values(egk_context context, const double* values, siz
       return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
     if (mode == EGK_ARRAY_COPY) {
       std::vector<double> owned(count);
-      for (std::size_t i = 0; i < count; ++i)
-        owned[i] = *reinterpret_cast<const double*>(reinterpret_cast<const char*>(values) + i * stride);
+      for (std::size_t i = 0; i < count; ++i) owned[i] = strided(values, i, stride);
       context->owned_values.swap(owned);
       context->values = context->owned_values.data();
       context->value_stride = sizeof(double);
@@ -203,11 +204,10 @@ egk_status egk_context_set_structured(egk_context context, size_t nx, size_t ny,
     EGK_TRY(check_handle(context, "context"));
     if (nx < 2 || ny < 2 || nz < 2)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "structured dimensions must each be >= 2");
-    if (nx > context->count || ny > context->count || nz > context->count ||
-        nx * ny * nz != context->count)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "structured dimensions " + std::to_string(nx) + "x" +
-                                                  std::to_string(ny) + "x" + std::to_string(nz) +
-                                                  " do not match the point count " + std::to_string(context->count));
+    if (nx > context->count || ny > context->count || nz > context->count || nx * ny * nz != context->count)
+      return fail(EGK_ERROR_INVALID_ARGUMENT,
+                  "structured dimensions " + std::to_string(nx) + "x" + std::to_string(ny) + "x" +
+                      std::to_string(nz) + " do not match the point count " + std::to_string(context->count));
     clear_cells(*context);
     context->nx = nx;
     context->ny = ny;
@@ -304,8 +304,8 @@ egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kern
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_kernel), "kernel"));
     const auto& kernels = ensemble->result.kernels;
     if (index >= kernels.size())
-      return fail(EGK_ERROR_OUT_OF_RANGE, "kernel index " + std::to_string(index) + " >= count " +
-                                              std::to_string(kernels.size()));
+      return fail(EGK_ERROR_OUT_OF_RANGE,
+                  "kernel index " + std::to_string(index) + " >= count " + std::to_string(kernels.size()));
     const egk::Kernel& k = kernels[index];
     const egk::Mat3 quadric = egk::quadric_of(k);
     for (int r = 0; r < 3; ++r) {
@@ -345,6 +345,8 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
     out->seconds_total = s.seconds_total;
     out->energy_mean = s.energy_mean;
     out->energy_median = s.energy_median;
+    out->paper_energy_mean = s.paper_energy_mean;
+    out->initial_energy_mean = s.initial_energy_mean;
     out->fallbacks = s.fallbacks;
     out->degenerate = s.degenerate;
     out->bounded = s.bounded;
@@ -369,8 +371,8 @@ egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_plugin_info), "info"));
     const auto& entries = egk::plugins::registry().entries;
     if (index >= entries.size())
-      return fail(EGK_ERROR_OUT_OF_RANGE, "plugin index " + std::to_string(index) + " >= count " +
-                                              std::to_string(entries.size()));
+      return fail(EGK_ERROR_OUT_OF_RANGE,
+                  "plugin index " + std::to_string(index) + " >= count " + std::to_string(entries.size()));
     const auto& entry = entries[index];
     out->kind = entry.kind;
     out->name = entry.name;
@@ -404,14 +406,17 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     if (!options) options = &defaults;
     EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_read_options), "options"));
     const auto* entry = egk::plugins::find(EGK_PLUGIN_READER, options->format, path);
-    if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::plugins::not_found_message(EGK_PLUGIN_READER, options->format, path));
+    if (!entry)
+      return fail(EGK_ERROR_NOT_FOUND,
+                  egk::plugins::not_found_message(EGK_PLUGIN_READER, options->format, path));
     // Read into a scratch context so that a failing reader leaves the caller's context unchanged.
     auto scratch = std::make_unique<egk_context_t>();
     register_handle(scratch.get());
     const egk_status status = entry->read(scratch.get(), path, options);
     unregister_handle(scratch.get());
     if (status != EGK_OK) {
-      if (egk_last_error_message()[0] == '\0') fail(status, std::string("reader '") + entry->name + "' failed");
+      if (egk_last_error_message()[0] == '\0')
+        fail(status, std::string("reader '") + entry->name + "' failed");
       return status;
     }
     *context = std::move(*scratch);
@@ -428,7 +433,9 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     if (!options) options = &defaults;
     EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_export_options), "options"));
     const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
-    if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::plugins::not_found_message(EGK_PLUGIN_EXPORTER, options->format, path));
+    if (!entry)
+      return fail(EGK_ERROR_NOT_FOUND,
+                  egk::plugins::not_found_message(EGK_PLUGIN_EXPORTER, options->format, path));
     const egk_status status = entry->write(ensemble, path, options);
     if (status != EGK_OK && egk_last_error_message()[0] == '\0')
       fail(status, std::string("exporter '") + entry->name + "' failed");

@@ -33,20 +33,32 @@ egk_status fail(egk_status status, const std::string& message) {
   return status;
 }
 
-void clear_error() { last_error.clear(); }
+void clear_error() {
+  last_error.clear();
+}
 
 egk_status status_of(ErrorCode code) {
   switch (code) {
-    case ErrorCode::InvalidArgument: return EGK_ERROR_INVALID_ARGUMENT;
-    case ErrorCode::TooFewPoints: return EGK_ERROR_TOO_FEW_POINTS;
-    case ErrorCode::Degenerate: return EGK_ERROR_DEGENERATE;
-    case ErrorCode::NonFinite: return EGK_ERROR_NONFINITE;
-    case ErrorCode::Cancelled: return EGK_ERROR_CANCELLED;
-    case ErrorCode::OutOfRange: return EGK_ERROR_OUT_OF_RANGE;
-    case ErrorCode::Io: return EGK_ERROR_IO;
-    case ErrorCode::Format: return EGK_ERROR_FORMAT;
-    case ErrorCode::Plugin: return EGK_ERROR_PLUGIN;
-    case ErrorCode::NotFound: return EGK_ERROR_NOT_FOUND;
+    case ErrorCode::InvalidArgument:
+      return EGK_ERROR_INVALID_ARGUMENT;
+    case ErrorCode::TooFewPoints:
+      return EGK_ERROR_TOO_FEW_POINTS;
+    case ErrorCode::Degenerate:
+      return EGK_ERROR_DEGENERATE;
+    case ErrorCode::NonFinite:
+      return EGK_ERROR_NONFINITE;
+    case ErrorCode::Cancelled:
+      return EGK_ERROR_CANCELLED;
+    case ErrorCode::OutOfRange:
+      return EGK_ERROR_OUT_OF_RANGE;
+    case ErrorCode::Io:
+      return EGK_ERROR_IO;
+    case ErrorCode::Format:
+      return EGK_ERROR_FORMAT;
+    case ErrorCode::Plugin:
+      return EGK_ERROR_PLUGIN;
+    case ErrorCode::NotFound:
+      return EGK_ERROR_NOT_FOUND;
   }
   return EGK_ERROR_INTERNAL;
 }
@@ -57,26 +69,43 @@ extern "C" {
 
 const char* egk_status_string(egk_status status) {
   switch (status) {
-    case EGK_OK: return "ok";
-    case EGK_ERROR_INVALID_ARGUMENT: return "invalid argument";
-    case EGK_ERROR_NULL_POINTER: return "NULL handle or pointer";
-    case EGK_ERROR_STRUCT_SIZE: return "unknown struct_size";
-    case EGK_ERROR_TOO_FEW_POINTS: return "too few points";
-    case EGK_ERROR_DEGENERATE: return "degenerate input";
-    case EGK_ERROR_NONFINITE: return "NaN or infinite number";
-    case EGK_ERROR_CANCELLED: return "cancelled";
-    case EGK_ERROR_OUT_OF_MEMORY: return "out of memory";
-    case EGK_ERROR_IO: return "input/output error";
-    case EGK_ERROR_FORMAT: return "malformed file";
-    case EGK_ERROR_PLUGIN: return "plugin error";
-    case EGK_ERROR_NOT_FOUND: return "not found";
-    case EGK_ERROR_OUT_OF_RANGE: return "index out of range";
-    case EGK_ERROR_INTERNAL: return "internal error";
+    case EGK_OK:
+      return "ok";
+    case EGK_ERROR_INVALID_ARGUMENT:
+      return "invalid argument";
+    case EGK_ERROR_NULL_POINTER:
+      return "NULL handle or pointer";
+    case EGK_ERROR_STRUCT_SIZE:
+      return "unknown struct_size";
+    case EGK_ERROR_TOO_FEW_POINTS:
+      return "too few points";
+    case EGK_ERROR_DEGENERATE:
+      return "degenerate input";
+    case EGK_ERROR_NONFINITE:
+      return "NaN or infinite number";
+    case EGK_ERROR_CANCELLED:
+      return "cancelled";
+    case EGK_ERROR_OUT_OF_MEMORY:
+      return "out of memory";
+    case EGK_ERROR_IO:
+      return "input/output error";
+    case EGK_ERROR_FORMAT:
+      return "malformed file";
+    case EGK_ERROR_PLUGIN:
+      return "plugin error";
+    case EGK_ERROR_NOT_FOUND:
+      return "not found";
+    case EGK_ERROR_OUT_OF_RANGE:
+      return "index out of range";
+    case EGK_ERROR_INTERNAL:
+      return "internal error";
   }
   return "unknown status";
 }
 
-const char* egk_last_error_message(void) { return egk::capi::last_error.c_str(); }
+const char* egk_last_error_message(void) {
+  return egk::capi::last_error.c_str();
+}
 
 egk_status egk_set_error_callback(egk_error_callback callback, void* user_data) {
   std::lock_guard<std::mutex> lock(egk::capi::callback_mutex);
@@ -94,7 +123,9 @@ egk_status egk_plugin_error(egk_status status, const char* format, ...) {
   return egk::capi::fail(status, buffer);
 }
 
-unsigned egk_version(void) { return EGK_VERSION_NUMBER; }
+unsigned egk_version(void) {
+  return EGK_VERSION_NUMBER;
+}
 
 const char* egk_version_string(void) {
 #define EGK_STR2(x) #x

@@ -26,8 +26,8 @@ egk_status write_rows(egk_ensemble ensemble, std::FILE* file) {
   for (size_t i = 0; i < count; ++i) {
     status = egk_ensemble_get_kernel(ensemble, i, &k);
     if (status != EGK_OK) return status;
-    std::fprintf(file, "%zu,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", i, k.center[0], k.center[1], k.center[2],
-                 k.value, k.axes[0], k.axes[1], k.axes[2]);
+    std::fprintf(file, "%zu,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", i, k.center[0], k.center[1],
+                 k.center[2], k.value, k.axes[0], k.axes[1], k.axes[2]);
     for (double r : k.rotation) std::fprintf(file, ",%.17g", r);
     std::fprintf(file, ",%.17g,%" PRIu32 "\n", k.energy, k.flags);
   }
@@ -38,7 +38,8 @@ egk_status write_csv(egk_ensemble ensemble, const char* path, const egk_export_o
   (void)options;
   std::string temporary = std::string(path) + ".tmp.XXXXXX";
   const int descriptor = mkstemp(temporary.data());
-  if (descriptor < 0) return egk_plugin_error(EGK_ERROR_IO, "cannot create a file beside %s: %s", path, std::strerror(errno));
+  if (descriptor < 0)
+    return egk_plugin_error(EGK_ERROR_IO, "cannot create a file beside %s: %s", path, std::strerror(errno));
   const mode_t mask = umask(0);  // mkstemp makes 0600 files: give the usual 0666 & ~umask
   umask(mask);
   fchmod(descriptor, 0666 & ~mask);
@@ -51,10 +52,12 @@ egk_status write_csv(egk_ensemble ensemble, const char* path, const egk_export_o
   egk_status status = write_rows(ensemble, file);
   const bool write_failed = std::ferror(file) != 0;
   if (std::fclose(file) != 0 || write_failed) {
-    if (status == EGK_OK) status = egk_plugin_error(EGK_ERROR_IO, "writing %s failed: %s", path, std::strerror(errno));
+    if (status == EGK_OK)
+      status = egk_plugin_error(EGK_ERROR_IO, "writing %s failed: %s", path, std::strerror(errno));
   }
   if (status == EGK_OK && std::rename(temporary.c_str(), path) != 0)
-    status = egk_plugin_error(EGK_ERROR_IO, "cannot rename %s to %s: %s", temporary.c_str(), path, std::strerror(errno));
+    status = egk_plugin_error(EGK_ERROR_IO, "cannot rename %s to %s: %s", temporary.c_str(), path,
+                              std::strerror(errno));
   if (status != EGK_OK) unlink(temporary.c_str());
   return status;
 }
@@ -65,4 +68,6 @@ const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "csv_kernels", 0, nullp
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) { return &kPlugin; }
+extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
+  return &kPlugin;
+}

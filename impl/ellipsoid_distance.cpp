@@ -38,7 +38,7 @@ double largest_root(int n, const double* e, const double* y) {
     const double psi = 1.0 / std::sqrt(sum);
     const double dpsi = slope * psi * psi * psi;  // psi' = S^(-3/2) sum k^2/(u+d)^3 > 0
     double next = u - (psi - 1.0) / dpsi;
-    if (std::abs(next - u) <= 1e-15 * u) return next;         // converged (Newton steps shrink quadratically)
+    if (std::abs(next - u) <= 1e-15 * u) return next;       // converged (Newton steps shrink quadratically)
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // Newton left the bracket: bisect
     if (hi - lo <= 1e-15 * hi) return next;
     u = next;

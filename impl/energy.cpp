@@ -8,8 +8,8 @@ namespace egk {
 namespace {
 
 template <bool kWithDerivatives>
-EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
-                     Mat6* jtj, Vec6* jtr) {
+EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, Mat6* jtj,
+                     Vec6* jtr) {
   const GuideSet& guides = *objective.guides;
   const Vec3 axes = log_axes.array().exp();
   const Vec3 inverse_axes2 = axes.cwiseInverse().cwiseAbs2();
@@ -52,8 +52,8 @@ EnergyValue energy(const Objective& objective, const Vec3& log_axes, const Mat3&
   return evaluate<false>(objective, log_axes, rotation, nullptr, nullptr);
 }
 
-EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes,
-                                    const Mat3& rotation, Mat6& jtj, Vec6& jtr) {
+EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                                    Mat6& jtj, Vec6& jtr) {
   return evaluate<true>(objective, log_axes, rotation, &jtj, &jtr);
 }
 

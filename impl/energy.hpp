@@ -33,7 +33,7 @@ EnergyValue energy(const Objective& objective, const Vec3& log_axes, const Mat3&
 // perturbed as R exp([omega]x) around omega = 0. The distance derivative follows from the implicit
 // surface F(y) = y^T D y - 1, D = diag(exp(-2 s)), at the closest point y*: dd/dtheta = F_theta/|grad F|,
 // i.e. dd/ds_j = -(y*_j^2 / e_j^2)/|D y*| and dd/domega = (D y* x y*)/|D y*|.
-EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes,
-                                    const Mat3& rotation, Mat6& jtj, Vec6& jtr);
+EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                                    Mat6& jtj, Vec6& jtr);
 
 }  // namespace egk

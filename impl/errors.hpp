@@ -20,8 +20,7 @@ enum class ErrorCode {
 
 struct Error : std::runtime_error {
   ErrorCode code;
-  Error(ErrorCode error_code, const std::string& message)
-      : std::runtime_error(message), code(error_code) {}
+  Error(ErrorCode error_code, const std::string& message) : std::runtime_error(message), code(error_code) {}
 };
 
 }  // namespace egk

@@ -19,8 +19,7 @@ bool tet_circumcenter(const Vec3& a, const Vec3& b, const Vec3& c, Vec3& center)
   const double det = a.dot(bc);
   const double scale = a.norm() * b.norm() * c.norm();
   if (!(std::abs(det) > 1e-12 * scale)) return false;
-  center = (a.squaredNorm() * bc + b.squaredNorm() * c.cross(a) + c.squaredNorm() * a.cross(b)) /
-           (2.0 * det);
+  center = (a.squaredNorm() * bc + b.squaredNorm() * c.cross(a) + c.squaredNorm() * a.cross(b)) / (2.0 * det);
   return true;
 }
 

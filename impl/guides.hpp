@@ -17,9 +17,9 @@ Incidence build_incidence(std::size_t point_count, const std::vector<Tet>& tets)
 struct GuideSet {
   std::vector<Vec3> offsets;
   std::vector<double> weights;
-  double weight_sum = 0.0;      // total solid angle: 4*pi when the tetrahedra surround the point
-  double max_radius = 0.0;       // largest |offset|
-  int far_replaced = 0;          // circumcenters replaced by the opposite face's circumcenter
+  double weight_sum = 0.0;  // total solid angle: 4*pi when the tetrahedra surround the point
+  double max_radius = 0.0;  // largest |offset|
+  int far_replaced = 0;     // circumcenters replaced by the opposite face's circumcenter
 };
 
 // Gathers the guide points of `point`: the circumcenter of each incident tetrahedron, weighted by the

@@ -17,15 +17,15 @@ Vec3 clamp_log_axes(const Objective& objective, const Vec3& s) {
 
 }  // namespace
 
-Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
-                    double tolerance, int max_iterations) {
+Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
+                    int max_iterations) {
   Minimum current{clamp_log_axes(objective, log_axes), rotation, {}, 0};
   Mat6 jtj;
   Vec6 jtr;
   current.value = energy_normal_equations(objective, current.log_axes, current.rotation, jtj, jtr);
   double damping = 1e-3;
-  const double scale = objective.guides->weight_sum * objective.guides->max_radius *
-                       objective.guides->max_radius;
+  const double scale =
+      objective.guides->weight_sum * objective.guides->max_radius * objective.guides->max_radius;
   while (current.iterations < max_iterations && current.value.total > 1e-28 * scale) {
     ++current.iterations;
     Mat6 system = jtj;
@@ -96,7 +96,9 @@ Minimum minimize_praxis(const Objective& objective, const Vec3& log_axes, const 
   const nlopt_result status = nlopt_optimize(optimizer, x, &best);
   nlopt_destroy(optimizer);
   Minimum result{clamp_log_axes(objective, Vec3(x[0], x[1], x[2])),
-                 rotation * rotation_exp(Vec3(x[3], x[4], x[5])), {}, data.evaluations};
+                 rotation * rotation_exp(Vec3(x[3], x[4], x[5])),
+                 {},
+                 data.evaluations};
   start.iterations = data.evaluations;
   if (status < 0 || !std::isfinite(best)) return start;
   result.value = energy(objective, result.log_axes, result.rotation);

@@ -14,8 +14,8 @@ struct Minimum {
 // Levenberg-Marquardt on the residuals of energy_normal_equations, with the log-axes projected onto
 // [log_lower, log_upper] after each step and the rotation updated multiplicatively (always orthonormal).
 // Never returns a worse energy than the start.
-Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
-                    double tolerance, int max_iterations);
+Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
+                    int max_iterations);
 
 // NLopt LN_PRAXIS (Brent's modification of Powell's method) on (s, omega) with R = R0 exp([omega]x);
 // s is clamped to the bounds inside the objective. seed fixes NLopt's (thread-local) random numbers so

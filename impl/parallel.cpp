@@ -14,8 +14,7 @@
 namespace egk {
 
 void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
-                  const std::function<void(std::size_t, std::size_t)>& body,
-                  const ProgressPoll& progress) {
+                  const std::function<void(std::size_t, std::size_t)>& body, const ProgressPoll& progress) {
   if (progress && !progress(0.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   if (chunk == 0) chunk = 1;
   std::atomic<std::size_t> next{0}, done{0};

@@ -13,7 +13,6 @@ using ProgressPoll = std::function<bool(double fraction)>;
 // depend only on the index do not depend on the thread count. Throws Error(Cancelled) if progress
 // returned false, and rethrows the first exception a worker threw.
 void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
-                  const std::function<void(std::size_t, std::size_t)>& body,
-                  const ProgressPoll& progress);
+                  const std::function<void(std::size_t, std::size_t)>& body, const ProgressPoll& progress);
 
 }  // namespace egk

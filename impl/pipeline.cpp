@@ -24,14 +24,13 @@ double seconds_since(Clock::time_point start) {
 
 void validate(const FitInput& input, const FitSettings& settings) {
   const std::size_t n = input.points.size();
-  if (n < 4)
-    throw Error(ErrorCode::TooFewPoints, "need at least 4 points, got " + std::to_string(n));
+  if (n < 4) throw Error(ErrorCode::TooFewPoints, "need at least 4 points, got " + std::to_string(n));
   for (std::size_t i = 0; i < n; ++i)
     if (!input.points[i].allFinite())
       throw Error(ErrorCode::NonFinite, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
   if (!input.values.empty() && input.values.size() != n)
-    throw Error(ErrorCode::InvalidArgument, "values: expected " + std::to_string(n) + ", got " +
-                                                std::to_string(input.values.size()));
+    throw Error(ErrorCode::InvalidArgument,
+                "values: expected " + std::to_string(n) + ", got " + std::to_string(input.values.size()));
   for (std::size_t i = 0; i < input.values.size(); ++i)
     if (!std::isfinite(input.values[i]))
       throw Error(ErrorCode::NonFinite, "value " + std::to_string(i) + " is NaN or infinite");
@@ -52,8 +51,7 @@ void validate(const FitInput& input, const FitSettings& settings) {
     throw Error(ErrorCode::InvalidArgument, "penalty must be a finite number >= 0");
   if (!(settings.tolerance >= 0.0) || !std::isfinite(settings.tolerance))
     throw Error(ErrorCode::InvalidArgument, "tolerance must be a finite number >= 0");
-  if (settings.max_iterations < 1)
-    throw Error(ErrorCode::InvalidArgument, "max_iterations must be >= 1");
+  if (settings.max_iterations < 1) throw Error(ErrorCode::InvalidArgument, "max_iterations must be >= 1");
   if (settings.restarts < 0 || settings.restarts > 6)
     throw Error(ErrorCode::InvalidArgument, "restarts must be in [0, 6]");
 }
@@ -61,7 +59,8 @@ void validate(const FitInput& input, const FitSettings& settings) {
 // W rbar^2 = sum_i w_i |u_i|^2: the scale of the energy.
 double mean_square_radius(const GuideSet& guides) {
   double sum = 0.0;
-  for (std::size_t i = 0; i < guides.offsets.size(); ++i) sum += guides.weights[i] * guides.offsets[i].squaredNorm();
+  for (std::size_t i = 0; i < guides.offsets.size(); ++i)
+    sum += guides.weights[i] * guides.offsets[i].squaredNorm();
   return sum;
 }
 
@@ -136,7 +135,8 @@ Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, c
     Minimum other = minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
                                 settings.tolerance, std::min(kRestartBudget, settings.max_iterations));
     if (!(other.value.total < best.value.total)) continue;
-    other = minimize_lm(objective, other.log_axes, other.rotation, settings.tolerance, settings.max_iterations);
+    other =
+        minimize_lm(objective, other.log_axes, other.rotation, settings.tolerance, settings.max_iterations);
     other.iterations += best.iterations;
     best = other;
   }
@@ -156,7 +156,8 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
   Ellipsoid guess;
   if (!pca_guess(guides, guess)) {
     // Flat or missing guides: an isotropic kernel of the RMS guide distance (or the typical spacing).
-    const double rms = guides.weight_sum > 0.0 ? std::sqrt(mean_square_radius(guides) / guides.weight_sum) : 0.0;
+    const double rms =
+        guides.weight_sum > 0.0 ? std::sqrt(mean_square_radius(guides) / guides.weight_sum) : 0.0;
     kernel.axes = Vec3::Constant(rms > 0.0 ? rms : fallback_radius);
     kernel.flags |= kFlagDegenerate;
     return kernel;
@@ -216,7 +217,8 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
   stats.threads = settings.threads;
 
   // 1. Tetrahedra.
-  if (!report(Phase::Triangulate, 0.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  if (!report(Phase::Triangulate, 0.0))
+    throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   const UniquePoints unique = find_unique_points(input.points);
   stats.unique_points = unique.unique_count;
   if (unique.unique_count < 4)
@@ -226,7 +228,8 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
   if (!mesh_has_volume(input.points, result.tets))
     throw Error(ErrorCode::Degenerate, "every tetrahedron is flat: the mesh spans no volume");
   stats.tetrahedra = result.tets.size();
-  if (!report(Phase::Triangulate, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  if (!report(Phase::Triangulate, 1.0))
+    throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   stats.seconds_triangulate = seconds_since(start);
 
   // 2. Incidence (the guide points themselves are gathered per point inside the fit loop).
@@ -274,6 +277,8 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
   for (Index i : work) {
     const Kernel& k = result.kernels[i];
     energies.push_back(k.energy);
+    stats.paper_energy_mean += k.paper_energy / double(work.size());
+    stats.initial_energy_mean += k.initial_energy / double(work.size());
     stats.fallbacks += (k.flags & kFlagPcaFallback) ? 1 : 0;
     stats.degenerate += (k.flags & kFlagDegenerate) ? 1 : 0;
     stats.bounded += (k.flags & kFlagBounded) ? 1 : 0;

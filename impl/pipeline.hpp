@@ -15,8 +15,8 @@ enum class Phase { Triangulate, Guides, Fit };
 
 struct FitInput {
   std::vector<Vec3> points;
-  std::vector<double> values;  // empty or one per point
-  std::vector<Tet> cells;      // caller's tetrahedra (may be empty)
+  std::vector<double> values;          // empty or one per point
+  std::vector<Tet> cells;              // caller's tetrahedra (may be empty)
   std::size_t nx = 0, ny = 0, nz = 0;  // structured grid dimensions (0 = none)
   bool has_cells() const { return !cells.empty() || nx > 0; }
 };
@@ -45,6 +45,7 @@ struct FitStats {
   unsigned threads = 1;
   double seconds_triangulate = 0, seconds_guides = 0, seconds_fit = 0, seconds_total = 0;
   double energy_mean = 0, energy_median = 0;
+  double paper_energy_mean = 0, initial_energy_mean = 0;  // eq. 6 at the result; objective at the PCA guess
   std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0;
 };
 

@@ -35,8 +35,7 @@ UniquePoints find_unique_points(const std::vector<Vec3>& points) {
   return unique;
 }
 
-int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique,
-                        std::vector<Tet>& tets) {
+int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets) {
   using K = CGAL::Exact_predicates_inexact_constructions_kernel;
   using Vb = CGAL::Triangulation_vertex_base_with_info_3<Index, K>;
   using Tds = CGAL::Triangulation_data_structure_3<Vb>;
@@ -52,10 +51,9 @@ int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& uni
   tets.clear();
   if (triangulation.dimension() < 3) return triangulation.dimension();
   tets.reserve(triangulation.number_of_finite_cells());
-  for (auto cell = triangulation.finite_cells_begin(); cell != triangulation.finite_cells_end();
-       ++cell)
-    tets.push_back({cell->vertex(0)->info(), cell->vertex(1)->info(), cell->vertex(2)->info(),
-                    cell->vertex(3)->info()});
+  for (auto cell = triangulation.finite_cells_begin(); cell != triangulation.finite_cells_end(); ++cell)
+    tets.push_back(
+        {cell->vertex(0)->info(), cell->vertex(1)->info(), cell->vertex(2)->info(), cell->vertex(3)->info()});
   return 3;
 }
 
@@ -74,8 +72,7 @@ std::vector<Tet> structured_tetrahedra(std::size_t nx, std::size_t ny, std::size
         for (int c = 0; c < 8; ++c)
           corner[c] = Index((i + (c & 1)) + nx * ((j + ((c >> 1) & 1)) + ny * (k + ((c >> 2) & 1))));
         const auto& split = ((i + j + k) % 2 == 0) ? even : odd;
-        for (const auto& t : split)
-          tets.push_back({corner[t[0]], corner[t[1]], corner[t[2]], corner[t[3]]});
+        for (const auto& t : split) tets.push_back({corner[t[0]], corner[t[1]], corner[t[2]], corner[t[3]]});
       }
   return tets;
 }

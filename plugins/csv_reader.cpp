@@ -28,7 +28,8 @@ std::vector<std::string> split(const std::string& line) {
   std::size_t begin = 0;
   for (;;) {
     const std::size_t comma = line.find(',', begin);
-    fields.push_back(trim(line.substr(begin, comma == std::string::npos ? std::string::npos : comma - begin)));
+    fields.push_back(
+        trim(line.substr(begin, comma == std::string::npos ? std::string::npos : comma - begin)));
     if (comma == std::string::npos) break;
     begin = comma + 1;
   }
@@ -71,15 +72,16 @@ egk_status read_csv(egk_context context, const char* path, const egk_read_option
       for (int axis = 0; axis < 3; ++axis) {
         column[axis] = find_column(header, std::string(1, char('x' + axis)));
         if (column[axis] < 0)
-          return egk_plugin_error(EGK_ERROR_FORMAT, "%s: line %zu: the header has no column '%c' (got '%s')", path,
-                                  line_number, char('x' + axis), stripped.c_str());
+          return egk_plugin_error(EGK_ERROR_FORMAT, "%s: line %zu: the header has no column '%c' (got '%s')",
+                                  path, line_number, char('x' + axis), stripped.c_str());
       }
       const char* variable = options ? options->variable : nullptr;
       if (variable) {
         value_column = find_column(header, lower(variable));
         char* tail = nullptr;
         const long index = std::strtol(variable, &tail, 10);
-        if (value_column < 0 && tail != variable && *tail == '\0' && index >= 0 && index < long(header.size()))
+        if (value_column < 0 && tail != variable && *tail == '\0' && index >= 0 &&
+            index < long(header.size()))
           value_column = int(index);
         if (value_column < 0)
           return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "%s: no column '%s'", path, variable);
@@ -91,8 +93,8 @@ egk_status read_csv(egk_context context, const char* path, const egk_read_option
       continue;
     }
     if (fields.size() != header.size())
-      return egk_plugin_error(EGK_ERROR_FORMAT, "%s: line %zu has %zu fields, the header has %zu", path, line_number,
-                              fields.size(), header.size());
+      return egk_plugin_error(EGK_ERROR_FORMAT, "%s: line %zu has %zu fields, the header has %zu", path,
+                              line_number, fields.size(), header.size());
     double row[4];
     const int wanted[4] = {column[0], column[1], column[2], value_column};
     for (int k = 0; k < 4; ++k) {
@@ -118,9 +120,12 @@ egk_status read_csv(egk_context context, const char* path, const egk_read_option
   return status;
 }
 
-const egk_reader_desc kReaders[] = {{"csv", "csv;txt", "CSV points x,y,z[,value] with a header line", read_csv}};
+const egk_reader_desc kReaders[] = {
+    {"csv", "csv;txt", "CSV points x,y,z[,value] with a header line", read_csv}};
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "csv_reader", 1, kReaders, 0, nullptr};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) { return &kPlugin; }
+extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
+  return &kPlugin;
+}

@@ -17,7 +17,8 @@ inline egk_status read_file_bytes(const char* path, std::vector<unsigned char>& 
   bytes.clear();
   unsigned char buffer[1 << 16];
   std::size_t got;
-  while ((got = std::fread(buffer, 1, sizeof buffer, file)) > 0) bytes.insert(bytes.end(), buffer, buffer + got);
+  while ((got = std::fread(buffer, 1, sizeof buffer, file)) > 0)
+    bytes.insert(bytes.end(), buffer, buffer + got);
   const bool failed = std::ferror(file) != 0;
   std::fclose(file);
   if (failed) return egk_plugin_error(EGK_ERROR_IO, "cannot read %s", path);

@@ -47,27 +47,28 @@ double load_real(const unsigned char* p, const Layout& layout) {
 bool detect(const std::vector<unsigned char>& bytes, std::size_t arrays, std::size_t extra_reals,
             bool allow_iblank, Layout& found) {
   for (bool exact : {true, false})
-  for (bool big : {true, false})
-    for (std::size_t header : {std::size_t(3), std::size_t(4)})
-      for (std::size_t real : {std::size_t(4), std::size_t(8)})
-        for (bool iblank : {false, true}) {
-          if (iblank && !allow_iblank) continue;
-          if (bytes.size() < 4 * header) continue;
-          const unsigned char* p = bytes.data();
-          if (header == 4 && load_u32(p, big) != 1) continue;
-          const unsigned char* dims = p + 4 * (header - 3);
-          const std::uint64_t nx = load_u32(dims, big), ny = load_u32(dims + 4, big),
-                              nz = load_u32(dims + 8, big);
-          if (nx == 0 || ny == 0 || nz == 0 || nx > (1u << 30) || ny > (1u << 30) || nz > (1u << 30)) continue;
-          const unsigned __int128 n = (unsigned __int128)nx * ny * nz;
-          const unsigned __int128 expected =
-              4 * header + real * (arrays * n + extra_reals) + (iblank ? 4 * n : 0);
-          const bool fits = exact ? expected == bytes.size()
-                                  : expected < bytes.size() && bytes.size() - expected < real * n;
-          if (!fits) continue;
-          found = Layout{big, header, real, std::size_t(nx), std::size_t(ny), std::size_t(nz), iblank};
-          return true;
-        }
+    for (bool big : {true, false})
+      for (std::size_t header : {std::size_t(3), std::size_t(4)})
+        for (std::size_t real : {std::size_t(4), std::size_t(8)})
+          for (bool iblank : {false, true}) {
+            if (iblank && !allow_iblank) continue;
+            if (bytes.size() < 4 * header) continue;
+            const unsigned char* p = bytes.data();
+            if (header == 4 && load_u32(p, big) != 1) continue;
+            const unsigned char* dims = p + 4 * (header - 3);
+            const std::uint64_t nx = load_u32(dims, big), ny = load_u32(dims + 4, big),
+                                nz = load_u32(dims + 8, big);
+            if (nx == 0 || ny == 0 || nz == 0 || nx > (1u << 30) || ny > (1u << 30) || nz > (1u << 30))
+              continue;
+            const unsigned __int128 n = (unsigned __int128)nx * ny * nz;
+            const unsigned __int128 expected =
+                4 * header + real * (arrays * n + extra_reals) + (iblank ? 4 * n : 0);
+            const bool fits = exact ? expected == bytes.size()
+                                    : expected < bytes.size() && bytes.size() - expected < real * n;
+            if (!fits) continue;
+            found = Layout{big, header, real, std::size_t(nx), std::size_t(ny), std::size_t(nz), iblank};
+            return true;
+          }
   return false;
 }
 
@@ -75,8 +76,9 @@ std::string dims_as_read(const std::vector<unsigned char>& bytes) {
   if (bytes.size() < 12) return "file shorter than a header";
   char text[160];
   std::snprintf(text, sizeof text, "dims read as %u x %u x %u (big endian) or %u x %u x %u (little endian)",
-                load_u32(bytes.data(), true), load_u32(bytes.data() + 4, true), load_u32(bytes.data() + 8, true),
-                load_u32(bytes.data(), false), load_u32(bytes.data() + 4, false), load_u32(bytes.data() + 8, false));
+                load_u32(bytes.data(), true), load_u32(bytes.data() + 4, true),
+                load_u32(bytes.data() + 8, true), load_u32(bytes.data(), false),
+                load_u32(bytes.data() + 4, false), load_u32(bytes.data() + 8, false));
   return text;
 }
 
@@ -97,8 +99,8 @@ egk_status read_plot3d(egk_context context, const char* path, const egk_read_opt
   Layout grid;
   if (!detect(xyz, 3, 0, true, grid))
     return egk_plugin_error(EGK_ERROR_FORMAT,
-                            "%s: %zu bytes match no PLOT3D whole single-grid 3D layout (%s)", path, xyz.size(),
-                            dims_as_read(xyz).c_str());
+                            "%s: %zu bytes match no PLOT3D whole single-grid 3D layout (%s)", path,
+                            xyz.size(), dims_as_read(xyz).c_str());
   const std::size_t n = grid.nx * grid.ny * grid.nz;
   const unsigned char* data = xyz.data() + 4 * grid.header_ints;
   std::vector<double> coordinates(3 * n);
@@ -110,27 +112,30 @@ egk_status read_plot3d(egk_context context, const char* path, const egk_read_opt
     if (variable < 0)
       return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
                               "unknown PLOT3D q variable '%s' (density, momentum_x, momentum_y, momentum_z, "
-                              "energy, or 0-4)", options->variable);
+                              "energy, or 0-4)",
+                              options->variable);
     std::vector<unsigned char> q;
     status = egk_plugins::read_file_bytes(options->aux_path, q);
     if (status != EGK_OK) return status;
     Layout solution;
     if (!detect(q, 5, 4, false, solution))
-      return egk_plugin_error(EGK_ERROR_FORMAT, "%s: %zu bytes match no PLOT3D whole single-grid 3D q layout (%s)",
+      return egk_plugin_error(EGK_ERROR_FORMAT,
+                              "%s: %zu bytes match no PLOT3D whole single-grid 3D q layout (%s)",
                               options->aux_path, q.size(), dims_as_read(q).c_str());
     if (solution.nx != grid.nx || solution.ny != grid.ny || solution.nz != grid.nz)
       return egk_plugin_error(EGK_ERROR_FORMAT, "%s is %zu x %zu x %zu but the grid %s is %zu x %zu x %zu",
-                              options->aux_path, solution.nx, solution.ny, solution.nz, path, grid.nx, grid.ny,
-                              grid.nz);
-    const unsigned char* field = q.data() + 4 * solution.header_ints + solution.real_size * (4 + variable * n);
+                              options->aux_path, solution.nx, solution.ny, solution.nz, path, grid.nx,
+                              grid.ny, grid.nz);
+    const unsigned char* field =
+        q.data() + 4 * solution.header_ints + solution.real_size * (4 + variable * n);
     values.resize(n);
     for (std::size_t k = 0; k < n; ++k) values[k] = load_real(field + k * solution.real_size, solution);
   } else if (options && options->variable) {
     return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "a q variable was named but no q file was given");
   }
 
-  status = egk_context_set_points(context, coordinates.data(), coordinates.data() + n, coordinates.data() + 2 * n,
-                                  n, sizeof(double), EGK_ARRAY_COPY);
+  status = egk_context_set_points(context, coordinates.data(), coordinates.data() + n,
+                                  coordinates.data() + 2 * n, n, sizeof(double), EGK_ARRAY_COPY);
   if (status == EGK_OK && !values.empty())
     status = egk_context_set_values(context, values.data(), n, sizeof(double), EGK_ARRAY_COPY);
   if (status == EGK_OK && grid.nx >= 2 && grid.ny >= 2 && grid.nz >= 2)
@@ -139,11 +144,13 @@ egk_status read_plot3d(egk_context context, const char* path, const egk_read_opt
 }
 
 const egk_reader_desc kReaders[] = {
-    {"plot3d", "bin;xyz;x;q;p3d", "PLOT3D whole single-grid 3D binary (xyz + optional q), endianness detected",
-     read_plot3d}};
+    {"plot3d", "bin;xyz;x;q;p3d",
+     "PLOT3D whole single-grid 3D binary (xyz + optional q), endianness detected", read_plot3d}};
 
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "plot3d", 1, kReaders, 0, nullptr};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) { return &kPlugin; }
+extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
+  return &kPlugin;
+}

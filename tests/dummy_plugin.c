@@ -17,4 +17,6 @@ static const egk_plugin_desc plugin = {EGK_PLUGIN_ABI_VERSION, "dummy_good", 1, 
 static const egk_plugin_desc plugin = {EGK_PLUGIN_ABI_VERSION + 98, "dummy_bad", 1, readers, 0, 0};
 #endif
 
-EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) { return &plugin; }
+EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
+  return &plugin;
+}

@@ -43,20 +43,21 @@ static size_t count_lines(const char* path, char* first_line, size_t size) {
 static const char* const kHeader = "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n";
 
 static void check_json_keys(const char* json) {
-  static const char* const keys[] = {"\"points\"", "\"unique_points\"", "\"tetrahedra\"", "\"topology\"", "\"method\"",
-                                     "\"threads\"", "\"seconds\"", "\"triangulate\"", "\"guides\"", "\"fit\"",
-                                     "\"total\"", "\"energy\"", "\"mean\"", "\"median\"", "\"fallbacks\"",
-                                     "\"bounded\""};
+  static const char* const keys[] = {"\"points\"", "\"unique_points\"", "\"tetrahedra\"", "\"topology\"",
+                                     "\"method\"", "\"threads\"",       "\"seconds\"",    "\"triangulate\"",
+                                     "\"guides\"", "\"fit\"",           "\"total\"",      "\"energy\"",
+                                     "\"mean\"",   "\"median\"",        "\"fallbacks\"",  "\"bounded\""};
   for (size_t k = 0; k < sizeof keys / sizeof *keys; ++k)
     if (!strstr(json, keys[k])) fail_msg("JSON lacks %s: %s", keys[k], json);
   assert_true(json[0] == '{' && strchr(json, '}') != NULL);
 }
 
-static void fit_dataset(const char* xyz, const char* q, const char* topology, const char* points, const char* tets) {
+static void fit_dataset(const char* xyz, const char* q, const char* topology, const char* points,
+                        const char* tets) {
   char command[4096], out[8192], csv[1200], header[512];
   snprintf(csv, sizeof csv, "%s/cli_%s.csv", tmp, topology);
-  snprintf(command, sizeof command, "'%s' fit '%s/%s' --q '%s/%s' --topology %s -o '%s' --json", cli, data_dir, xyz,
-           data_dir, q, topology, csv);
+  snprintf(command, sizeof command, "'%s' fit '%s/%s' --q '%s/%s' --topology %s -o '%s' --json", cli,
+           data_dir, xyz, data_dir, q, topology, csv);
   assert_int_equal(run(command, out, sizeof out), 0);
   check_json_keys(out);
   char expect[128];
@@ -111,8 +112,8 @@ static void test_demo_and_plugins(void** state) {
 static void test_usage_errors(void** state) {
   (void)state;
   char command[2048], out[4096];
-  const char* bad[] = {"fit", "fit x.csv --method newton -o k.csv", "fit x.csv --threads -1 -o k.csv", "frobnicate",
-                       "fit --q"};
+  const char* bad[] = {"fit", "fit x.csv --method newton -o k.csv", "fit x.csv --threads -1 -o k.csv",
+                       "frobnicate", "fit --q"};
   for (size_t k = 0; k < sizeof bad / sizeof *bad; ++k) {
     snprintf(command, sizeof command, "'%s' %s 2>/dev/null", cli, bad[k]);
     assert_int_equal(run(command, out, sizeof out), 2);
@@ -132,7 +133,8 @@ int main(void) {
   snprintf(tmp, sizeof tmp, "%s", base ? base : ".");
   const char* dir = getenv("EGK_DATA_DIR");
   snprintf(data_dir, sizeof data_dir, "%s", dir ? dir : "../shared/data");
-  if (!have_data()) printf("NOTE: the paper's datasets are not at %s: the dataset runs are skipped\n", data_dir);
+  if (!have_data())
+    printf("NOTE: the paper's datasets are not at %s: the dataset runs are skipped\n", data_dir);
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_demo_and_plugins),
       cmocka_unit_test(test_usage_errors),

@@ -73,12 +73,13 @@ void check_distance_case(const Vec3& axes, const Vec3& q, int* failures) {
   const double level = (closest.point.cwiseQuotient(axes)).squaredNorm();
   const bool inside = q.cwiseQuotient(axes).squaredNorm() <= 1.0;
   bool ok = std::abs(std::abs(closest.distance) - brute) <= 1e-7 * scale &&  // the same minimum
-            std::abs(level - 1.0) <= 1e-9 &&                                  // the point is on the surface
+            std::abs(level - 1.0) <= 1e-9 &&                                 // the point is on the surface
             std::abs((closest.point - q).norm() - std::abs(closest.distance)) <= 1e-12 * scale &&
             (std::abs(closest.distance) <= 1e-12 * scale || (closest.distance < 0.0) == inside);
   if (!ok && ++*failures <= 5)
-    print_message("distance mismatch: axes (%g %g %g) q (%.17g %.17g %.17g): solver %.17g brute %.17g level %.17g\n",
-                axes[0], axes[1], axes[2], q[0], q[1], q[2], closest.distance, brute, level);
+    print_message(
+        "distance mismatch: axes (%g %g %g) q (%.17g %.17g %.17g): solver %.17g brute %.17g level %.17g\n",
+        axes[0], axes[1], axes[2], q[0], q[1], q[2], closest.distance, brute, level);
 }
 
 void test_distance_against_brute_force(void**) {
@@ -88,22 +89,41 @@ void test_distance_against_brute_force(void**) {
   auto random_axes = [&](int kind) -> Vec3 {
     if (kind == 0) return Vec3(positive(rng), positive(rng), positive(rng));
     const double a = positive(rng);
-    if (kind == 1) return Vec3(a, a, a);                                // sphere
-    if (kind == 2) return Vec3(a, a * (1 + 1e-9), a * (1 - 1e-9));      // nearly equal
-    return Vec3(a, a, positive(rng));                                   // spheroid
+    if (kind == 1) return Vec3(a, a, a);                            // sphere
+    if (kind == 2) return Vec3(a, a * (1 + 1e-9), a * (1 - 1e-9));  // nearly equal
+    return Vec3(a, a, positive(rng));                               // spheroid
   };
   for (int n = 0; n < 10400; ++n, ++cases) {
     const Vec3 axes = random_axes(n % 4);
     const double reach = 2.0 * axes.maxCoeff();
     Vec3 q(unit(rng) * reach, unit(rng) * reach, unit(rng) * reach);
     switch ((n / 4) % 7) {
-      case 0: break;                                           // anywhere
-      case 1: q = q.cwiseQuotient(axes).normalized().cwiseProduct(axes); break;  // on the surface
-      case 2: q[(n / 28) % 3] = 0.0; q *= 0.3; break;          // on a coordinate plane, inside
-      case 3: { const int keep = (n / 28) % 3; for (int j = 0; j < 3; ++j) if (j != keep) q[j] = 0.0; } break;  // on an axis
-      case 4: q *= 0.2; break;                                 // deep inside
-      case 5: q = q.cwiseQuotient(axes).normalized().cwiseProduct(axes) * (1.0 + 1e-7 * unit(rng)); break;  // near the surface
-      case 6: if (n % 3 == 0) q = Vec3::Zero(); else q *= 1e-6; break;  // at / near the center
+      case 0:
+        break;  // anywhere
+      case 1:
+        q = q.cwiseQuotient(axes).normalized().cwiseProduct(axes);
+        break;  // on the surface
+      case 2:
+        q[(n / 28) % 3] = 0.0;
+        q *= 0.3;
+        break;  // on a coordinate plane, inside
+      case 3: {
+        const int keep = (n / 28) % 3;
+        for (int j = 0; j < 3; ++j)
+          if (j != keep) q[j] = 0.0;
+      } break;  // on an axis
+      case 4:
+        q *= 0.2;
+        break;  // deep inside
+      case 5:
+        q = q.cwiseQuotient(axes).normalized().cwiseProduct(axes) * (1.0 + 1e-7 * unit(rng));
+        break;  // near the surface
+      case 6:
+        if (n % 3 == 0)
+          q = Vec3::Zero();
+        else
+          q *= 1e-6;
+        break;  // at / near the center
     }
     check_distance_case(axes, q, &failures);
   }
@@ -146,7 +166,8 @@ void test_circumcenters(void**) {
     const double rf = (face - a).norm();
     assert_true(std::abs((face - b).norm() - rf) < 1e-8 * (1 + rf));
     assert_true(std::abs((face - c).norm() - rf) < 1e-8 * (1 + rf));
-    assert_true(std::abs((face - a).dot((b - a).cross(c - a))) < 1e-8 * (1 + rf) * (b - a).cross(c - a).norm());
+    assert_true(std::abs((face - a).dot((b - a).cross(c - a))) <
+                1e-8 * (1 + rf) * (b - a).cross(c - a).norm());
   }
   Vec3 unused;
   assert_false(tet_circumcenter(Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0), unused));
@@ -281,9 +302,12 @@ void test_pca_box(void**) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_distance_against_brute_force), cmocka_unit_test(test_solid_angles),
-      cmocka_unit_test(test_circumcenters),                cmocka_unit_test(test_far_circumcenter_rule),
-      cmocka_unit_test(test_structured_tetrahedra),        cmocka_unit_test(test_energy_derivatives),
+      cmocka_unit_test(test_distance_against_brute_force),
+      cmocka_unit_test(test_solid_angles),
+      cmocka_unit_test(test_circumcenters),
+      cmocka_unit_test(test_far_circumcenter_rule),
+      cmocka_unit_test(test_structured_tetrahedra),
+      cmocka_unit_test(test_energy_derivatives),
       cmocka_unit_test(test_pca_box),
   };
   return cmocka_run_group_tests(tests, nullptr, nullptr);

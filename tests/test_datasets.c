@@ -47,7 +47,8 @@ static void check_dataset(const dataset* d) {
     for (size_t i = 0; i < s.points; ++i) {
       const egk_kernel k = test_kernel(ensemble, i);
       for (int a = 0; a < 3; ++a) assert_true(isfinite(k.axes[a]) && k.axes[a] > 0);
-      assert_true(k.axes[0] <= options.axis_bound * k.guide_radius * (1 + 1e-9) || (k.flags & EGK_KERNEL_DEGENERATE));
+      assert_true(k.axes[0] <= options.axis_bound * k.guide_radius * (1 + 1e-9) ||
+                  (k.flags & EGK_KERNEL_DEGENERATE));
       if (k.value < density_min) density_min = k.value;
       if (k.value > density_max) density_max = k.value;
       if (k.flags & EGK_KERNEL_DUPLICATE) continue;
@@ -56,9 +57,10 @@ static void check_dataset(const dataset* d) {
       bounded += (k.flags & EGK_KERNEL_BOUNDED) != 0;
     }
     assert_int_equal(bounded, s.bounded);
-    print_message("%s %s: %zu of %zu kernels within 2x guide radius (%.4f %%), bounded %zu, density [%g, %g]\n",
-                  d->xyz, topology == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay", compact, kernels,
-                  100.0 * (double)compact / (double)kernels, s.bounded, density_min, density_max);
+    print_message(
+        "%s %s: %zu of %zu kernels within 2x guide radius (%.4f %%), bounded %zu, density [%g, %g]\n", d->xyz,
+        topology == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay", compact, kernels,
+        100.0 * (double)compact / (double)kernels, s.bounded, density_min, density_max);
     assert_true((double)compact >= 0.999 * (double)kernels);
     assert_true(density_min > 0.0 && density_max < 10.0); /* density (q array 0), not momentum */
     egk_ensemble_release(ensemble);

@@ -44,7 +44,8 @@ static egk_ensemble fit_lattice(const lattice* l, egk_topology topology, egk_met
 }
 
 /* Interior kernels of the lattice have semi-axes sqrt(3)/2 h along the lattice axes (columns of r). */
-static void check_lattice_kernels(const lattice* l, egk_ensemble ensemble, const double h[3], const double r[9]) {
+static void check_lattice_kernels(const lattice* l, egk_ensemble ensemble, const double h[3],
+                                  const double r[9]) {
   const int n = l->n;
   /* expected semi-axes, descending, and which lattice axis each belongs to */
   int order[3] = {0, 1, 2};
@@ -64,11 +65,13 @@ static void check_lattice_kernels(const lattice* l, egk_ensemble ensemble, const
         for (int a = 0; a < 3; ++a) {
           const double expected = sqrt(3.0) / 2.0 * h[order[a]];
           if (fabs(kernel.axes[a] - expected) > 1e-6 * expected)
-            fail_msg("kernel (%d,%d,%d) axis %d = %.12g, expected %.12g", i, j, k, a, kernel.axes[a], expected);
+            fail_msg("kernel (%d,%d,%d) axis %d = %.12g, expected %.12g", i, j, k, a, kernel.axes[a],
+                     expected);
           if (h[0] != h[1] || h[1] != h[2]) { /* distinct axes: the direction is determined */
             double dot = 0;
             for (int c = 0; c < 3; ++c) dot += kernel.rotation[3 * c + a] * r[3 * c + order[a]];
-            if (fabs(fabs(dot) - 1.0) > 1e-6) fail_msg("kernel (%d,%d,%d) axis %d off the lattice axis: %.12g", i, j, k, a, dot);
+            if (fabs(fabs(dot) - 1.0) > 1e-6)
+              fail_msg("kernel (%d,%d,%d) axis %d off the lattice axis: %.12g", i, j, k, a, dot);
           }
         }
         assert_true(kernel.energy < 1e-12);
@@ -108,7 +111,8 @@ static void test_rotated_rectilinear_lattice(void** state) {
 static egk_ensemble fit_points(const double* xyz, size_t count, egk_method method, unsigned threads) {
   egk_context context = NULL;
   CHECK_OK(egk_context_create(&context));
-  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 3 * sizeof(double), EGK_ARRAY_BORROW));
+  CHECK_OK(
+      egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 3 * sizeof(double), EGK_ARRAY_BORROW));
   egk_fit_options options;
   CHECK_OK(egk_fit_options_default(&options));
   options.method = method;
@@ -236,7 +240,8 @@ static void test_duplicates_share_kernels(void** state) {
   const size_t count = 400;
   double* xyz = random_points(count + 2, 5);
   /* points count and count+1 repeat points 10 and 20 */
-  for (int a = 0; a < 3; ++a) xyz[3 * count + a] = xyz[3 * 10 + a], xyz[3 * (count + 1) + a] = xyz[3 * 20 + a];
+  for (int a = 0; a < 3; ++a)
+    xyz[3 * count + a] = xyz[3 * 10 + a], xyz[3 * (count + 1) + a] = xyz[3 * 20 + a];
   double values[402];
   for (size_t i = 0; i < count + 2; ++i) values[i] = (double)i;
   egk_context context = NULL;
@@ -269,7 +274,8 @@ static void test_structured_counts_through_abi(void** state) {
     double* xyz = malloc(sizeof(double) * 3 * n);
     for (size_t p = 0; p < n; ++p) {
       const size_t i = p % nx, j = (p / nx) % ny, k = p / (nx * ny);
-      xyz[3 * p] = (double)i + 0.1 * sin((double)j), xyz[3 * p + 1] = (double)j, xyz[3 * p + 2] = (double)k * 1.5;
+      xyz[3 * p] = (double)i + 0.1 * sin((double)j), xyz[3 * p + 1] = (double)j,
+              xyz[3 * p + 2] = (double)k * 1.5;
     }
     egk_context context = NULL;
     CHECK_OK(egk_context_create(&context));
@@ -300,7 +306,8 @@ static void count_errors(void* user, egk_status status, const char* message) {
 }
 
 /* egk_fit on the given points must fail with `expected`, a message, and no ensemble. */
-static void expect_fit_failure(const double* xyz, size_t count, const egk_fit_options* options, egk_status expected) {
+static void expect_fit_failure(const double* xyz, size_t count, const egk_fit_options* options,
+                               egk_status expected) {
   egk_context context = NULL;
   CHECK_OK(egk_context_create(&context));
   CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 24, EGK_ARRAY_BORROW));
@@ -309,7 +316,8 @@ static void expect_fit_failure(const double* xyz, size_t count, const egk_fit_op
   egk_ensemble ensemble = NULL;
   const egk_status status = egk_fit(context, options ? options : &defaults, &ensemble);
   if (status != expected)
-    fail_msg("expected %s, got %s (%s)", egk_status_string(expected), egk_status_string(status), egk_last_error_message());
+    fail_msg("expected %s, got %s (%s)", egk_status_string(expected), egk_status_string(status),
+             egk_last_error_message());
   assert_null(ensemble);
   assert_true(strlen(egk_last_error_message()) > 0);
   egk_context_release(context);
@@ -335,7 +343,8 @@ static void test_bad_calls(void** state) {
   expect_fit_failure(same, 6, NULL, EGK_ERROR_TOO_FEW_POINTS);
   double flat[3 * 200];
   memcpy(flat, xyz, sizeof flat);
-  for (int i = 0; i < 200; ++i) flat[3 * i + 2] = 0.5 * flat[3 * i] - 0.25 * flat[3 * i + 1] + 1.0; /* one plane */
+  for (int i = 0; i < 200; ++i)
+    flat[3 * i + 2] = 0.5 * flat[3 * i] - 0.25 * flat[3 * i + 1] + 1.0; /* one plane */
   expect_fit_failure(flat, 200, NULL, EGK_ERROR_DEGENERATE);
   for (int i = 0; i < 200; ++i) flat[3 * i + 1] = flat[3 * i + 2] = 2.0 * flat[3 * i]; /* one line */
   expect_fit_failure(flat, 200, NULL, EGK_ERROR_DEGENERATE);
@@ -384,10 +393,12 @@ static void test_bad_calls(void** state) {
 
   egk_context context = NULL;
   CHECK_OK(egk_context_create(&context));
-  assert_int_equal(egk_context_set_points(context, NULL, xyz, xyz, 10, 0, EGK_ARRAY_COPY), EGK_ERROR_NULL_POINTER);
+  assert_int_equal(egk_context_set_points(context, NULL, xyz, xyz, 10, 0, EGK_ARRAY_COPY),
+                   EGK_ERROR_NULL_POINTER);
   CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 200, 24, EGK_ARRAY_BORROW));
   double values[10] = {0};
-  assert_int_equal(egk_context_set_values(context, values, 10, 0, EGK_ARRAY_COPY), EGK_ERROR_INVALID_ARGUMENT);
+  assert_int_equal(egk_context_set_values(context, values, 10, 0, EGK_ARRAY_COPY),
+                   EGK_ERROR_INVALID_ARGUMENT);
   double nan_values[200];
   for (int i = 0; i < 200; ++i) nan_values[i] = i == 50 ? NAN : 1.0;
   CHECK_OK(egk_context_set_values(context, nan_values, 200, 0, EGK_ARRAY_BORROW));

@@ -7,10 +7,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define CHECK_OK(call)                                                                          \
-  do {                                                                                          \
-    egk_status check_status_ = (call);                                                          \
-    if (check_status_ != EGK_OK)                                                                \
+#define CHECK_OK(call)                                                                             \
+  do {                                                                                             \
+    egk_status check_status_ = (call);                                                             \
+    if (check_status_ != EGK_OK)                                                                   \
       fail_msg("%s -> %s: %s", #call, egk_status_string(check_status_), egk_last_error_message()); \
   } while (0)
 

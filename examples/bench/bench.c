@@ -50,11 +50,16 @@ int main(int argc, char** argv) {
   const char* thread_list = "1,2";
   int repeats = 3;
   for (int k = 1; k + 1 < argc; k += 2) {
-    if (strcmp(argv[k], "--data") == 0) data = argv[k + 1];
-    else if (strcmp(argv[k], "--repeats") == 0) repeats = atoi(argv[k + 1]);
-    else if (strcmp(argv[k], "--methods") == 0) methods = argv[k + 1];
-    else if (strcmp(argv[k], "--topologies") == 0) topologies = argv[k + 1];
-    else if (strcmp(argv[k], "--threads") == 0) thread_list = argv[k + 1];
+    if (strcmp(argv[k], "--data") == 0)
+      data = argv[k + 1];
+    else if (strcmp(argv[k], "--repeats") == 0)
+      repeats = atoi(argv[k + 1]);
+    else if (strcmp(argv[k], "--methods") == 0)
+      methods = argv[k + 1];
+    else if (strcmp(argv[k], "--topologies") == 0)
+      topologies = argv[k + 1];
+    else if (strcmp(argv[k], "--threads") == 0)
+      thread_list = argv[k + 1];
     else {
       fprintf(stderr, "egk_bench: unknown option %s\n", argv[k]);
       return 2;
@@ -63,7 +68,9 @@ int main(int argc, char** argv) {
   if (repeats < 1 || repeats > 99) repeats = 3;
   static const char* const method_names[] = {"lm", "praxis", "pca"};
   static const char* const topology_names[] = {"auto", "delaunay", "cells"};
-  printf("| dataset | topology | method | threads | median s | min s | max s | mean energy | vs paper | vs 1 thread |\n");
+  printf(
+      "| dataset | topology | method | threads | median s | min s | max s | mean energy | vs paper | vs 1 "
+      "thread |\n");
   printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (size_t d = 0; d < sizeof kDatasets / sizeof *kDatasets; ++d) {
     char xyz[2048], q[2048];
@@ -107,14 +114,15 @@ int main(int argc, char** argv) {
             egk_ensemble_release(ensemble);
           }
           qsort(seconds, (size_t)repeats, sizeof *seconds, compare);
-          const double median = repeats % 2 ? seconds[repeats / 2]
-                                            : 0.5 * (seconds[repeats / 2 - 1] + seconds[repeats / 2]);
+          const double median =
+              repeats % 2 ? seconds[repeats / 2] : 0.5 * (seconds[repeats / 2 - 1] + seconds[repeats / 2]);
           if (threads == 1) one_thread_median = median;
           char versus_one[32] = "-";
-          if (one_thread_median > 0.0 && threads > 1) snprintf(versus_one, sizeof versus_one, "%.2fx faster", one_thread_median / median);
+          if (one_thread_median > 0.0 && threads > 1)
+            snprintf(versus_one, sizeof versus_one, "%.2fx faster", one_thread_median / median);
           printf("| %s | %s | %s | %u | %.3f | %.3f | %.3f | %.4g | %.0fx faster | %s |\n", kDatasets[d].name,
-                 topology_names[topology], method_names[method], threads, median, seconds[0], seconds[repeats - 1],
-                 energy, 60.0 * kDatasets[d].paper_minutes / median, versus_one);
+                 topology_names[topology], method_names[method], threads, median, seconds[0],
+                 seconds[repeats - 1], energy, 60.0 * kDatasets[d].paper_minutes / median, versus_one);
           fflush(stdout);
         }
       }

@@ -105,7 +105,7 @@ static int parse_args(int argc, char** argv, cli_args* args) {
     const char* value = has_value ? argv[k + 1] : NULL;
     int choice = 0;
     double number = 0.0;
-#define NEED_VALUE() \
+#define NEED_VALUE()                                               \
   if (!has_value) return usage_error("missing value after", flag); \
   ++k
     if (strcmp(flag, "--json") == 0) {
@@ -142,17 +142,21 @@ static int parse_args(int argc, char** argv, cli_args* args) {
       args->fit.threads = (unsigned)number;
     } else if (strcmp(flag, "--far-factor") == 0) {
       NEED_VALUE();
-      if (!parse_number(value, &args->fit.far_factor)) return usage_error("--far-factor needs a number, got", value);
+      if (!parse_number(value, &args->fit.far_factor))
+        return usage_error("--far-factor needs a number, got", value);
     } else if (strcmp(flag, "--axis-bound") == 0) {
       NEED_VALUE();
-      if (!parse_number(value, &args->fit.axis_bound)) return usage_error("--axis-bound needs a number, got", value);
+      if (!parse_number(value, &args->fit.axis_bound))
+        return usage_error("--axis-bound needs a number, got", value);
     } else if (strcmp(flag, "--restarts") == 0) {
       NEED_VALUE();
-      if (!parse_number(value, &number) || number != (int)number) return usage_error("--restarts needs a whole number, got", value);
+      if (!parse_number(value, &number) || number != (int)number)
+        return usage_error("--restarts needs a whole number, got", value);
       args->fit.restarts = (int)number;
     } else if (strcmp(flag, "--penalty") == 0) {
       NEED_VALUE();
-      if (!parse_number(value, &args->fit.penalty)) return usage_error("--penalty needs a number, got", value);
+      if (!parse_number(value, &args->fit.penalty))
+        return usage_error("--penalty needs a number, got", value);
     } else if (flag[0] == '-' && flag[1] != '\0') {
       return usage_error("unknown option", flag);
     } else if (!args->input) {
@@ -166,8 +170,12 @@ static int parse_args(int argc, char** argv, cli_args* args) {
 }
 
 /* ---- output ------------------------------------------------------------------------------ */
-static const char* method_name(egk_method m) { return m == EGK_METHOD_PRAXIS ? "praxis" : m == EGK_METHOD_PCA ? "pca" : "lm"; }
-static const char* topology_name(egk_topology t) { return t == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay"; }
+static const char* method_name(egk_method m) {
+  return m == EGK_METHOD_PRAXIS ? "praxis" : m == EGK_METHOD_PCA ? "pca" : "lm";
+}
+static const char* topology_name(egk_topology t) {
+  return t == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay";
+}
 
 /* Kernels whose largest semi-axis exceeds twice their largest guide distance. */
 static size_t count_oversized(egk_ensemble ensemble, size_t count) {
@@ -181,40 +189,46 @@ static size_t count_oversized(egk_ensemble ensemble, size_t count) {
   return oversized;
 }
 
-static void print_summary(egk_ensemble ensemble, const cli_args* args, const char* input_name, double seconds_read,
-                          double seconds_export) {
+static void print_summary(egk_ensemble ensemble, const cli_args* args, const char* input_name,
+                          double seconds_read, double seconds_export) {
   egk_fit_stats s;
   s.struct_size = sizeof s;
   egk_ensemble_get_stats(ensemble, &s);
   const size_t oversized = count_oversized(ensemble, s.points);
   if (args->json) {
-    printf("{\"input\": \"%s\", \"points\": %zu, \"unique_points\": %zu, \"tetrahedra\": %zu, "
-           "\"topology\": \"%s\", \"method\": \"%s\", \"energy_kind\": \"%s\", \"threads\": %u, "
-           "\"seconds\": {\"read\": %.6f, \"triangulate\": %.6f, \"guides\": %.6f, \"fit\": %.6f, "
-           "\"total\": %.6f, \"export\": %.6f}, "
-           "\"energy\": {\"mean\": %.9g, \"median\": %.9g}, \"fallbacks\": %zu, \"degenerate\": %zu, \"bounded\": %zu, "
-           "\"boundary\": %zu, \"far_guides\": %zu, \"oversized\": %zu, \"outputs\": [",
-           input_name, s.points, s.unique_points, s.tetrahedra, topology_name(s.topology), method_name(s.method),
-           s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, seconds_read, s.seconds_triangulate,
-           s.seconds_guides, s.seconds_fit, s.seconds_total, seconds_export, s.energy_mean, s.energy_median,
-           s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides, oversized);
+    printf(
+        "{\"input\": \"%s\", \"points\": %zu, \"unique_points\": %zu, \"tetrahedra\": %zu, "
+        "\"topology\": \"%s\", \"method\": \"%s\", \"energy_kind\": \"%s\", \"threads\": %u, "
+        "\"seconds\": {\"read\": %.6f, \"triangulate\": %.6f, \"guides\": %.6f, \"fit\": %.6f, "
+        "\"total\": %.6f, \"export\": %.6f}, "
+        "\"energy\": {\"mean\": %.9g, \"median\": %.9g, \"paper_mean\": %.9g, \"pca_mean\": %.9g}, "
+        "\"fallbacks\": %zu, \"degenerate\": %zu, \"bounded\": %zu, "
+        "\"boundary\": %zu, \"far_guides\": %zu, \"oversized\": %zu, \"outputs\": [",
+        input_name, s.points, s.unique_points, s.tetrahedra, topology_name(s.topology), method_name(s.method),
+        s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, seconds_read, s.seconds_triangulate,
+        s.seconds_guides, s.seconds_fit, s.seconds_total, seconds_export, s.energy_mean, s.energy_median,
+        s.paper_energy_mean, s.initial_energy_mean, s.fallbacks, s.degenerate, s.bounded, s.boundary,
+        s.far_guides, oversized);
     for (int k = 0; k < args->output_count; ++k) printf("%s\"%s\"", k ? ", " : "", args->outputs[k]);
     printf("]}\n");
   } else {
     printf("%s: %zu points (%zu distinct), %zu tetrahedra (%s)\n", input_name, s.points, s.unique_points,
            s.tetrahedra, topology_name(s.topology));
     printf("fit: method %s, energy %s, %u threads: %.3f s (triangulate %.3f, guides %.3f, fit %.3f)\n",
-           method_name(s.method), s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, s.seconds_total,
-           s.seconds_triangulate, s.seconds_guides, s.seconds_fit);
-    printf("energy: mean %.6g, median %.6g; fallbacks %zu, degenerate %zu, bounded %zu, boundary %zu, "
-           "far guides %zu, largest axis > 2x guide radius: %zu\n",
-           s.energy_mean, s.energy_median, s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides, oversized);
+           method_name(s.method), s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads,
+           s.seconds_total, s.seconds_triangulate, s.seconds_guides, s.seconds_fit);
+    printf(
+        "energy: mean %.6g, median %.6g; fallbacks %zu, degenerate %zu, bounded %zu, boundary %zu, "
+        "far guides %zu, largest axis > 2x guide radius: %zu\n",
+        s.energy_mean, s.energy_median, s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides,
+        oversized);
     for (int k = 0; k < args->output_count; ++k) printf("wrote %s\n", args->outputs[k]);
   }
 }
 
 static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
-  progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)), 0};
+  progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)),
+                             0};
   args->fit.progress = progress_callback;
   args->fit.progress_user_data = &progress;
   egk_ensemble ensemble = NULL;
@@ -266,7 +280,8 @@ static int command_demo(cli_args* args) {
   if (args->output_count == 0) args->outputs[args->output_count++] = "egk_demo_kernels.csv";
   egk_context context = NULL;
   egk_status status = egk_context_create(&context);
-  if (status == EGK_OK) status = egk_context_set_points(context, buffer, buffer + n, buffer + 2 * n, n, 0, EGK_ARRAY_BORROW);
+  if (status == EGK_OK)
+    status = egk_context_set_points(context, buffer, buffer + n, buffer + 2 * n, n, 0, EGK_ARRAY_BORROW);
   if (status == EGK_OK) status = egk_context_set_values(context, buffer + 3 * n, n, 0, EGK_ARRAY_BORROW);
   if (status == EGK_OK) status = egk_context_set_structured(context, EGK_DEMO_NX, EGK_DEMO_NY, EGK_DEMO_NZ);
   int result = status == EGK_OK ? fit_and_export(context, args, "demo (twisted half annulus 40x32x32)", 0.0)

@@ -44,10 +44,10 @@ typedef enum egk_status {
   EGK_ERROR_NONFINITE = 6,        /* a coordinate or value is NaN or infinite */
   EGK_ERROR_CANCELLED = 7,        /* the progress callback asked to stop */
   EGK_ERROR_OUT_OF_MEMORY = 8,
-  EGK_ERROR_IO = 9,           /* a file could not be opened, read or written */
-  EGK_ERROR_FORMAT = 10,      /* a file's content does not match its format */
-  EGK_ERROR_PLUGIN = 11,      /* a plugin could not be loaded or has the wrong ABI version */
-  EGK_ERROR_NOT_FOUND = 12,   /* no reader/exporter for this name or extension */
+  EGK_ERROR_IO = 9,            /* a file could not be opened, read or written */
+  EGK_ERROR_FORMAT = 10,       /* a file's content does not match its format */
+  EGK_ERROR_PLUGIN = 11,       /* a plugin could not be loaded or has the wrong ABI version */
+  EGK_ERROR_NOT_FOUND = 12,    /* no reader/exporter for this name or extension */
   EGK_ERROR_OUT_OF_RANGE = 13, /* an index (kernel, cell vertex) is out of range */
   EGK_ERROR_INTERNAL = 14      /* a bug in egk: please report it with the message */
 } egk_status;
@@ -97,8 +97,8 @@ EGK_API egk_status egk_context_set_values(egk_context context, const double* val
 
 /* Optional cells: tet_count tetrahedra, 4 point indices each (0-based). Used with
  * EGK_TOPOLOGY_CELLS. */
-EGK_API egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indices,
-                                              size_t tet_count, egk_array_mode mode);
+EGK_API egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indices, size_t tet_count,
+                                              egk_array_mode mode);
 
 /* Optional cells: the points form a structured (curvilinear) grid of nx*ny*nz points, i fastest
  * (PLOT3D order); with EGK_TOPOLOGY_CELLS each hexahedron is split into 5 tetrahedra. */
@@ -128,33 +128,29 @@ typedef enum egk_topology {
   EGK_TOPOLOGY_CELLS = 2     /* the context's tetrahedra or structured grid (hex -> 5 tets) */
 } egk_topology;
 
-typedef enum egk_phase {
-  EGK_PHASE_TRIANGULATE = 0,
-  EGK_PHASE_GUIDES = 1,
-  EGK_PHASE_FIT = 2
-} egk_phase;
+typedef enum egk_phase { EGK_PHASE_TRIANGULATE = 0, EGK_PHASE_GUIDES = 1, EGK_PHASE_FIT = 2 } egk_phase;
 
 /* Progress: called on the thread that called egk_fit, fraction in [0,1] within the phase. Return
  * non-zero to cancel: egk_fit then returns EGK_ERROR_CANCELLED and no ensemble. */
 typedef int (*egk_progress_callback)(void* user_data, egk_phase phase, double fraction);
 
 typedef struct egk_fit_options {
-  size_t struct_size;     /* = sizeof(egk_fit_options), set by egk_fit_options_default */
-  egk_method method;      /* default EGK_METHOD_LM */
-  egk_energy energy;      /* default EGK_ENERGY_DEFAULT */
-  egk_topology topology;  /* default EGK_TOPOLOGY_AUTO */
-  unsigned threads;       /* worker threads; 0 = all hardware threads (default) */
-  double far_factor;      /* a tet circumcenter farther from the point than far_factor times the
-                             tet's longest edge at the point is replaced by the circumcenter of the
-                             opposite face (paper 3.1). Default 2.0; must be > 0 */
-  double axis_bound;      /* semi-axes are kept within [1e-3, axis_bound] times the point's largest
-                             guide distance; default 3.0; must be >= 1 */
-  double penalty;         /* mu of the default energy's penalty; default 0.05; ignored for PAPER */
-  double tolerance;       /* relative energy change that ends the minimisation; default 1e-10 */
-  int max_iterations;     /* LM iterations (PRAXIS: evaluations / 100); default 100 */
-  int restarts;           /* LM only: up to this many extra LM runs from the result rotated by 0.8 rad
-                             about its axes, where the normalised energy stays above 3e-3 (local
-                             minima); default 4, 0 = off, at most 6 */
+  size_t struct_size;             /* = sizeof(egk_fit_options), set by egk_fit_options_default */
+  egk_method method;              /* default EGK_METHOD_LM */
+  egk_energy energy;              /* default EGK_ENERGY_DEFAULT */
+  egk_topology topology;          /* default EGK_TOPOLOGY_AUTO */
+  unsigned threads;               /* worker threads; 0 = all hardware threads (default) */
+  double far_factor;              /* a tet circumcenter farther from the point than far_factor times the
+                                     tet's longest edge at the point is replaced by the circumcenter of the
+                                     opposite face (paper 3.1). Default 2.0; must be > 0 */
+  double axis_bound;              /* semi-axes are kept within [1e-3, axis_bound] times the point's largest
+                                     guide distance; default 3.0; must be >= 1 */
+  double penalty;                 /* mu of the default energy's penalty; default 0.05; ignored for PAPER */
+  double tolerance;               /* relative energy change that ends the minimisation; default 1e-10 */
+  int max_iterations;             /* LM iterations (PRAXIS: evaluations / 100); default 100 */
+  int restarts;                   /* LM only: up to this many extra LM runs from the result rotated by 0.8 rad
+                                     about its axes, where the normalised energy stays above 3e-3 (local
+                                     minima); default 4, 0 = off, at most 6 */
   egk_progress_callback progress; /* may be NULL */
   void* progress_user_data;
 } egk_fit_options;
@@ -164,51 +160,52 @@ EGK_API egk_status egk_fit_options_default(egk_fit_options* options);
 
 /* Fits one kernel per point. On success *out_ensemble is a new ensemble (release it). The context
  * may be changed or released afterwards: the ensemble owns copies of what it needs. */
-EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options,
-                           egk_ensemble* out_ensemble);
+EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble);
 
 /* ---------------------------------------------------------------------------------------------- */
 /* Ensemble: the fitted kernels, one per input point, in input order.                              */
 
 /* Kernel flags (bits). */
-#define EGK_KERNEL_DUPLICATE 1u     /* the point duplicates an earlier one and shares its kernel */
-#define EGK_KERNEL_PCA_FALLBACK 2u  /* the minimiser did not improve on the PCA guess: guess kept */
-#define EGK_KERNEL_BOUNDED 4u       /* a semi-axis sits at the axis bound */
-#define EGK_KERNEL_DEGENERATE 8u    /* too few/flat guide points: isotropic kernel of guide radius */
-#define EGK_KERNEL_BOUNDARY 16u     /* the point's tetrahedra do not surround it (mesh boundary) */
-#define EGK_KERNEL_FAR_GUIDE 32u    /* at least one far circumcenter was replaced (paper 3.1) */
+#define EGK_KERNEL_DUPLICATE 1u    /* the point duplicates an earlier one and shares its kernel */
+#define EGK_KERNEL_PCA_FALLBACK 2u /* the minimiser did not improve on the PCA guess: guess kept */
+#define EGK_KERNEL_BOUNDED 4u      /* a semi-axis sits at the axis bound */
+#define EGK_KERNEL_DEGENERATE 8u   /* too few/flat guide points: isotropic kernel of guide radius */
+#define EGK_KERNEL_BOUNDARY 16u    /* the point's tetrahedra do not surround it (mesh boundary) */
+#define EGK_KERNEL_FAR_GUIDE 32u   /* at least one far circumcenter was replaced (paper 3.1) */
 
 typedef struct egk_kernel {
-  size_t struct_size;   /* = sizeof(egk_kernel): set it before calling egk_ensemble_get_kernel */
+  size_t struct_size; /* = sizeof(egk_kernel): set it before calling egk_ensemble_get_kernel */
   double center[3];
   double value;
-  double rotation[9];   /* R row-major: rotation[3*r + c]; column j is the axis of axes[j] */
-  double axes[3];       /* semi-axes a, b, c of the 0.25 iso-surface */
-  double quadric[9];    /* Q row-major */
-  double energy;        /* minimised objective (eq. 6, plus the penalty for EGK_ENERGY_DEFAULT) */
-  double initial_energy;/* the same objective at the PCA guess */
-  double paper_energy;  /* eq. 6 alone, sum w_i d_i^2, at the result */
-  double guide_radius;  /* largest distance from the point to one of its guide points */
-  uint32_t guide_count; /* number of guide points used */
-  uint32_t flags;       /* EGK_KERNEL_* bits */
+  double rotation[9];    /* R row-major: rotation[3*r + c]; column j is the axis of axes[j] */
+  double axes[3];        /* semi-axes a, b, c of the 0.25 iso-surface */
+  double quadric[9];     /* Q row-major */
+  double energy;         /* minimised objective (eq. 6, plus the penalty for EGK_ENERGY_DEFAULT) */
+  double initial_energy; /* the same objective at the PCA guess */
+  double paper_energy;   /* eq. 6 alone, sum w_i d_i^2, at the result */
+  double guide_radius;   /* largest distance from the point to one of its guide points */
+  uint32_t guide_count;  /* number of guide points used */
+  uint32_t flags;        /* EGK_KERNEL_* bits */
 } egk_kernel;
 
 typedef struct egk_fit_stats {
-  size_t struct_size;       /* = sizeof(egk_fit_stats) */
-  size_t points;            /* input points (= kernels) */
-  size_t unique_points;     /* distinct positions */
-  size_t tetrahedra;        /* tetrahedra used for the guide points */
-  egk_topology topology;    /* DELAUNAY or CELLS: what was used */
+  size_t struct_size;    /* = sizeof(egk_fit_stats) */
+  size_t points;         /* input points (= kernels) */
+  size_t unique_points;  /* distinct positions */
+  size_t tetrahedra;     /* tetrahedra used for the guide points */
+  egk_topology topology; /* DELAUNAY or CELLS: what was used */
   egk_method method;
   egk_energy energy;
-  unsigned threads;         /* worker threads used */
+  unsigned threads; /* worker threads used */
   double seconds_triangulate, seconds_guides, seconds_fit, seconds_total;
   double energy_mean, energy_median; /* of the per-kernel minimised objective, unique points */
-  size_t fallbacks;         /* kernels flagged PCA_FALLBACK */
-  size_t degenerate;        /* kernels flagged DEGENERATE */
-  size_t bounded;           /* kernels flagged BOUNDED */
-  size_t boundary;          /* kernels flagged BOUNDARY */
-  size_t far_guides;        /* replaced circumcenters, summed over all points */
+  double paper_energy_mean;          /* mean eq. 6 energy at the result */
+  double initial_energy_mean;        /* mean objective at the PCA guess (= its eq. 6 energy) */
+  size_t fallbacks;                  /* kernels flagged PCA_FALLBACK */
+  size_t degenerate;                 /* kernels flagged DEGENERATE */
+  size_t bounded;                    /* kernels flagged BOUNDED */
+  size_t boundary;                   /* kernels flagged BOUNDARY */
+  size_t far_guides;                 /* replaced circumcenters, summed over all points */
 } egk_fit_stats;
 
 EGK_API void egk_ensemble_release(egk_ensemble ensemble); /* NULL is a no-op */
@@ -224,12 +221,12 @@ EGK_API egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* 
 typedef enum egk_plugin_kind { EGK_PLUGIN_READER = 0, EGK_PLUGIN_EXPORTER = 1 } egk_plugin_kind;
 
 typedef struct egk_plugin_info {
-  size_t struct_size;      /* = sizeof(egk_plugin_info) */
+  size_t struct_size; /* = sizeof(egk_plugin_info) */
   egk_plugin_kind kind;
-  const char* name;        /* "plot3d", "csv", ... (static for the process' life) */
-  const char* extensions;  /* e.g. "bin;xyz;x" */
+  const char* name;       /* "plot3d", "csv", ... (static for the process' life) */
+  const char* extensions; /* e.g. "bin;xyz;x" */
   const char* description;
-  const char* path;        /* the shared object it came from */
+  const char* path; /* the shared object it came from */
 } egk_plugin_info;
 
 /* Number of registered readers + exporters (loads plugins on first use). */
@@ -237,21 +234,20 @@ EGK_API egk_status egk_plugin_count(size_t* out_count);
 EGK_API egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out);
 
 typedef struct egk_read_options {
-  size_t struct_size;      /* = sizeof(egk_read_options) */
-  const char* format;      /* reader name; NULL = by file extension */
-  const char* aux_path;    /* a second file (PLOT3D q file); may be NULL */
-  const char* variable;    /* which scalar: a name or 0-based index as text; NULL = reader default */
+  size_t struct_size;   /* = sizeof(egk_read_options) */
+  const char* format;   /* reader name; NULL = by file extension */
+  const char* aux_path; /* a second file (PLOT3D q file); may be NULL */
+  const char* variable; /* which scalar: a name or 0-based index as text; NULL = reader default */
 } egk_read_options;
 EGK_API egk_status egk_read_options_default(egk_read_options* options);
 
 /* Reads path into context (replacing its points, values and cells). On failure the context is
  * unchanged. */
-EGK_API egk_status egk_read_file(egk_context context, const char* path,
-                                 const egk_read_options* options);
+EGK_API egk_status egk_read_file(egk_context context, const char* path, const egk_read_options* options);
 
 typedef struct egk_export_options {
-  size_t struct_size;      /* = sizeof(egk_export_options) */
-  const char* format;      /* exporter name; NULL = by file extension */
+  size_t struct_size; /* = sizeof(egk_export_options) */
+  const char* format; /* exporter name; NULL = by file extension */
 } egk_export_options;
 EGK_API egk_status egk_export_options_default(egk_export_options* options);
 

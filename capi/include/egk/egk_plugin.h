@@ -26,16 +26,15 @@ extern "C" {
 
 /* Fills context from path (and options->aux_path). Called on a fresh, empty context: on failure egk
  * discards it, so a reader need not clean up what it set. Report errors with egk_plugin_error. */
-typedef egk_status (*egk_reader_fn)(egk_context context, const char* path,
-                                    const egk_read_options* options);
+typedef egk_status (*egk_reader_fn)(egk_context context, const char* path, const egk_read_options* options);
 
 /* Writes ensemble to path. Report errors with egk_plugin_error. */
 typedef egk_status (*egk_exporter_fn)(egk_ensemble ensemble, const char* path,
                                       const egk_export_options* options);
 
 typedef struct egk_reader_desc {
-  const char* name;        /* unique, lower case: "plot3d" */
-  const char* extensions;  /* ';'-separated, lower case, no dots: "bin;xyz;x" */
+  const char* name;       /* unique, lower case: "plot3d" */
+  const char* extensions; /* ';'-separated, lower case, no dots: "bin;xyz;x" */
   const char* description;
   egk_reader_fn read;
 } egk_reader_desc;
