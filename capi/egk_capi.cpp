@@ -1,10 +1,14 @@
 // The extern "C" layer: check handles and arguments, call the C++ core, fence every exception.
+#include <chrono>
+#include <cmath>
 #include <memory>
+#include <thread>
 #include <mutex>
 #include <unordered_set>
 
 #include "../plugins/loader.hpp"
 #include "egk/egk_plugin.h"
+#include "../impl/refine.hpp"
 #include "handles.hpp"
 #include "status.hpp"
 
@@ -82,6 +86,18 @@ egk::FitInput gather_input(const egk_context_t& context) {
   input.ny = context.ny;
   input.nz = context.nz;
   return input;
+}
+
+// Twins (later copies of a duplicated point) count once in evaluation, rendering and export.
+std::vector<char> twin_mask(const egk::FitResult& result) {
+  std::vector<char> twins(result.kernels.size());
+  for (std::size_t i = 0; i < twins.size(); ++i)
+    twins[i] = (result.kernels[i].flags & egk::kFlagDuplicate) != 0;
+  return twins;
+}
+
+unsigned worker_threads(unsigned requested) {
+  return requested ? requested : std::max(1u, std::thread::hardware_concurrency());
 }
 
 void clear_cells(egk_context_t& context) {
@@ -249,7 +265,7 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
     EGK_TRY(check_handle(context, "context"));
     EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_fit_options), "options"));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
-    if (unsigned(options->method) > EGK_METHOD_PCA)
+    if (unsigned(options->method) > EGK_METHOD_ISOTROPIC)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.method is not an egk_method");
     if (unsigned(options->energy) > EGK_ENERGY_PAPER)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.energy is not an egk_energy");
@@ -268,6 +284,9 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
     settings.tolerance = options->tolerance;
     settings.max_iterations = options->max_iterations;
     settings.restarts = options->restarts;
+    if (options->ghosts != 0 && options->ghosts != 1)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.ghosts must be 0 or 1");
+    settings.ghosts = options->ghosts == 1;
     if (options->progress) {
       const egk_progress_callback callback = options->progress;
       void* user = options->progress_user_data;
@@ -323,6 +342,7 @@ egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kern
     out->guide_radius = k.guide_radius;
     out->guide_count = k.guide_count;
     out->flags = k.flags;
+    out->amplitude = k.amplitude;
     return EGK_OK;
   });
 }
@@ -352,8 +372,193 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
     out->bounded = s.bounded;
     out->boundary = s.boundary;
     out->far_guides = s.far_guides;
+    out->ghosts = s.ghosts;
+    out->refined = ensemble->refined;
     return EGK_OK;
   });
+}
+
+egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, size_t count,
+                                   size_t stride_bytes) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    auto& kernels = ensemble->result.kernels;
+    if (count != kernels.size())
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "values: count " + std::to_string(count) +
+                                                  " differs from the kernel count " +
+                                                  std::to_string(kernels.size()));
+    if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
+    const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
+    if (stride % alignof(double) != 0)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
+    for (std::size_t i = 0; i < count; ++i)
+      if (!std::isfinite(strided(values, i, stride)))
+        return fail(EGK_ERROR_NONFINITE, "value " + std::to_string(i) + " is NaN or infinite");
+    for (std::size_t i = 0; i < count; ++i) kernels[i].value = strided(values, i, stride);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_refine_options_default(egk_refine_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  *options = egk_refine_options{};
+  options->struct_size = sizeof(egk_refine_options);
+  options->cutoff = 1e-3;
+  options->max_iterations = 100;
+  options->outside_weight = 0.0;
+  return EGK_OK;
+}
+
+egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* options,
+                               egk_refine_stats* out) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    egk_refine_options defaults;
+    egk_refine_options_default(&defaults);
+    if (!options) options = &defaults;
+    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_refine_options), "options"));
+    if (out) EGK_TRY(check_struct(out, out->struct_size, sizeof(egk_refine_stats), "stats"));
+    if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
+    if (options->max_iterations < 0)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.max_iterations must be >= 0");
+    if (!(options->outside_weight >= 0.0) || !std::isfinite(options->outside_weight))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.outside_weight must be finite and >= 0");
+    auto& result = ensemble->result;
+    const std::vector<char> twins = twin_mask(result);
+    for (auto& k : result.kernels) k.amplitude = 1.0;
+    const egk::RefineStats stats =
+        egk::refine_amplitudes(result.kernels, twins, result.tets, options->cutoff, options->max_iterations,
+                               worker_threads(options->threads), options->outside_weight);
+    for (std::size_t i = 0; i < result.kernels.size(); ++i)
+      result.kernels[i].amplitude = result.kernels[result.representative[i]].amplitude;
+    ensemble->refined = true;
+    if (out) {
+      out->samples = stats.samples;
+      out->iterations = stats.iterations;
+      out->rms_before = stats.rms_before;
+      out->rms_after = stats.rms_after;
+      out->min_amplitude = stats.min_amplitude;
+      out->max_amplitude = stats.max_amplitude;
+    }
+    return EGK_OK;
+  });
+}
+
+egk_status egk_eval_options_default(egk_eval_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  *options = egk_eval_options{};
+  options->struct_size = sizeof(egk_eval_options);
+  options->grid = 64;
+  options->cutoff = 1e-3;
+  return EGK_OK;
+}
+
+egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, egk_volume* out_volume) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    egk_eval_options defaults;
+    egk_eval_options_default(&defaults);
+    if (!options) options = &defaults;
+    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_eval_options), "options"));
+    if (!out_volume) return fail(EGK_ERROR_NULL_POINTER, "out_volume is NULL");
+    if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
+    const auto start = std::chrono::steady_clock::now();
+    const auto& result = ensemble->result;
+    std::vector<egk::Vec3> centers(result.kernels.size());
+    std::vector<double> values(result.kernels.size());
+    for (std::size_t i = 0; i < centers.size(); ++i) {
+      centers[i] = result.kernels[i].center;
+      values[i] = result.kernels[i].value;
+    }
+    auto volume = std::make_unique<egk_volume_t>();
+    egk::Grid& grid = volume->volume.grid;
+    if (options->dims[0] != 0) {
+      for (int a = 0; a < 3; ++a) {
+        if (options->dims[a] < 1 || options->dims[a] > 4096)
+          return fail(EGK_ERROR_INVALID_ARGUMENT, "options.dims must each be in [1, 4096]");
+        if (!(options->spacing[a] > 0.0) || !std::isfinite(options->spacing[a]) ||
+            !std::isfinite(options->origin[a]))
+          return fail(EGK_ERROR_INVALID_ARGUMENT, "options.spacing must be finite and > 0, origin finite");
+        grid.dims[a] = options->dims[a];
+        grid.origin[a] = options->origin[a];
+        grid.spacing[a] = options->spacing[a];
+      }
+    } else {
+      if (options->grid < 2 || options->grid > 4096)
+        return fail(EGK_ERROR_INVALID_ARGUMENT, "options.grid must be in [2, 4096]");
+      grid = egk::grid_over_bounds(centers, options->grid);
+    }
+    const unsigned threads = worker_threads(options->threads);
+    egk::splat_kernels(result.kernels, twin_mask(result), options->cutoff, threads, volume->volume);
+    egk::mark_inside(centers, values, result.tets, threads, volume->volume);
+    volume->stats = egk::volume_stats(volume->volume);
+    volume->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    register_handle(volume.get());
+    *out_volume = volume.release();
+    return EGK_OK;
+  });
+}
+
+egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out) {
+  return fenced([&] {
+    EGK_TRY(check_handle(volume, "volume"));
+    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_eval_stats), "stats"));
+    const egk::Grid& grid = volume->volume.grid;
+    for (int a = 0; a < 3; ++a) {
+      out->dims[a] = grid.dims[a];
+      out->origin[a] = grid.origin[a];
+      out->spacing[a] = grid.spacing[a];
+    }
+    const egk::VolumeStats& s = volume->stats;
+    out->inside_points = s.inside_points;
+    out->S = s.S;
+    out->max_weight = s.max_weight;
+    out->min_weight = s.min_weight;
+    out->mean_weight = s.mean_weight;
+    out->leakage = s.leakage;
+    out->seconds = volume->seconds;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, double* out, size_t count) {
+  return fenced([&] {
+    EGK_TRY(check_handle(volume, "volume"));
+    const egk::Volume& v = volume->volume;
+    if (count != v.grid.size())
+      return fail(
+          EGK_ERROR_INVALID_ARGUMENT,
+          "count " + std::to_string(count) + " differs from the grid size " + std::to_string(v.grid.size()));
+    if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
+    for (std::size_t i = 0; i < count; ++i) {
+      switch (field) {
+        case EGK_FIELD_WEIGHT:
+          out[i] = v.weight[i];
+          break;
+        case EGK_FIELD_VALUE_SUM:
+          out[i] = v.value_sum[i];
+          break;
+        case EGK_FIELD_DENSITY:
+          out[i] = v.weight[i] > 1e-9 ? v.value_sum[i] / v.weight[i] : 0.0;
+          break;
+        case EGK_FIELD_INSIDE:
+          out[i] = v.inside[i] ? 1.0 : 0.0;
+          break;
+        case EGK_FIELD_LINEAR:
+          out[i] = v.linear[i];
+          break;
+        default:
+          return fail(EGK_ERROR_INVALID_ARGUMENT, "field is not an egk_volume_field");
+      }
+    }
+    return EGK_OK;
+  });
+}
+
+void egk_volume_release(egk_volume volume) {
+  if (volume && unregister_handle(volume)) delete volume;
 }
 
 /* ---- plugins -------------------------------------------------------------------------------- */

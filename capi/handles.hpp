@@ -2,6 +2,7 @@
 #pragma once
 #include <vector>
 
+#include "../impl/evaluate.hpp"
 #include "../impl/pipeline.hpp"
 #include "egk/egk.h"
 
@@ -29,4 +30,11 @@ struct egk_ensemble_t {
   egk::FitResult result;
   egk_method method = EGK_METHOD_LM;
   egk_energy energy = EGK_ENERGY_DEFAULT;
+  bool refined = false;
+};
+
+struct egk_volume_t {
+  egk::Volume volume;
+  egk::VolumeStats stats;
+  double seconds = 0.0;
 };

@@ -1,7 +1,8 @@
 # The egk program and the examples: written against the public C API only.
-add_executable(egk_cli egk/main.c egk/demo_data.c)
+find_package(PNG REQUIRED)
+add_executable(egk_cli egk/main.c egk/demo_data.c egk/eval.c egk/png_slice.c)
 set_target_properties(egk_cli PROPERTIES OUTPUT_NAME egk)
-target_link_libraries(egk_cli PRIVATE egk m)
+target_link_libraries(egk_cli PRIVATE egk PNG::PNG m)
 target_compile_options(egk_cli PRIVATE -Wall -Wextra)
 set_target_properties(egk_cli PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib" INSTALL_RPATH "$ORIGIN/../lib")
 install(TARGETS egk_cli RUNTIME DESTINATION bin)

@@ -1,6 +1,7 @@
 // Exporter plugin: the kernels as CSV, one row per input point in input order, header
 //   id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags
-// (R row-major; column j of R is the axis of semi-axis j). Numbers are written with %.17g, so doubles
+// (R row-major; column j of R is the axis of semi-axis j), plus a last column `amplitude` for an
+// ensemble that egk_ensemble_refine changed. Numbers are written with %.17g, so doubles
 // round-trip exactly. The file is written to a temporary file beside the target and renamed on success:
 // on any failure the target is untouched.
 #include <sys/stat.h>
@@ -20,7 +21,14 @@ egk_status write_rows(egk_ensemble ensemble, std::FILE* file) {
   size_t count = 0;
   egk_status status = egk_ensemble_count(ensemble, &count);
   if (status != EGK_OK) return status;
-  std::fputs("id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n", file);
+  egk_fit_stats stats;
+  stats.struct_size = sizeof stats;
+  status = egk_ensemble_get_stats(ensemble, &stats);
+  if (status != EGK_OK) return status;
+  const bool amplitude = stats.refined != 0;  // refined ensembles carry an amplitude column
+  std::fputs(amplitude ? "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags,amplitude\n"
+                       : "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n",
+             file);
   egk_kernel k;
   k.struct_size = sizeof k;
   for (size_t i = 0; i < count; ++i) {
@@ -29,7 +37,9 @@ egk_status write_rows(egk_ensemble ensemble, std::FILE* file) {
     std::fprintf(file, "%zu,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", i, k.center[0], k.center[1],
                  k.center[2], k.value, k.axes[0], k.axes[1], k.axes[2]);
     for (double r : k.rotation) std::fprintf(file, ",%.17g", r);
-    std::fprintf(file, ",%.17g,%" PRIu32 "\n", k.energy, k.flags);
+    std::fprintf(file, ",%.17g,%" PRIu32, k.energy, k.flags);
+    if (amplitude) std::fprintf(file, ",%.17g", k.amplitude);
+    std::fputc('\n', file);
   }
   return EGK_OK;
 }

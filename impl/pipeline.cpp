@@ -9,6 +9,7 @@
 
 #include "errors.hpp"
 #include "geometry.hpp"
+#include "ghosts.hpp"
 #include "guides.hpp"
 #include "minimize.hpp"
 #include "parallel.hpp"
@@ -154,12 +155,20 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
   if (guides.far_replaced > 0) kernel.flags |= kFlagFarGuide;
 
   Ellipsoid guess;
-  if (!pca_guess(guides, guess)) {
-    // Flat or missing guides: an isotropic kernel of the RMS guide distance (or the typical spacing).
+  const bool has_guess = pca_guess(guides, guess);
+  if (!has_guess || settings.method == Method::Isotropic) {
+    // Isotropic kernels, or flat or missing guides: a sphere of the RMS guide distance, sqrt(sum of the
+    // PCA eigenvalues), which equals the PCA semi-axis for a cube cell (or half the typical spacing).
     const double rms =
         guides.weight_sum > 0.0 ? std::sqrt(mean_square_radius(guides) / guides.weight_sum) : 0.0;
     kernel.axes = Vec3::Constant(rms > 0.0 ? rms : fallback_radius);
-    kernel.flags |= kFlagDegenerate;
+    if (!has_guess) kernel.flags |= kFlagDegenerate;
+    if (guides.weight_sum > 0.0) {
+      Objective objective;
+      objective.guides = &guides;
+      const EnergyValue value = energy(objective, kernel.axes.array().log(), kernel.rotation);
+      kernel.energy = kernel.initial_energy = kernel.paper_energy = value.paper;
+    }
     return kernel;
   }
 
@@ -221,6 +230,7 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
     throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   const UniquePoints unique = find_unique_points(input.points);
   stats.unique_points = unique.unique_count;
+  result.representative = unique.representative;
   if (unique.unique_count < 4)
     throw Error(ErrorCode::TooFewPoints,
                 "need at least 4 distinct points, got " + std::to_string(unique.unique_count));
@@ -234,7 +244,25 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
 
   // 2. Incidence (the guide points themselves are gathered per point inside the fit loop).
   const auto guides_start = Clock::now();
-  const Incidence incidence = build_incidence(input.points.size(), result.tets);
+  // Guide points come from the data mesh, plus mirrored ghost tetrahedra across its boundary if asked.
+  std::vector<Vec3> guide_points;
+  std::vector<Tet> guide_tets;
+  if (settings.ghosts) {
+    guide_points = input.points;
+    guide_tets = result.tets;
+    stats.ghosts = add_mirror_ghosts(guide_points, guide_tets);
+  }
+  // With ghosts every solid angle sums to 4 pi: the boundary points are then the data vertices of the
+  // mirrored faces.
+  std::vector<char> on_boundary;
+  if (settings.ghosts) {
+    on_boundary.assign(input.points.size(), 0);
+    for (std::size_t t = result.tets.size(); t < guide_tets.size(); ++t)
+      for (int v = 0; v < 3; ++v) on_boundary[guide_tets[t][v]] = 1;
+  }
+  const std::vector<Vec3>& mesh_points = settings.ghosts ? guide_points : input.points;
+  const std::vector<Tet>& mesh_tets = settings.ghosts ? guide_tets : result.tets;
+  const Incidence incidence = build_incidence(mesh_points.size(), mesh_tets);
   std::vector<Index> work;
   work.reserve(unique.unique_count);
   for (std::size_t i = 0; i < input.points.size(); ++i)
@@ -253,9 +281,12 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
         GuideSet guides;
         for (std::size_t w = begin; w < end; ++w) {
           const Index i = work[w];
-          gather_guides(i, input.points, result.tets, incidence, settings.far_factor, guides);
+          gather_guides(i, mesh_points, mesh_tets, incidence, settings.far_factor, guides);
           result.kernels[i] = fit_kernel(guides, settings, fallback_radius, 1000003ul + std::size_t(i));
           far_counts[i] = guides.far_replaced;
+          if (settings.ghosts)
+            result.kernels[i].flags = (result.kernels[i].flags & ~std::uint32_t(kFlagBoundary)) |
+                                      (on_boundary[i] ? kFlagBoundary : 0u);
         }
       },
       [&](double fraction) { return report(Phase::Fit, fraction); });

@@ -8,7 +8,7 @@
 
 namespace egk {
 
-enum class Method { Lm, Praxis, Pca };
+enum class Method { Lm, Praxis, Pca, Isotropic };
 enum class EnergyKind { Default, Paper };
 enum class Topology { Auto, Delaunay, Cells };
 enum class Phase { Triangulate, Guides, Fit };
@@ -31,7 +31,8 @@ struct FitSettings {
   double penalty = 0.05;
   double tolerance = 1e-10;
   int max_iterations = 100;
-  int restarts = 4;  // extra LM runs from rotated starts where the fit stays poor (LM only)
+  int restarts = 4;     // extra LM runs from rotated starts where the fit stays poor (LM only)
+  bool ghosts = false;  // mirror tetrahedra across the boundary to close boundary cells (ghosts.hpp)
   // Returns false to cancel. Called on the calling thread.
   std::function<bool(Phase, double)> progress;
 };
@@ -46,12 +47,13 @@ struct FitStats {
   double seconds_triangulate = 0, seconds_guides = 0, seconds_fit = 0, seconds_total = 0;
   double energy_mean = 0, energy_median = 0;
   double paper_energy_mean = 0, initial_energy_mean = 0;  // eq. 6 at the result; objective at the PCA guess
-  std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0;
+  std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0, ghosts = 0;
 };
 
 struct FitResult {
-  std::vector<Kernel> kernels;  // one per input point, input order
-  std::vector<Tet> tets;        // the mesh used (representative indices)
+  std::vector<Kernel> kernels;        // one per input point, input order
+  std::vector<Tet> tets;              // the mesh of the data points (representative indices), no ghosts
+  std::vector<Index> representative;  // first occurrence of each point's position
   FitStats stats;
 };
 

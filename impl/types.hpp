@@ -24,6 +24,7 @@ enum KernelFlag : std::uint32_t {
 struct Kernel {
   Vec3 center = Vec3::Zero();
   double value = 0.0;
+  double amplitude = 1.0;  // scales g; 1 = the paper's kernel, other values from the refinement
   Mat3 rotation = Mat3::Identity();
   Vec3 axes = Vec3::Ones();
   double energy = 0.0;          // minimised objective

@@ -39,3 +39,8 @@ egk_add_test(test_plugin_abi test_plugin_abi.c)
 target_link_libraries(test_plugin_abi PRIVATE egk)
 add_dependencies(test_plugin_abi egk_plugin_dummy_good egk_plugin_dummy_bad)
 set_tests_properties(test_plugin_abi PROPERTIES ENVIRONMENT "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins")
+
+find_package(PNG REQUIRED)
+egk_add_test(test_eval test_eval.c)
+target_link_libraries(test_eval PRIVATE egk PNG::PNG m)
+add_dependencies(test_eval egk_cli)

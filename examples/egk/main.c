@@ -1,6 +1,6 @@
 /* egk — command-line program over the public C API.
  *
- *   egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca]
+ *   egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca|isotropic]
  *                 [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]
  *                 [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]
  *   egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]
@@ -15,56 +15,39 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "cli.h"
 #include "demo_data.h"
 
 static const char* const kUsage =
     "usage:\n"
-    "  egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca]\n"
+    "  egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca|isotropic]\n"
     "                [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]\n"
     "                [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]\n"
+    "  egk eval INPUT [fit options] [--ghosts] [--refine [--outside-weight W]] [--grid N] [--cutoff C]\n"
+    "                [--field wave|ramp] [--slice x|y|z=F --png-weight W.png --png-density D.png] [--json]\n"
     "  egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
     "  egk plugins\n"
     "  egk --version | --help\n"
     "See docs/cli.md.\n";
 
-#define MAX_OUTPUTS 8
-
-typedef struct cli_args {
-  const char* command;
-  const char* input;
-  const char* q_path;
-  const char* format;
-  const char* variable;
-  const char* outputs[MAX_OUTPUTS];
-  int output_count;
-  int json;
-  egk_fit_options fit;
-} cli_args;
-
-static int usage_error(const char* message, const char* detail) {
+int usage_error(const char* message, const char* detail) {
   fprintf(stderr, "egk: %s%s%s\n%s", message, detail ? " " : "", detail ? detail : "", kUsage);
   return 2;
 }
 
-static int report_failure(const char* what, egk_status status) {
+int report_failure(const char* what, egk_status status) {
   fprintf(stderr, "egk: %s failed: %s (%s)\n", what, egk_last_error_message(), egk_status_string(status));
   return 1;
 }
 
-static double now_seconds(void) {
+double now_seconds(void) {
   struct timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
   return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
 /* ---- progress bar on stderr (only for long fits, only on a terminal) ----------------------- */
-typedef struct progress_state {
-  double start;
-  int enabled;
-  int shown;
-} progress_state;
-
-static int progress_callback(void* user, egk_phase phase, double fraction) {
+int progress_callback(void* user, egk_phase phase, double fraction) {
   progress_state* state = (progress_state*)user;
   static const char* const names[] = {"triangulate", "guides", "fit"};
   if (!state->enabled || now_seconds() - state->start < 1.0) return 0;
@@ -93,11 +76,13 @@ static int parse_number(const char* value, double* out) {
 }
 
 static int parse_args(int argc, char** argv, cli_args* args) {
-  static const char* const methods[] = {"lm", "praxis", "pca"};
+  static const char* const methods[] = {"lm", "praxis", "pca", "isotropic"};
   static const char* const energies[] = {"default", "paper"};
   static const char* const topologies[] = {"auto", "delaunay", "cells"};
   memset(args, 0, sizeof *args);
   egk_fit_options_default(&args->fit);
+  args->grid = 64;
+  args->cutoff = 1e-3;
   args->command = argv[1];
   for (int k = 2; k < argc; ++k) {
     const char* flag = argv[k];
@@ -125,7 +110,7 @@ static int parse_args(int argc, char** argv, cli_args* args) {
       args->variable = value;
     } else if (strcmp(flag, "--method") == 0) {
       NEED_VALUE();
-      if (!parse_choice(value, methods, 3, &choice)) return usage_error("unknown --method", value);
+      if (!parse_choice(value, methods, 4, &choice)) return usage_error("unknown --method", value);
       args->fit.method = (egk_method)choice;
     } else if (strcmp(flag, "--energy") == 0) {
       NEED_VALUE();
@@ -148,6 +133,39 @@ static int parse_args(int argc, char** argv, cli_args* args) {
       NEED_VALUE();
       if (!parse_number(value, &args->fit.axis_bound))
         return usage_error("--axis-bound needs a number, got", value);
+    } else if (strcmp(flag, "--ghosts") == 0) {
+      args->fit.ghosts = 1;
+    } else if (strcmp(flag, "--refine") == 0) {
+      args->refine = 1;
+    } else if (strcmp(flag, "--outside-weight") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->outside_weight) || !(args->outside_weight >= 0))
+        return usage_error("--outside-weight needs a number >= 0, got", value);
+    } else if (strcmp(flag, "--grid") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &number) || number < 2 || number > 4096 || number != (size_t)number)
+        return usage_error("--grid needs a whole number from 2 to 4096, got", value);
+      args->grid = (size_t)number;
+    } else if (strcmp(flag, "--cutoff") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->cutoff) || !(args->cutoff > 0 && args->cutoff < 1))
+        return usage_error("--cutoff needs a number in (0, 1), got", value);
+    } else if (strcmp(flag, "--field") == 0) {
+      NEED_VALUE();
+      args->field = value;
+    } else if (strcmp(flag, "--slice") == 0) {
+      NEED_VALUE();
+      if (!((value[0] == 'x' || value[0] == 'y' || value[0] == 'z') && value[1] == '=') ||
+          !parse_number(value + 2, &args->slice_at) || args->slice_at < 0 || args->slice_at > 1)
+        return usage_error("--slice needs AXIS=F with AXIS x, y or z and F in [0, 1], got", value);
+      args->slice_axis = value[0] - 'x';
+      args->has_slice = 1;
+    } else if (strcmp(flag, "--png-weight") == 0) {
+      NEED_VALUE();
+      args->png_weight = value;
+    } else if (strcmp(flag, "--png-density") == 0) {
+      NEED_VALUE();
+      args->png_density = value;
     } else if (strcmp(flag, "--restarts") == 0) {
       NEED_VALUE();
       if (!parse_number(value, &number) || number != (int)number)
@@ -170,10 +188,11 @@ static int parse_args(int argc, char** argv, cli_args* args) {
 }
 
 /* ---- output ------------------------------------------------------------------------------ */
-static const char* method_name(egk_method m) {
-  return m == EGK_METHOD_PRAXIS ? "praxis" : m == EGK_METHOD_PCA ? "pca" : "lm";
+const char* method_name(egk_method m) {
+  static const char* const names[] = {"lm", "praxis", "pca", "isotropic"};
+  return (unsigned)m < 4 ? names[m] : "?";
 }
-static const char* topology_name(egk_topology t) {
+const char* topology_name(egk_topology t) {
   return t == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay";
 }
 
@@ -250,9 +269,7 @@ static int fit_and_export(egk_context context, cli_args* args, const char* input
   return 0;
 }
 
-static int command_fit(cli_args* args) {
-  if (!args->input) return usage_error("fit needs an INPUT file", NULL);
-  if (args->output_count == 0 && !args->json) return usage_error("fit needs -o OUT (or --json)", NULL);
+int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   egk_context context = NULL;
   egk_status status = egk_context_create(&context);
   if (status != EGK_OK) return report_failure("context", status);
@@ -267,7 +284,19 @@ static int command_fit(cli_args* args) {
     egk_context_release(context);
     return report_failure("read", status);
   }
-  const int result = fit_and_export(context, args, args->input, now_seconds() - start);
+  *seconds = now_seconds() - start;
+  *out_context = context;
+  return 0;
+}
+
+static int command_fit(cli_args* args) {
+  if (!args->input) return usage_error("fit needs an INPUT file", NULL);
+  if (args->output_count == 0 && !args->json) return usage_error("fit needs -o OUT (or --json)", NULL);
+  egk_context context = NULL;
+  double seconds_read = 0.0;
+  const int opened = open_input(args, &context, &seconds_read);
+  if (opened != 0) return opened;
+  const int result = fit_and_export(context, args, args->input, seconds_read);
   egk_context_release(context);
   return result;
 }
@@ -323,5 +352,6 @@ int main(int argc, char** argv) {
   if (strcmp(args.command, "fit") == 0) return command_fit(&args);
   if (strcmp(args.command, "demo") == 0) return command_demo(&args);
   if (strcmp(args.command, "plugins") == 0) return command_plugins();
+  if (strcmp(args.command, "eval") == 0) return command_eval(&args);
   return usage_error("unknown command", args.command);
 }

@@ -112,9 +112,10 @@ EGK_API egk_status egk_context_get_info(egk_context context, size_t* point_count
 /* Fitting (paper section 3).                                                                      */
 
 typedef enum egk_method {
-  EGK_METHOD_LM = 0,     /* Levenberg-Marquardt on the orthogonal distances, analytic Jacobian */
-  EGK_METHOD_PRAXIS = 1, /* Brent's modification of Powell's method (NLopt LN_PRAXIS), as the paper */
-  EGK_METHOD_PCA = 2     /* the PCA initial guess only (paper section 3.2) */
+  EGK_METHOD_LM = 0,       /* Levenberg-Marquardt on the orthogonal distances, analytic Jacobian */
+  EGK_METHOD_PRAXIS = 1,   /* Brent's modification of Powell's method (NLopt LN_PRAXIS), as the paper */
+  EGK_METHOD_PCA = 2,      /* the PCA initial guess only (paper section 3.2) */
+  EGK_METHOD_ISOTROPIC = 3 /* spheres of the RMS guide distance (a baseline for evaluation) */
 } egk_method;
 
 typedef enum egk_energy {
@@ -153,6 +154,9 @@ typedef struct egk_fit_options {
                                      minima); default 4, 0 = off, at most 6 */
   egk_progress_callback progress; /* may be NULL */
   void* progress_user_data;
+  int ghosts; /* 1: ghost splats, mirrored tetrahedra across the mesh boundary close the
+                 boundary points' cells (guide points only; no ghost kernel is made);
+                 default 0 */
 } egk_fit_options;
 
 /* Fills *options with the defaults above (and struct_size). */
@@ -186,6 +190,7 @@ typedef struct egk_kernel {
   double guide_radius;   /* largest distance from the point to one of its guide points */
   uint32_t guide_count;  /* number of guide points used */
   uint32_t flags;        /* EGK_KERNEL_* bits */
+  double amplitude;      /* the kernel is amplitude * g(x); 1 unless egk_ensemble_refine changed it */
 } egk_kernel;
 
 typedef struct egk_fit_stats {
@@ -206,12 +211,90 @@ typedef struct egk_fit_stats {
   size_t bounded;                    /* kernels flagged BOUNDED */
   size_t boundary;                   /* kernels flagged BOUNDARY */
   size_t far_guides;                 /* replaced circumcenters, summed over all points */
+  size_t ghosts;                     /* ghost points added (options.ghosts) */
+  int refined;                       /* 1 after egk_ensemble_refine */
 } egk_fit_stats;
 
 EGK_API void egk_ensemble_release(egk_ensemble ensemble); /* NULL is a no-op */
 EGK_API egk_status egk_ensemble_count(egk_ensemble ensemble, size_t* out_count);
 EGK_API egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kernel* out);
 EGK_API egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out);
+
+/* Replaces every kernel's value (one per input point, stride in bytes, 0 = sizeof(double)) without
+ * refitting: O(n). The values must be finite. */
+EGK_API egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, size_t count,
+                                           size_t stride_bytes);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Partition-of-unity refinement (beyond the paper): per-kernel amplitudes so that the kernels sum
+ * to about 1 inside the mesh. Samples are the mesh's tetrahedron centroids, never an evaluation grid. */
+
+typedef struct egk_refine_options {
+  size_t struct_size;    /* = sizeof(egk_refine_options) */
+  double cutoff;         /* kernels truncated where g < cutoff; default 1e-3 */
+  int max_iterations;    /* iterative proportional scaling steps; default 100 */
+  unsigned threads;      /* 0 = all hardware threads */
+  double outside_weight; /* weight of the target-0 samples just outside the boundary (centroids of the
+                            boundary tetrahedra mirrored outwards) against the target-1 samples inside:
+                            trades leakage against the sum inside; default 0 = partition of unity inside
+                            only (docs/evaluation.md) */
+} egk_refine_options;
+
+typedef struct egk_refine_stats {
+  size_t struct_size; /* = sizeof(egk_refine_stats) */
+  size_t samples;
+  int iterations;
+  double rms_before, rms_after; /* volume-weighted RMS of (sum - 1) at the samples */
+  double min_amplitude, max_amplitude;
+} egk_refine_stats;
+
+EGK_API egk_status egk_refine_options_default(egk_refine_options* options);
+/* Sets the amplitudes of ensemble (from 1, whatever they were). stats may be NULL. */
+EGK_API egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* options,
+                                       egk_refine_stats* stats);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Evaluation (paper section 4): resampling onto a regular grid and the eq. 10 statistics.         */
+
+typedef struct egk_volume_t* egk_volume;
+
+typedef struct egk_eval_options {
+  size_t struct_size; /* = sizeof(egk_eval_options) */
+  size_t grid;        /* N points per axis spanning the bounding box of the kernel centers; default 64 */
+  size_t dims[3];     /* an explicit grid instead, when dims[0] != 0: */
+  double origin[3];   /*   point (i,j,k) = origin + (i,j,k) * spacing */
+  double spacing[3];
+  double cutoff;    /* kernels truncated where g < cutoff * amplitude; default 1e-3 */
+  unsigned threads; /* 0 = all hardware threads */
+} egk_eval_options;
+
+typedef struct egk_eval_stats {
+  size_t struct_size; /* = sizeof(egk_eval_stats) */
+  size_t dims[3];
+  double origin[3], spacing[3];
+  size_t inside_points; /* grid points inside the tetrahedra of the fit (twins count once) */
+  double S;             /* eq. 10: sqrt(mean over inside points of (C - 1)^2) */
+  double max_weight, min_weight, mean_weight; /* of C over inside points */
+  double leakage;                             /* sum of C over outside points / sum of C over all points */
+  double seconds;
+} egk_eval_stats;
+
+typedef enum egk_volume_field {
+  EGK_FIELD_WEIGHT = 0,    /* C = sum amp g */
+  EGK_FIELD_VALUE_SUM = 1, /* sum amp f g */
+  EGK_FIELD_DENSITY = 2,   /* normalised: value_sum / weight where weight > 1e-9, else 0 */
+  EGK_FIELD_INSIDE = 3,    /* 1 inside the mesh, 0 outside */
+  EGK_FIELD_LINEAR = 4     /* piecewise-linear interpolation of the values in the mesh; NaN outside */
+} egk_volume_field;
+
+EGK_API egk_status egk_eval_options_default(egk_eval_options* options);
+EGK_API egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options,
+                                egk_volume* out_volume);
+EGK_API egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out);
+/* Copies one field, dims[0]*dims[1]*dims[2] doubles, i fastest; count must be that size. */
+EGK_API egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, double* out,
+                                         size_t count);
+EGK_API void egk_volume_release(egk_volume volume); /* NULL is a no-op */
 
 /* ---------------------------------------------------------------------------------------------- */
 /* Plugins: readers fill a context from a file, exporters write an ensemble to a file.            */

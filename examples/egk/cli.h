@@ -1,0 +1,50 @@
+/* Shared parts of the egk program. */
+#ifndef EGK_CLI_H
+#define EGK_CLI_H
+#include <egk/egk.h>
+#include <stddef.h>
+
+#define MAX_OUTPUTS 8
+
+typedef struct cli_args {
+  const char* command;
+  const char* input;
+  const char* q_path;
+  const char* format;
+  const char* variable;
+  const char* outputs[MAX_OUTPUTS];
+  int output_count;
+  int json;
+  egk_fit_options fit;
+  /* eval */
+  size_t grid;
+  double cutoff;
+  int refine;
+  double outside_weight;
+  const char* field;
+  int has_slice, slice_axis;
+  double slice_at;
+  const char* png_weight;
+  const char* png_density;
+} cli_args;
+
+typedef struct progress_state {
+  double start;
+  int enabled;
+  int shown;
+} progress_state;
+
+int usage_error(const char* message, const char* detail);
+int report_failure(const char* what, egk_status status);
+double now_seconds(void);
+int progress_callback(void* user, egk_phase phase, double fraction);
+const char* method_name(egk_method m);
+const char* topology_name(egk_topology t);
+
+/* Reads args->input (and --q, --format, --variable) into a new context; 0 or an exit code. */
+int open_input(cli_args* args, egk_context* out_context, double* seconds);
+
+/* egk eval (eval.c) */
+int command_eval(cli_args* args);
+
+#endif

@@ -1,0 +1,164 @@
+#include "png_slice.h"
+
+#include <math.h>
+#include <png.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Anchors of matplotlib's viridis at t = 0, 1/9, ..., 1 (published colour values). */
+static const unsigned char kAnchors[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
+                                              {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
+                                              {181, 222, 43}, {253, 231, 37}};
+
+void egk_colormap(double t, unsigned char rgb[3]) {
+  if (!(t >= 0.0)) t = 0.0;
+  if (t > 1.0) t = 1.0;
+  const double x = t * 9.0;
+  int i = (int)x;
+  if (i > 8) i = 8;
+  const double f = x - i;
+  for (int c = 0; c < 3; ++c)
+    rgb[c] = (unsigned char)lround(kAnchors[i][c] * (1.0 - f) + kAnchors[i + 1][c] * f);
+}
+
+/* A 3x5 pixel font for the colour-bar labels: digits, '-', '.', 'e', '+'. */
+static const char* glyph(char c) {
+  switch (c) {
+    case '0':
+      return "111101101101111";
+    case '1':
+      return "010110010010111";
+    case '2':
+      return "111001111100111";
+    case '3':
+      return "111001111001111";
+    case '4':
+      return "101101111001001";
+    case '5':
+      return "111100111001111";
+    case '6':
+      return "111100111101111";
+    case '7':
+      return "111001001001001";
+    case '8':
+      return "111101111101111";
+    case '9':
+      return "111101111001111";
+    case '-':
+      return "000000111000000";
+    case '+':
+      return "000010111010000";
+    case '.':
+      return "000000000000010";
+    case 'e':
+      return "000111101110111";
+    default:
+      return "000000000000000";
+  }
+}
+
+typedef struct canvas {
+  int width, height;
+  unsigned char* rgb; /* row 0 at the top */
+} canvas;
+
+static void put(canvas* c, int x, int y, const unsigned char rgb[3]) {
+  if (x < 0 || y < 0 || x >= c->width || y >= c->height) return;
+  memcpy(c->rgb + 3 * ((size_t)y * c->width + x), rgb, 3);
+}
+
+static void text(canvas* c, int x, int y, const char* s, int scale) {
+  static const unsigned char white[3] = {235, 235, 235};
+  for (; *s; ++s, x += 4 * scale) {
+    const char* g = glyph(*s);
+    for (int r = 0; r < 5; ++r)
+      for (int col = 0; col < 3; ++col)
+        if (g[3 * r + col] == '1')
+          for (int dy = 0; dy < scale; ++dy)
+            for (int dx = 0; dx < scale; ++dx) put(c, x + col * scale + dx, y + r * scale + dy, white);
+  }
+}
+
+int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
+                        int height, double lo, double hi, const char* field, char* errbuf, int errlen) {
+  if (width < 1 || height < 1) {
+    snprintf(errbuf, (size_t)errlen, "empty slice");
+    return -1;
+  }
+  const int short_side = width < height ? width : height;
+  const int scale = short_side >= 256 ? 1 : (256 + short_side - 1) / short_side;
+  const int image_w = width * scale, image_h = height * scale;
+  const int bar_x = image_w + 16, bar_w = 24, label_w = 80;
+  canvas c = {bar_x + bar_w + label_w, image_h + 40, NULL};
+  c.rgb = calloc((size_t)c.width * c.height, 3);
+  if (!c.rgb) {
+    snprintf(errbuf, (size_t)errlen, "out of memory");
+    return -1;
+  }
+  memset(c.rgb, 24, (size_t)c.width * c.height * 3);
+  const double range = hi > lo ? hi - lo : 1.0;
+  static const unsigned char grey[3] = {90, 90, 90};
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      unsigned char rgb[3];
+      const size_t v = (size_t)y * width + x;
+      if (mask && !mask[v])
+        memcpy(rgb, grey, 3);
+      else
+        egk_colormap((slice[v] - lo) / range, rgb);
+      for (int dy = 0; dy < scale; ++dy)
+        for (int dx = 0; dx < scale; ++dx) put(&c, x * scale + dx, 20 + image_h - 1 - (y * scale + dy), rgb);
+    }
+  for (int y = 0; y < image_h; ++y) { /* colour bar: lo at the bottom, hi at the top */
+    unsigned char rgb[3];
+    egk_colormap(image_h > 1 ? (double)(image_h - 1 - y) / (image_h - 1) : 0.0, rgb);
+    for (int x = 0; x < bar_w; ++x) put(&c, bar_x + x, 20 + y, rgb);
+  }
+  char label[32];
+  snprintf(label, sizeof label, "%.3g", hi);
+  text(&c, bar_x + bar_w + 6, 20, label, 2);
+  snprintf(label, sizeof label, "%.3g", lo);
+  text(&c, bar_x + bar_w + 6, 20 + image_h - 10, label, 2);
+
+  FILE* file = fopen(path, "wb");
+  if (!file) {
+    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
+    free(c.rgb);
+    return -1;
+  }
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+  png_infop info = png ? png_create_info_struct(png) : NULL;
+  if (!png || !info || setjmp(png_jmpbuf(png))) {
+    snprintf(errbuf, (size_t)errlen, "libpng failed writing %s", path);
+    png_destroy_write_struct(&png, &info);
+    fclose(file);
+    free(c.rgb);
+    remove(path);
+    return -1;
+  }
+  png_init_io(png, file);
+  png_set_IHDR(png, info, (png_uint_32)c.width, (png_uint_32)c.height, 8, PNG_COLOR_TYPE_RGB,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  char min_text[40], max_text[40], size_text[40];
+  snprintf(min_text, sizeof min_text, "%.17g", lo);
+  snprintf(max_text, sizeof max_text, "%.17g", hi);
+  snprintf(size_text, sizeof size_text, "%dx%d", width, height);
+  png_text texts[4] = {{PNG_TEXT_COMPRESSION_NONE, "egk:min", min_text, 0, 0, 0, 0},
+                       {PNG_TEXT_COMPRESSION_NONE, "egk:max", max_text, 0, 0, 0, 0},
+                       {PNG_TEXT_COMPRESSION_NONE, "egk:field", (char*)(field ? field : ""), 0, 0, 0, 0},
+                       {PNG_TEXT_COMPRESSION_NONE, "egk:size", size_text, 0, 0, 0, 0}};
+  png_set_text(png, info, texts, 4);
+  png_write_info(png, info);
+  for (int y = 0; y < c.height; ++y) png_write_row(png, c.rgb + 3 * (size_t)y * c.width);
+  png_write_end(png, NULL);
+  png_destroy_write_struct(&png, &info);
+  const int failed = fclose(file) != 0;
+  free(c.rgb);
+  if (failed) {
+    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
+    remove(path);
+    return -1;
+  }
+  return 0;
+}

@@ -1,0 +1,16 @@
+/* Slice images: a perceptual colour map (viridis anchors), a colour bar with its range, libpng. */
+#ifndef EGK_PNG_SLICE_H
+#define EGK_PNG_SLICE_H
+
+/* Writes the width x height slice (row 0 at the bottom) as a PNG: values mapped linearly from [lo, hi]
+ * onto the colour map, points with mask == 0 (outside the mesh) grey, nearest-neighbour scaled so the
+ * short side is >= 256 px, a colour bar on the right labelled with lo and hi. The range, the field name
+ * and the slice size are also stored as tEXt chunks "egk:min", "egk:max", "egk:field", "egk:size".
+ * Returns 0 on success, else -1 with a message in errbuf. */
+int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
+                        int height, double lo, double hi, const char* field, char* errbuf, int errlen);
+
+/* Colour map: t in [0,1] -> rgb. */
+void egk_colormap(double t, unsigned char rgb[3]);
+
+#endif

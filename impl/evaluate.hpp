@@ -1,0 +1,60 @@
+// Evaluation of an ensemble (paper section 4): resampling onto a regular grid, the inside-mesh test,
+// piecewise-linear reference interpolation and the eq. 10 statistics.
+#pragma once
+#include <array>
+#include <vector>
+
+#include "triangulation.hpp"
+
+namespace egk {
+
+struct Grid {
+  Vec3 origin = Vec3::Zero();
+  Vec3 spacing = Vec3::Ones();
+  std::array<std::size_t, 3> dims{{0, 0, 0}};
+  std::size_t size() const { return dims[0] * dims[1] * dims[2]; }
+  std::size_t index(std::size_t i, std::size_t j, std::size_t k) const {
+    return i + dims[0] * (j + dims[1] * k);
+  }
+  Vec3 point(std::size_t i, std::size_t j, std::size_t k) const {
+    return origin + spacing.cwiseProduct(Vec3(double(i), double(j), double(k)));
+  }
+};
+
+// n points per axis spanning the bounding box of the points (inclusive), n >= 2.
+Grid grid_over_bounds(const std::vector<Vec3>& points, std::size_t n);
+
+// g = amplitude * 0.25^q is truncated where g/amplitude < cutoff, i.e. beyond q_max = log_4(1/cutoff).
+double truncation_level(double cutoff);
+
+struct Volume {
+  Grid grid;
+  std::vector<double> weight;     // C_v = sum_k amp_k g_k(v)
+  std::vector<double> value_sum;  // sum_k amp_k f_k g_k(v)
+  std::vector<char> inside;       // v lies in a tetrahedron of the mesh
+  std::vector<double> linear;     // barycentric interpolation of the values (NaN outside)
+};
+
+// Adds every kernel whose `skip` entry is false to weight/value_sum. Each kernel visits only the grid
+// points of its truncated ellipsoid's bounding box; the grid is split into z-slabs, one per worker, and
+// every voxel sums its kernels in index order, so the result does not depend on the thread count.
+void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& skip, double cutoff,
+                   unsigned threads, Volume& volume);
+
+// Marks the grid points inside the tetrahedra (barycentric test, each tetrahedron rasterised over its
+// bounding box) and interpolates `values` linearly there (the first tetrahedron in index order wins on
+// shared faces).
+void mark_inside(const std::vector<Vec3>& points, const std::vector<double>& values,
+                 const std::vector<Tet>& tets, unsigned threads, Volume& volume);
+
+struct VolumeStats {
+  std::size_t inside_points = 0;
+  double S = 0.0;            // eq. 10 over inside points
+  double max_weight = 0.0;   // over inside points
+  double min_weight = 0.0;   // over inside points
+  double mean_weight = 0.0;  // over inside points
+  double leakage = 0.0;      // sum of C outside / sum of C everywhere
+};
+VolumeStats volume_stats(const Volume& volume);
+
+}  // namespace egk

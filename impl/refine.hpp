@@ -1,0 +1,30 @@
+// Partition-of-unity refinement: per-kernel amplitudes so that sum_k amp_k g_k ~ 1 inside the mesh.
+#pragma once
+#include <vector>
+
+#include "triangulation.hpp"
+
+namespace egk {
+
+struct RefineStats {
+  std::size_t samples = 0;  // quadrature points used (tetrahedron centroids, inside and outside)
+  int iterations = 0;
+  double rms_before = 0.0;  // volume-weighted RMS of (C - 1) at the samples, amplitudes 1
+  double rms_after = 0.0;
+  double min_amplitude = 1.0, max_amplitude = 1.0;
+};
+
+// Non-negative weighted least squares, min sum_s w_s (C_s - t_s)^2 over amp >= 0, solved by the
+// multiplicative update
+//   C_s = sum_k amp_k G_ks,   amp_k <- amp_k * (sum_s w_s G_ks t_s) / (sum_s w_s G_ks C_s),
+// with G_ks = 0.25^q_k(s) truncated at `cutoff`, on samples taken from the mesh itself, never from an
+// evaluation grid: the centroid of every non-flat tetrahedron (target t = 1, weight = volume) and, with
+// outside_weight > 0, the centroid of each tetrahedron mirrored across a boundary face (t = 0, weight =
+// outside_weight x volume), which pulls down the boundary kernels' mass outside the mesh (leakage).
+// With outside_weight = 0 this is iterative proportional scaling: every kernel sees a mean weight of 1
+// over its support. Kernels flagged in `skip` (twins) are left out and keep amplitude 1.
+RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                              const std::vector<Tet>& tets, double cutoff, int max_iterations,
+                              unsigned threads, double outside_weight);
+
+}  // namespace egk
