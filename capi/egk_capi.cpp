@@ -56,6 +56,15 @@ egk_status check_struct(const void* options, std::size_t given, std::size_t expe
   return EGK_OK;
 }
 
+// Optional option structs: NULL means the defaults; a given struct must have a known struct_size.
+template <class Options>
+egk_status options_or_defaults(const Options*& options, Options& defaults,
+                               egk_status (*make_defaults)(Options*)) {
+  make_defaults(&defaults);
+  if (!options) options = &defaults;
+  return check_struct(options, options->struct_size, sizeof(Options), "options");
+}
+
 #define EGK_TRY(expression)                        \
   do {                                             \
     const egk_status egk_status_ = (expression);   \
@@ -414,9 +423,7 @@ egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* 
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_refine_options defaults;
-    egk_refine_options_default(&defaults);
-    if (!options) options = &defaults;
-    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_refine_options), "options"));
+    EGK_TRY(options_or_defaults(options, defaults, egk_refine_options_default));
     if (out) EGK_TRY(check_struct(out, out->struct_size, sizeof(egk_refine_stats), "stats"));
     if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
@@ -458,9 +465,7 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_eval_options defaults;
-    egk_eval_options_default(&defaults);
-    if (!options) options = &defaults;
-    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_eval_options), "options"));
+    EGK_TRY(options_or_defaults(options, defaults, egk_eval_options_default));
     if (!out_volume) return fail(EGK_ERROR_NULL_POINTER, "out_volume is NULL");
     if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
@@ -607,9 +612,7 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     EGK_TRY(check_handle(context, "context"));
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_read_options defaults;
-    egk_read_options_default(&defaults);
-    if (!options) options = &defaults;
-    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_read_options), "options"));
+    EGK_TRY(options_or_defaults(options, defaults, egk_read_options_default));
     const auto* entry = egk::plugins::find(EGK_PLUGIN_READER, options->format, path);
     if (!entry)
       return fail(EGK_ERROR_NOT_FOUND,
@@ -634,9 +637,7 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     EGK_TRY(check_handle(ensemble, "ensemble"));
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_export_options defaults;
-    egk_export_options_default(&defaults);
-    if (!options) options = &defaults;
-    EGK_TRY(check_struct(options, options->struct_size, sizeof(egk_export_options), "options"));
+    EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
     const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
     if (!entry)
       return fail(EGK_ERROR_NOT_FOUND,
