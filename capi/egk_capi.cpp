@@ -387,6 +387,49 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
   });
 }
 
+egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options* options,
+                                     const egk_kernel* kernels, size_t count, egk_ensemble* out_ensemble) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    egk_fit_options defaults;
+    EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
+    if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
+    if (count > 0 && !kernels) return fail(EGK_ERROR_NULL_POINTER, "kernels is NULL");
+    if (unsigned(options->topology) > EGK_TOPOLOGY_CELLS)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
+    std::vector<egk::Kernel> given(count);
+    bool refined = false;
+    for (std::size_t i = 0; i < count; ++i) {
+      const egk_kernel& k = kernels[i];
+      EGK_TRY(check_struct(&k, k.struct_size, sizeof(egk_kernel), "kernel"));
+      egk::Kernel& g = given[i];
+      for (int r = 0; r < 3; ++r) {
+        g.center[r] = k.center[r];
+        g.axes[r] = k.axes[r];
+        for (int c = 0; c < 3; ++c) g.rotation(r, c) = k.rotation[3 * r + c];
+      }
+      g.value = k.value;
+      g.amplitude = k.amplitude;
+      g.energy = k.energy;
+      g.initial_energy = k.initial_energy;
+      g.paper_energy = k.paper_energy;
+      g.guide_radius = k.guide_radius;
+      g.guide_count = k.guide_count;
+      g.flags = k.flags;
+      refined = refined || k.amplitude != 1.0;
+    }
+    egk::FitSettings settings;
+    settings.topology = static_cast<egk::Topology>(options->topology);
+    settings.threads = options->threads;
+    auto ensemble = std::make_unique<egk_ensemble_t>();
+    ensemble->result = egk::with_kernels(gather_input(*context), settings, std::move(given));
+    ensemble->refined = refined;
+    register_handle(ensemble.get());
+    *out_ensemble = ensemble.release();
+    return EGK_OK;
+  });
+}
+
 egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, size_t count,
                                    size_t stride_bytes) {
   return fenced([&] {

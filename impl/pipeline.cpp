@@ -207,40 +207,89 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
   return kernel;
 }
 
-FitResult fit(const FitInput& input, const FitSettings& requested) {
-  validate(input, requested);
-  const auto start = Clock::now();
+namespace {
+
+FitSettings resolved(const FitSettings& requested, const FitInput& input) {
   FitSettings settings = requested;
   if (settings.threads == 0) settings.threads = std::max(1u, std::thread::hardware_concurrency());
-  const Topology topology = settings.topology == Topology::Auto
-                                ? (input.has_cells() ? Topology::Cells : Topology::Delaunay)
-                                : settings.topology;
-  auto report = [&](Phase phase, double fraction) {
-    return !settings.progress || settings.progress(phase, fraction);
-  };
+  if (settings.topology == Topology::Auto)
+    settings.topology = input.has_cells() ? Topology::Cells : Topology::Delaunay;
+  return settings;
+}
 
+// Step 1 for fit() and with_kernels(): distinct points and the tetrahedra.
+FitResult triangulate(const FitInput& input, const FitSettings& settings) {
+  const auto start = Clock::now();
+  auto report = [&](double fraction) {
+    if (settings.progress && !settings.progress(Phase::Triangulate, fraction))
+      throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  };
   FitResult result;
   FitStats& stats = result.stats;
   stats.points = input.points.size();
-  stats.topology = topology;
+  stats.topology = settings.topology;
   stats.threads = settings.threads;
-
-  // 1. Tetrahedra.
-  if (!report(Phase::Triangulate, 0.0))
-    throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  report(0.0);
   const UniquePoints unique = find_unique_points(input.points);
   stats.unique_points = unique.unique_count;
   result.representative = unique.representative;
   if (unique.unique_count < 4)
     throw Error(ErrorCode::TooFewPoints,
                 "need at least 4 distinct points, got " + std::to_string(unique.unique_count));
-  result.tets = build_mesh(input, topology, unique);
+  result.tets = build_mesh(input, settings.topology, unique);
   if (!mesh_has_volume(input.points, result.tets))
     throw Error(ErrorCode::Degenerate, "every tetrahedron is flat: the mesh spans no volume");
   stats.tetrahedra = result.tets.size();
-  if (!report(Phase::Triangulate, 1.0))
-    throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+  report(1.0);
   stats.seconds_triangulate = seconds_since(start);
+  return result;
+}
+
+}  // namespace
+
+FitResult with_kernels(const FitInput& input, const FitSettings& requested, std::vector<Kernel> kernels) {
+  validate(input, requested);
+  if (kernels.size() != input.points.size())
+    throw Error(ErrorCode::InvalidArgument, std::to_string(kernels.size()) + " kernels for " +
+                                                std::to_string(input.points.size()) + " points");
+  const FitSettings settings = resolved(requested, input);
+  FitResult result = triangulate(input, settings);
+  Vec3 lo = input.points[0], hi = input.points[0];
+  for (const Vec3& p : input.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const double tolerance = 1e-6 * (hi - lo).norm();
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    const Kernel& k = kernels[i];
+    if (!k.center.allFinite() || !k.rotation.allFinite() || !k.axes.allFinite() || !std::isfinite(k.value) ||
+        !std::isfinite(k.amplitude))
+      throw Error(ErrorCode::NonFinite, "kernel " + std::to_string(i) + " has a NaN or infinite number");
+    if (!(k.axes.minCoeff() > 0.0) || !(k.amplitude >= 0.0))
+      throw Error(ErrorCode::InvalidArgument,
+                  "kernel " + std::to_string(i) + " has a semi-axis <= 0 or amplitude < 0");
+    if ((k.rotation.transpose() * k.rotation - Mat3::Identity()).cwiseAbs().maxCoeff() > 1e-6)
+      throw Error(ErrorCode::InvalidArgument, "kernel " + std::to_string(i) + ": R is not orthonormal");
+    if ((k.center - input.points[i]).norm() > tolerance)
+      throw Error(ErrorCode::InvalidArgument, "kernel " + std::to_string(i) + " is not centred on point " +
+                                                  std::to_string(i) + " of the input");
+  }
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    kernels[i].center = input.points[i];
+    const Index r = result.representative[i];
+    kernels[i].flags = r != Index(i) ? (kernels[i].flags | kFlagDuplicate)
+                                     : (kernels[i].flags & ~std::uint32_t(kFlagDuplicate));
+  }
+  result.kernels = std::move(kernels);
+  return result;
+}
+
+FitResult fit(const FitInput& input, const FitSettings& requested) {
+  validate(input, requested);
+  const auto start = Clock::now();
+  const FitSettings settings = resolved(requested, input);
+  auto report = [&](Phase phase, double fraction) {
+    return !settings.progress || settings.progress(phase, fraction);
+  };
+  FitResult result = triangulate(input, settings);
+  FitStats& stats = result.stats;
 
   // 2. Incidence (the guide points themselves are gathered per point inside the fit loop).
   const auto guides_start = Clock::now();
@@ -264,15 +313,15 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
   const std::vector<Tet>& mesh_tets = settings.ghosts ? guide_tets : result.tets;
   const Incidence incidence = build_incidence(mesh_points.size(), mesh_tets);
   std::vector<Index> work;
-  work.reserve(unique.unique_count);
+  work.reserve(stats.unique_points);
   for (std::size_t i = 0; i < input.points.size(); ++i)
-    if (unique.representative[i] == Index(i)) work.push_back(Index(i));
+    if (result.representative[i] == Index(i)) work.push_back(Index(i));
   if (!report(Phase::Guides, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   stats.seconds_guides = seconds_since(guides_start);
 
   // 3-5. Guides, PCA guess and minimisation per distinct point, in parallel.
   const auto fit_start = Clock::now();
-  const double fallback_radius = 0.5 * typical_spacing(input.points, unique.unique_count);
+  const double fallback_radius = 0.5 * typical_spacing(input.points, stats.unique_points);
   result.kernels.resize(input.points.size());
   std::vector<int> far_counts(input.points.size(), 0);
   parallel_for(
@@ -293,7 +342,7 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
 
   // Twins share their representative's kernel; every kernel gets its own center and value.
   for (std::size_t i = 0; i < input.points.size(); ++i) {
-    const Index r = unique.representative[i];
+    const Index r = result.representative[i];
     if (r != Index(i)) {
       result.kernels[i] = result.kernels[r];
       result.kernels[i].flags |= kFlagDuplicate;

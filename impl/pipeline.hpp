@@ -60,6 +60,10 @@ struct FitResult {
 // Validates the input (throws Error) and fits. Deterministic: the result does not depend on threads.
 FitResult fit(const FitInput& input, const FitSettings& settings);
 
+// Takes given kernels (one per input point, e.g. read back from a kernel CSV) and builds only the
+// mesh, for evaluation. Throws Error if a kernel is invalid or not centred on its point.
+FitResult with_kernels(const FitInput& input, const FitSettings& settings, std::vector<Kernel> kernels);
+
 // Fits the kernel of one point from its guide set (exposed for tests).
 Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
                   unsigned long seed);

@@ -290,6 +290,52 @@ static void test_set_values_and_refine(void** state) {
   free(xyz);
 }
 
+/* Kernels given back (as from a kernel CSV) evaluate exactly like the fitted ensemble; bad ones are refused.
+ */
+static void test_ensemble_from_kernels(void** state) {
+  (void)state;
+  double* xyz = lattice_points(6, 6, 6, 1.0);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 216, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_structured(context, 6, 6, 6));
+  egk_fit_options options;
+  egk_fit_options_default(&options);
+  egk_ensemble fitted = NULL, given = NULL;
+  CHECK_OK(egk_fit(context, &options, &fitted));
+  CHECK_OK(egk_ensemble_refine(fitted, NULL, NULL));
+  egk_kernel kernels[216];
+  for (size_t i = 0; i < 216; ++i) kernels[i] = test_kernel(fitted, i);
+  CHECK_OK(egk_ensemble_from_kernels(context, &options, kernels, 216, &given));
+  assert_int_equal(test_stats(given).refined, 1);
+  egk_volume a = NULL, b = NULL;
+  CHECK_OK(egk_evaluate(fitted, NULL, &a));
+  CHECK_OK(egk_evaluate(given, NULL, &b));
+  egk_eval_stats sa, sb;
+  sa.struct_size = sb.struct_size = sizeof sa;
+  CHECK_OK(egk_volume_get_stats(a, &sa));
+  CHECK_OK(egk_volume_get_stats(b, &sb));
+  assert_true(sa.S == sb.S && sa.max_weight == sb.max_weight && sa.inside_points == sb.inside_points);
+  egk_ensemble bad = NULL;
+  kernels[5].center[0] += 0.5;
+  assert_int_equal(egk_ensemble_from_kernels(context, &options, kernels, 216, &bad),
+                   EGK_ERROR_INVALID_ARGUMENT);
+  kernels[5].center[0] -= 0.5;
+  kernels[7].axes[1] = -1.0;
+  assert_int_equal(egk_ensemble_from_kernels(context, &options, kernels, 216, &bad),
+                   EGK_ERROR_INVALID_ARGUMENT);
+  kernels[7].axes[1] = 1.0;
+  assert_int_equal(egk_ensemble_from_kernels(context, &options, kernels, 215, &bad),
+                   EGK_ERROR_INVALID_ARGUMENT);
+  assert_null(bad);
+  egk_volume_release(a);
+  egk_volume_release(b);
+  egk_ensemble_release(fitted);
+  egk_ensemble_release(given);
+  egk_context_release(context);
+  free(xyz);
+}
+
 /* 6. The slice PNG decodes to the expected size, with the colour bar spanning the colour map over the
  * range reported by egk eval. */
 static void test_slice_png(void** state) {
@@ -365,6 +411,7 @@ int main(void) {
       cmocka_unit_test(test_inside_box),
       cmocka_unit_test(test_inside_curved_shell),
       cmocka_unit_test(test_set_values_and_refine),
+      cmocka_unit_test(test_ensemble_from_kernels),
       cmocka_unit_test(test_slice_png),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

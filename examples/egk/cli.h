@@ -22,6 +22,7 @@ typedef struct cli_args {
   int refine;
   double outside_weight;
   const char* field;
+  const char* kernels_path;
   int has_slice, slice_axis;
   double slice_at;
   const char* png_weight;

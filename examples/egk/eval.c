@@ -3,6 +3,7 @@
  * analytic field for this ensemble, linear interpolation, isotropic and PCA-only kernels. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -83,6 +84,63 @@ static error_stats grid_error(const double* field_values, const double* inside, 
   return e;
 }
 
+/* Reads a kernel CSV written by the csv exporter (19 columns, or 20 with amplitude). Returns a malloc'ed
+ * array of *count kernels, or NULL with a message on stderr. */
+static egk_kernel* read_kernel_csv(const char* path, size_t* count) {
+  static const char* const header = "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags";
+  FILE* f = fopen(path, "r");
+  if (!f) {
+    fprintf(stderr, "egk: cannot open %s\n", path);
+    return NULL;
+  }
+  char line[8192];
+  int with_amplitude = 0;
+  if (!fgets(line, sizeof line, f) || strncmp(line, header, strlen(header)) != 0) {
+    fprintf(stderr, "egk: %s: not a kernel CSV (header must begin with %s)\n", path, header);
+    fclose(f);
+    return NULL;
+  }
+  with_amplitude = strncmp(line + strlen(header), ",amplitude", 10) == 0;
+  size_t capacity = 1024, n = 0, line_number = 1;
+  egk_kernel* kernels = malloc(capacity * sizeof *kernels);
+  while (kernels && fgets(line, sizeof line, f)) {
+    ++line_number;
+    if (line[0] == '\n' || line[0] == '\0') continue;
+    if (n == capacity) {
+      egk_kernel* grown = realloc(kernels, 2 * capacity * sizeof *kernels);
+      if (!grown) break;
+      kernels = grown, capacity *= 2;
+    }
+    double field[20];
+    const int columns = with_amplitude ? 20 : 19;
+    char* cursor = line;
+    for (int c = 0; c < columns; ++c) {
+      char* end = NULL;
+      field[c] = strtod(cursor, &end);
+      if (end == cursor || (c + 1 < columns && *end != ',')) {
+        fprintf(stderr, "egk: %s: line %zu, column %d is not a number\n", path, line_number, c + 1);
+        free(kernels);
+        fclose(f);
+        return NULL;
+      }
+      cursor = end + 1;
+    }
+    egk_kernel* k = &kernels[n++];
+    memset(k, 0, sizeof *k);
+    k->struct_size = sizeof *k;
+    for (int a = 0; a < 3; ++a) k->center[a] = field[1 + a], k->axes[a] = field[5 + a];
+    k->value = field[4];
+    for (int r = 0; r < 9; ++r) k->rotation[r] = field[8 + r];
+    k->energy = field[17];
+    k->flags = (uint32_t)field[18];
+    k->amplitude = with_amplitude ? field[19] : 1.0;
+  }
+  fclose(f);
+  if (!kernels) fprintf(stderr, "egk: out of memory reading %s\n", path);
+  *count = n;
+  return kernels;
+}
+
 typedef struct evaluation {
   egk_ensemble ensemble;
   egk_volume volume;
@@ -90,9 +148,10 @@ typedef struct evaluation {
   egk_refine_stats refine;
 } evaluation;
 
-/* Fit with `method`, set the field, refine if asked, evaluate. 0 or an exit code. */
+/* Fits with `method` (or takes the `given` kernels), sets the field, refines if asked, evaluates.
+ * 0 or an exit code. */
 static int fit_and_evaluate(egk_context context, cli_args* args, egk_method method, const bounds* box_or_null,
-                            evaluation* out) {
+                            const egk_kernel* given, size_t given_count, evaluation* out) {
   memset(out, 0, sizeof *out);
   egk_fit_options fit = args->fit;
   fit.method = method;
@@ -100,9 +159,10 @@ static int fit_and_evaluate(egk_context context, cli_args* args, egk_method meth
                              0};
   fit.progress = progress_callback;
   fit.progress_user_data = &progress;
-  egk_status status = egk_fit(context, &fit, &out->ensemble);
+  egk_status status = given ? egk_ensemble_from_kernels(context, &fit, given, given_count, &out->ensemble)
+                            : egk_fit(context, &fit, &out->ensemble);
   if (progress.shown) fputc('\n', stderr);
-  if (status != EGK_OK) return report_failure("fit", status);
+  if (status != EGK_OK) return report_failure(given ? "kernels" : "fit", status);
   if (args->field && box_or_null) {
     status = apply_field(out->ensemble, args->field, box_or_null);
     if (status != EGK_OK) return report_failure("set values", status);
@@ -228,8 +288,14 @@ int command_eval(cli_args* args) {
   const int opened = open_input(args, &context, &seconds_read);
   if (opened != 0) return opened;
 
+  size_t given_count = 0;
+  egk_kernel* given = NULL;
+  if (args->kernels_path && !(given = read_kernel_csv(args->kernels_path, &given_count))) {
+    egk_context_release(context);
+    return 1;
+  }
   evaluation main_eval;
-  int result = fit_and_evaluate(context, args, args->fit.method, NULL, &main_eval);
+  int result = fit_and_evaluate(context, args, args->fit.method, NULL, given, given_count, &main_eval);
   size_t count = 0;
   bounds box = {{0, 0, 0}, {1, 1, 1}};
   error_stats errors[4] = {{NAN, NAN}, {NAN, NAN}, {NAN, NAN}, {NAN, NAN}};
@@ -239,14 +305,14 @@ int command_eval(cli_args* args) {
     egk_ensemble_count(main_eval.ensemble, &count);
     box = kernel_bounds(main_eval.ensemble, count);
     release_evaluation(&main_eval);
-    result = fit_and_evaluate(context, args, args->fit.method, &box, &main_eval);
+    result = fit_and_evaluate(context, args, args->fit.method, &box, given, given_count, &main_eval);
     if (result == 0) {
       errors[0] = evaluation_error(&main_eval, EGK_FIELD_DENSITY, args, &box);
       errors[1] = evaluation_error(&main_eval, EGK_FIELD_LINEAR, args, &box);
       const egk_method baselines[2] = {EGK_METHOD_ISOTROPIC, EGK_METHOD_PCA};
       for (int b = 0; b < 2 && result == 0; ++b) {
         evaluation other;
-        result = fit_and_evaluate(context, args, baselines[b], &box, &other);
+        result = fit_and_evaluate(context, args, baselines[b], &box, NULL, 0, &other);
         if (result == 0) errors[2 + b] = evaluation_error(&other, EGK_FIELD_DENSITY, args, &box);
         release_evaluation(&other);
       }
@@ -307,5 +373,6 @@ int command_eval(cli_args* args) {
   }
   release_evaluation(&main_eval);
   egk_context_release(context);
+  free(given);
   return result;
 }

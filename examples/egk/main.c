@@ -23,7 +23,8 @@ static const char* const kUsage =
     "  egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca|isotropic]\n"
     "                [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]\n"
     "                [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]\n"
-    "  egk eval INPUT [fit options] [--ghosts] [--refine [--outside-weight W]] [--grid N] [--cutoff C]\n"
+    "  egk eval INPUT [fit options | --kernels K.csv] [--ghosts] [--refine [--outside-weight W]] [--grid N]\n"
+    "                [--cutoff C]\n"
     "                [--field wave|ramp] [--slice x|y|z=F --png-weight W.png --png-density D.png] [--json]\n"
     "  egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
     "  egk plugins\n"
@@ -150,6 +151,9 @@ static int parse_args(int argc, char** argv, cli_args* args) {
       NEED_VALUE();
       if (!parse_number(value, &args->cutoff) || !(args->cutoff > 0 && args->cutoff < 1))
         return usage_error("--cutoff needs a number in (0, 1), got", value);
+    } else if (strcmp(flag, "--kernels") == 0) {
+      NEED_VALUE();
+      args->kernels_path = value;
     } else if (strcmp(flag, "--field") == 0) {
       NEED_VALUE();
       args->field = value;

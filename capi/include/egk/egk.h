@@ -220,6 +220,14 @@ EGK_API egk_status egk_ensemble_count(egk_ensemble ensemble, size_t* out_count);
 EGK_API egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kernel* out);
 EGK_API egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out);
 
+/* An ensemble from given kernels (one per point of context, in order; e.g. read back from a kernel CSV),
+ * for evaluation: only the mesh is built (options->topology, ->threads; options may be NULL). Every
+ * kernel's struct_size must be sizeof(egk_kernel); each must be finite, with axes > 0, amplitude >= 0,
+ * R orthonormal (1e-6) and its center on its point (1e-6 of the bounding-box diagonal). */
+EGK_API egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options* options,
+                                             const egk_kernel* kernels, size_t count,
+                                             egk_ensemble* out_ensemble);
+
 /* Replaces every kernel's value (one per input point, stride in bytes, 0 = sizeof(double)) without
  * refitting: O(n). The values must be finite. */
 EGK_API egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, size_t count,
