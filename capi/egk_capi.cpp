@@ -1,4 +1,5 @@
 // The extern "C" layer: check handles and arguments, call the C++ core, fence every exception.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -607,6 +608,95 @@ egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, doub
 
 void egk_volume_release(egk_volume volume) {
   if (volume && unregister_handle(volume)) delete volume;
+}
+
+egk_status egk_render_options_default(egk_render_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  *options = egk_render_options{};
+  options->struct_size = sizeof(egk_render_options);
+  options->mode = EGK_RENDER_XRAY;
+  options->width = options->height = 512;
+  options->azimuth = 30.0;
+  options->elevation = 20.0;
+  options->zoom = 1.0;
+  options->cutoff = 1e-4;
+  return EGK_OK;
+}
+
+egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, egk_image* out_image) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    egk_render_options defaults;
+    EGK_TRY(options_or_defaults(options, defaults, egk_render_options_default));
+    if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
+    if (options->mode != EGK_RENDER_XRAY)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.mode is not an egk_render_mode");
+    if (options->width < 1 || options->height < 1 || options->width > 16384 || options->height > 16384)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.width and height must be in [1, 16384]");
+    if (!(options->zoom > 0.0) || !std::isfinite(options->zoom) || !std::isfinite(options->extent) ||
+        !std::isfinite(options->azimuth) || !std::isfinite(options->elevation))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.zoom must be > 0; angles and extent finite");
+    if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
+    const auto start = std::chrono::steady_clock::now();
+    const auto& result = ensemble->result;
+    std::vector<egk::Vec3> centers(result.kernels.size());
+    for (std::size_t i = 0; i < centers.size(); ++i) centers[i] = result.kernels[i].center;
+    auto image = std::make_unique<egk_image_t>();
+    image->camera = egk::orbit_camera(centers, options->azimuth, options->elevation, int(options->width),
+                                      int(options->height), options->zoom);
+    if (options->extent > 0.0)
+      image->camera.pixel_size = options->extent / double(std::min(options->width, options->height));
+    if (options->use_target)
+      image->camera.target = egk::Vec3(options->target[0], options->target[1], options->target[2]);
+    image->image = egk::render_xray(result.kernels, twin_mask(result), image->camera, options->cutoff,
+                                    worker_threads(options->threads));
+    image->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    register_handle(image.get());
+    *out_image = image.release();
+    return EGK_OK;
+  });
+}
+
+egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
+  return fenced([&] {
+    EGK_TRY(check_handle(image, "image"));
+    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_image_info), "info"));
+    out->width = unsigned(image->image.width);
+    out->height = unsigned(image->image.height);
+    out->pixel_size = image->image.pixel_size;
+    for (int r = 0; r < 3; ++r) {
+      out->target[r] = image->camera.target[r];
+      for (int c = 0; c < 3; ++c) out->view[3 * r + c] = image->camera.view(r, c);
+    }
+    out->seconds = image->seconds;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, double* out, size_t count) {
+  return fenced([&] {
+    EGK_TRY(check_handle(image, "image"));
+    const egk::XrayImage& x = image->image;
+    if (count != x.weight.size())
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "count " + std::to_string(count) +
+                                                  " differs from the pixel count " +
+                                                  std::to_string(x.weight.size()));
+    if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
+    if (unsigned(channel) > EGK_IMAGE_NORMALISED)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "channel is not an egk_image_channel");
+    const double peak = count ? *std::max_element(x.weight.begin(), x.weight.end()) : 0.0;
+    for (std::size_t i = 0; i < count; ++i)
+      out[i] = channel == EGK_IMAGE_WEIGHT ? x.weight[i]
+               : channel == EGK_IMAGE_VALUE
+                   ? x.value_sum[i]
+                   : (x.weight[i] > 1e-12 * peak ? x.value_sum[i] / x.weight[i] : 0.0);
+    return EGK_OK;
+  });
+}
+
+void egk_image_release(egk_image image) {
+  if (image && unregister_handle(image)) delete image;
 }
 
 /* ---- plugins -------------------------------------------------------------------------------- */

@@ -4,6 +4,7 @@
 
 #include "../impl/evaluate.hpp"
 #include "../impl/pipeline.hpp"
+#include "../impl/render.hpp"
 #include "egk/egk.h"
 
 struct egk_context_t {
@@ -36,5 +37,11 @@ struct egk_ensemble_t {
 struct egk_volume_t {
   egk::Volume volume;
   egk::VolumeStats stats;
+  double seconds = 0.0;
+};
+
+struct egk_image_t {
+  egk::XrayImage image;
+  egk::Camera camera;
   double seconds = 0.0;
 };

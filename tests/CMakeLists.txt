@@ -44,3 +44,6 @@ find_package(PNG REQUIRED)
 egk_add_test(test_eval test_eval.c)
 target_link_libraries(test_eval PRIVATE egk PNG::PNG m)
 add_dependencies(test_eval egk_cli)
+
+egk_add_test(test_render test_render.c)
+target_link_libraries(test_render PRIVATE egk m)

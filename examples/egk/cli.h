@@ -27,6 +27,10 @@ typedef struct cli_args {
   double slice_at;
   const char* png_weight;
   const char* png_density;
+  /* render */
+  unsigned width, height;
+  double azimuth, elevation, zoom;
+  const char* channel;
 } cli_args;
 
 typedef struct progress_state {
@@ -47,5 +51,13 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds);
 
 /* egk eval (eval.c) */
 int command_eval(cli_args* args);
+/* Fits (or takes given kernels) and refines if args->refine; 0 or an exit code. refine_stats may be NULL. */
+int make_ensemble(egk_context context, cli_args* args, egk_method method, const egk_kernel* given,
+                  size_t given_count, egk_ensemble* out, egk_refine_stats* refine_stats);
+/* Reads a kernel CSV (19 or 20 columns); malloc'ed array or NULL with a message on stderr. */
+egk_kernel* read_kernel_csv(const char* path, size_t* count);
+
+/* egk render (render.c) */
+int command_render(cli_args* args);
 
 #endif

@@ -86,7 +86,7 @@ static error_stats grid_error(const double* field_values, const double* inside, 
 
 /* Reads a kernel CSV written by the csv exporter (19 columns, or 20 with amplitude). Returns a malloc'ed
  * array of *count kernels, or NULL with a message on stderr. */
-static egk_kernel* read_kernel_csv(const char* path, size_t* count) {
+egk_kernel* read_kernel_csv(const char* path, size_t* count) {
   static const char* const header = "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags";
   FILE* f = fopen(path, "r");
   if (!f) {
@@ -148,34 +148,42 @@ typedef struct evaluation {
   egk_refine_stats refine;
 } evaluation;
 
-/* Fits with `method` (or takes the `given` kernels), sets the field, refines if asked, evaluates.
- * 0 or an exit code. */
-static int fit_and_evaluate(egk_context context, cli_args* args, egk_method method, const bounds* box_or_null,
-                            const egk_kernel* given, size_t given_count, evaluation* out) {
-  memset(out, 0, sizeof *out);
+int make_ensemble(egk_context context, cli_args* args, egk_method method, const egk_kernel* given,
+                  size_t given_count, egk_ensemble* out, egk_refine_stats* refine_stats) {
   egk_fit_options fit = args->fit;
   fit.method = method;
   progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)),
                              0};
   fit.progress = progress_callback;
   fit.progress_user_data = &progress;
-  egk_status status = given ? egk_ensemble_from_kernels(context, &fit, given, given_count, &out->ensemble)
-                            : egk_fit(context, &fit, &out->ensemble);
+  egk_status status =
+      given ? egk_ensemble_from_kernels(context, &fit, given, given_count, out) : egk_fit(context, &fit, out);
   if (progress.shown) fputc('\n', stderr);
   if (status != EGK_OK) return report_failure(given ? "kernels" : "fit", status);
-  if (args->field && box_or_null) {
-    status = apply_field(out->ensemble, args->field, box_or_null);
-    if (status != EGK_OK) return report_failure("set values", status);
-  }
-  out->refine.struct_size = sizeof out->refine;
   if (args->refine) {
     egk_refine_options refine;
     egk_refine_options_default(&refine);
     refine.cutoff = args->cutoff;
     refine.threads = args->fit.threads;
     refine.outside_weight = args->outside_weight;
-    status = egk_ensemble_refine(out->ensemble, &refine, &out->refine);
+    status = egk_ensemble_refine(*out, &refine, refine_stats);
     if (status != EGK_OK) return report_failure("refine", status);
+  }
+  return 0;
+}
+
+/* Fits with `method` (or takes the `given` kernels), sets the field, refines if asked, evaluates.
+ * 0 or an exit code. */
+static int fit_and_evaluate(egk_context context, cli_args* args, egk_method method, const bounds* box_or_null,
+                            const egk_kernel* given, size_t given_count, evaluation* out) {
+  memset(out, 0, sizeof *out);
+  out->refine.struct_size = sizeof out->refine;
+  const int made = make_ensemble(context, args, method, given, given_count, &out->ensemble, &out->refine);
+  if (made != 0) return made;
+  egk_status status = EGK_OK;
+  if (args->field && box_or_null) { /* the amplitudes depend on the geometry only: refine first is fine */
+    status = apply_field(out->ensemble, args->field, box_or_null);
+    if (status != EGK_OK) return report_failure("set values", status);
   }
   egk_eval_options eval;
   egk_eval_options_default(&eval);

@@ -9,6 +9,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <egk/egk.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -26,6 +27,9 @@ static const char* const kUsage =
     "  egk eval INPUT [fit options | --kernels K.csv] [--ghosts] [--refine [--outside-weight W]] [--grid N]\n"
     "                [--cutoff C]\n"
     "                [--field wave|ramp] [--slice x|y|z=F --png-weight W.png --png-density D.png] [--json]\n"
+    "  egk render INPUT [fit options | --kernels K.csv] [--refine] [--ghosts] [--mode xray] [--size WxH]\n"
+    "                [--azimuth A] [--elevation E] [--zoom Z] [--channel value|weight|normalised] -o "
+    "IMAGE.png [--json]\n"
     "  egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
     "  egk plugins\n"
     "  egk --version | --help\n"
@@ -84,6 +88,7 @@ static int parse_args(int argc, char** argv, cli_args* args) {
   egk_fit_options_default(&args->fit);
   args->grid = 64;
   args->cutoff = 1e-3;
+  args->azimuth = args->elevation = NAN;
   args->command = argv[1];
   for (int k = 2; k < argc; ++k) {
     const char* flag = argv[k];
@@ -151,6 +156,29 @@ static int parse_args(int argc, char** argv, cli_args* args) {
       NEED_VALUE();
       if (!parse_number(value, &args->cutoff) || !(args->cutoff > 0 && args->cutoff < 1))
         return usage_error("--cutoff needs a number in (0, 1), got", value);
+    } else if (strcmp(flag, "--mode") == 0) {
+      NEED_VALUE();
+      if (strcmp(value, "xray") != 0)
+        return usage_error("--mode: only xray is implemented so far, got", value);
+    } else if (strcmp(flag, "--size") == 0) {
+      NEED_VALUE();
+      if (sscanf(value, "%ux%u", &args->width, &args->height) != 2 || args->width < 1 || args->height < 1 ||
+          args->width > 16384 || args->height > 16384)
+        return usage_error("--size needs WxH (1 to 16384), got", value);
+    } else if (strcmp(flag, "--azimuth") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->azimuth)) return usage_error("--azimuth needs a number, got", value);
+    } else if (strcmp(flag, "--elevation") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->elevation))
+        return usage_error("--elevation needs a number, got", value);
+    } else if (strcmp(flag, "--zoom") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->zoom) || !(args->zoom > 0))
+        return usage_error("--zoom needs a number > 0, got", value);
+    } else if (strcmp(flag, "--channel") == 0) {
+      NEED_VALUE();
+      args->channel = value;
     } else if (strcmp(flag, "--kernels") == 0) {
       NEED_VALUE();
       args->kernels_path = value;
@@ -357,5 +385,6 @@ int main(int argc, char** argv) {
   if (strcmp(args.command, "demo") == 0) return command_demo(&args);
   if (strcmp(args.command, "plugins") == 0) return command_plugins();
   if (strcmp(args.command, "eval") == 0) return command_eval(&args);
+  if (strcmp(args.command, "render") == 0) return command_render(&args);
   return usage_error("unknown command", args.command);
 }

@@ -305,6 +305,52 @@ EGK_API egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field fie
 EGK_API void egk_volume_release(egk_volume volume); /* NULL is a no-op */
 
 /* ---------------------------------------------------------------------------------------------- */
+/* Rendering (paper section 5). */
+
+typedef struct egk_image_t* egk_image;
+
+typedef enum egk_render_mode {
+  EGK_RENDER_XRAY = 0 /* whole-kernel footprints: line integrals of the kernels */
+} egk_render_mode;
+
+typedef struct egk_render_options {
+  size_t struct_size;     /* = sizeof(egk_render_options) */
+  egk_render_mode mode;   /* default EGK_RENDER_XRAY */
+  unsigned width, height; /* pixels; default 512 x 512 */
+  double azimuth;         /* degrees around +z from +x; default 30 */
+  double elevation;       /* degrees towards +z; default 20 */
+  double zoom;      /* 1 = the bounding sphere of the kernel centers fills the shorter side; default 1 */
+  double extent;    /* if > 0: the world length that the shorter side spans (overrides zoom) */
+  double target[3]; /* if use_target: the point looked at (default: the bounding-box centre) */
+  int use_target;
+  double cutoff;    /* footprints truncated where exp(-m^2/2) < cutoff; default 1e-4 */
+  unsigned threads; /* 0 = all hardware threads */
+} egk_render_options;
+
+typedef struct egk_image_info {
+  size_t struct_size; /* = sizeof(egk_image_info) */
+  unsigned width, height;
+  double pixel_size; /* world length of a pixel side */
+  double view[9];    /* rows: screen right, screen up, depth (away from the viewer) */
+  double target[3];
+  double seconds;
+} egk_image_info;
+
+typedef enum egk_image_channel {
+  EGK_IMAGE_WEIGHT = 0,    /* sum_k of the line integral of amp_k g_k through the pixel centre */
+  EGK_IMAGE_VALUE = 1,     /* sum_k f_k times the same: the integrated value */
+  EGK_IMAGE_NORMALISED = 2 /* value / weight where weight > 1e-12 of its maximum, else 0 */
+} egk_image_channel;
+
+EGK_API egk_status egk_render_options_default(egk_render_options* options);
+EGK_API egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, egk_image* out_image);
+EGK_API egk_status egk_image_get_info(egk_image image, egk_image_info* out);
+/* width*height doubles, row 0 at the top; count must be width*height. */
+EGK_API egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, double* out,
+                                          size_t count);
+EGK_API void egk_image_release(egk_image image); /* NULL is a no-op */
+
+/* ---------------------------------------------------------------------------------------------- */
 /* Plugins: readers fill a context from a file, exporters write an ensemble to a file.            */
 /* Found on EGK_PLUGIN_PATH (':'-separated folders), then in <folder of libegk>/egk/plugins.
  * Set EGK_PLUGIN_DEBUG=1 to trace the search on stderr. */

@@ -1,0 +1,95 @@
+/* egk render: X-ray image of the kernels (paper section 5), tone-mapped to PNG. */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "png_slice.h"
+
+int command_render(cli_args* args) {
+  if (!args->input) return usage_error("render needs an INPUT file", NULL);
+  if (args->output_count != 1) return usage_error("render needs exactly one -o IMAGE.png", NULL);
+  egk_image_channel channel = EGK_IMAGE_VALUE;
+  if (args->channel) {
+    if (strcmp(args->channel, "weight") == 0)
+      channel = EGK_IMAGE_WEIGHT;
+    else if (strcmp(args->channel, "normalised") == 0)
+      channel = EGK_IMAGE_NORMALISED;
+    else if (strcmp(args->channel, "value") != 0)
+      return usage_error("--channel is weight, value or normalised, got", args->channel);
+  }
+  egk_context context = NULL;
+  double seconds_read = 0.0;
+  const int opened = open_input(args, &context, &seconds_read);
+  if (opened != 0) return opened;
+  size_t given_count = 0;
+  egk_kernel* given = NULL;
+  if (args->kernels_path && !(given = read_kernel_csv(args->kernels_path, &given_count))) {
+    egk_context_release(context);
+    return 1;
+  }
+  egk_ensemble ensemble = NULL;
+  int result = make_ensemble(context, args, args->fit.method, given, given_count, &ensemble, NULL);
+  egk_image image = NULL;
+  double* pixels = NULL;
+  if (result == 0) {
+    egk_render_options options;
+    egk_render_options_default(&options);
+    if (args->width) options.width = args->width, options.height = args->height;
+    if (!isnan(args->azimuth)) options.azimuth = args->azimuth;
+    if (!isnan(args->elevation)) options.elevation = args->elevation;
+    if (args->zoom > 0) options.zoom = args->zoom;
+    options.threads = args->fit.threads;
+    const egk_status status = egk_render(ensemble, &options, &image);
+    if (status != EGK_OK) result = report_failure("render", status);
+  }
+  egk_image_info info;
+  info.struct_size = sizeof info;
+  if (result == 0) {
+    egk_image_get_info(image, &info);
+    const size_t count = (size_t)info.width * info.height;
+    pixels = malloc(sizeof(double) * count);
+    double* flipped = malloc(sizeof(double) * count);
+    if (!pixels || !flipped) {
+      result = report_failure("render", EGK_ERROR_OUT_OF_MEMORY);
+    } else {
+      egk_image_copy_channel(image, channel, pixels, count);
+      double lo = INFINITY, hi = -INFINITY;
+      for (size_t i = 0; i < count; ++i)
+        lo = pixels[i] < lo ? pixels[i] : lo, hi = pixels[i] > hi ? pixels[i] : hi;
+      /* the PNG writer takes row 0 at the bottom */
+      for (unsigned j = 0; j < info.height; ++j)
+        memcpy(flipped + (size_t)(info.height - 1 - j) * info.width, pixels + (size_t)j * info.width,
+               sizeof(double) * info.width);
+      char message[512];
+      static const char* const names[] = {"xray weight", "xray value", "xray normalised"};
+      if (egk_write_slice_png(args->outputs[0], flipped, NULL, (int)info.width, (int)info.height, lo, hi,
+                              names[channel], message, sizeof message) != 0) {
+        fprintf(stderr, "egk: %s\n", message);
+        result = 1;
+      }
+    }
+    free(flipped);
+  }
+  if (result == 0) {
+    size_t kernels = 0;
+    egk_ensemble_count(ensemble, &kernels);
+    if (args->json)
+      printf(
+          "{\"input\": \"%s\", \"mode\": \"xray\", \"kernels\": %zu, \"size\": [%u, %u], \"pixel_size\": "
+          "%.9g, "
+          "\"seconds\": %.6f, \"output\": \"%s\"}\n",
+          args->input, kernels, info.width, info.height, info.pixel_size, info.seconds, args->outputs[0]);
+    else
+      printf("rendered %zu kernels (xray) into %u x %u in %.3f s: wrote %s\n", kernels, info.width,
+             info.height, info.seconds, args->outputs[0]);
+  }
+  free(pixels);
+  egk_image_release(image);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+  free(given);
+  return result;
+}

@@ -1,0 +1,148 @@
+/* Rendering through the C ABI: the X-ray footprint of one kernel against its analytic integral and
+ * projected covariance; determinism across thread counts. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+
+#include "test_util.h"
+
+/* An ensemble whose kernel 0 is the given ellipsoid and whose other 4 kernels have amplitude 0. */
+static egk_ensemble single_kernel(const double axes[3], const double rotation[9], double amplitude) {
+  static const double xyz[15] = {0, 0, 0, 3, 0, 0, 0, 3, 0, 0, 0, 3, 3, 3, 3};
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 5, 24, EGK_ARRAY_BORROW));
+  egk_kernel kernels[5];
+  for (int k = 0; k < 5; ++k) {
+    memset(&kernels[k], 0, sizeof kernels[k]);
+    kernels[k].struct_size = sizeof kernels[k];
+    for (int a = 0; a < 3; ++a) kernels[k].center[a] = xyz[3 * k + a], kernels[k].axes[a] = 1.0;
+    kernels[k].rotation[0] = kernels[k].rotation[4] = kernels[k].rotation[8] = 1.0;
+    kernels[k].amplitude = 0.0;
+  }
+  memcpy(kernels[0].axes, axes, sizeof kernels[0].axes);
+  memcpy(kernels[0].rotation, rotation, sizeof kernels[0].rotation);
+  kernels[0].amplitude = amplitude;
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_ensemble_from_kernels(context, NULL, kernels, 5, &ensemble));
+  egk_context_release(context);
+  return ensemble;
+}
+
+static egk_image render_centered(egk_ensemble ensemble, double azimuth, double elevation, unsigned threads) {
+  egk_render_options options;
+  CHECK_OK(egk_render_options_default(&options));
+  options.width = 300, options.height = 260;
+  options.azimuth = azimuth, options.elevation = elevation;
+  options.extent = 12.0;
+  options.use_target = 1; /* look at kernel 0 */
+  options.cutoff = 1e-9;
+  options.threads = threads;
+  egk_image image = NULL;
+  CHECK_OK(egk_render(ensemble, &options, &image));
+  return image;
+}
+
+static void test_xray_single_kernel(void** state) {
+  (void)state;
+  unsigned long long seed = 99;
+  for (int trial = 0; trial < 5; ++trial) {
+    const double axes[3] = {1.0 + test_random(&seed), 0.5 + test_random(&seed),
+                            0.3 + 0.5 * test_random(&seed)};
+    double r[9];
+    test_rotation(test_random(&seed) - 0.5, test_random(&seed) - 0.5, test_random(&seed) - 0.5,
+                  test_random(&seed) - 0.5, r);
+    const double amplitude = 0.5 + test_random(&seed);
+    egk_ensemble ensemble = single_kernel(axes, r, amplitude);
+    const double azimuth = 360.0 * test_random(&seed), elevation = 160.0 * test_random(&seed) - 80.0;
+    egk_image image = render_centered(ensemble, azimuth, elevation, 2);
+    egk_image_info info;
+    info.struct_size = sizeof info;
+    CHECK_OK(egk_image_get_info(image, &info));
+    const size_t count = (size_t)info.width * info.height;
+    double* weight = malloc(sizeof(double) * count);
+    CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, weight, count));
+
+    /* integral: pixel sum x pixel area against pi^(3/2) a b c / (ln 4)^(3/2) * amplitude */
+    const double pixel_area = info.pixel_size * info.pixel_size;
+    double total = 0.0, mx = 0.0, my = 0.0;
+    for (unsigned j = 0; j < info.height; ++j)
+      for (unsigned i = 0; i < info.width; ++i) {
+        const double w = weight[(size_t)j * info.width + i];
+        const double x = (i + 0.5 - 0.5 * info.width) * info.pixel_size,
+                     y = (0.5 * info.height - j - 0.5) * info.pixel_size;
+        total += w, mx += w * x, my += w * y;
+      }
+    mx /= total, my /= total;
+    const double analytic = amplitude * pow(M_PI, 1.5) * axes[0] * axes[1] * axes[2] / pow(log(4.0), 1.5);
+    double sxx = 0, sxy = 0, syy = 0;
+    for (unsigned j = 0; j < info.height; ++j)
+      for (unsigned i = 0; i < info.width; ++i) {
+        const double w = weight[(size_t)j * info.width + i];
+        const double x = (i + 0.5 - 0.5 * info.width) * info.pixel_size - mx;
+        const double y = (0.5 * info.height - j - 0.5) * info.pixel_size - my;
+        sxx += w * x * x, sxy += w * x * y, syy += w * y * y;
+      }
+    sxx /= total, sxy /= total, syy /= total;
+    /* analytic projected covariance: V Sigma V^T, Sigma = R diag(a^2 / (2 ln 4)) R^T */
+    double sigma[9] = {0}, screen[2][2] = {{0, 0}, {0, 0}};
+    for (int p = 0; p < 3; ++p)
+      for (int q = 0; q < 3; ++q)
+        for (int a = 0; a < 3; ++a)
+          sigma[3 * p + q] += r[3 * p + a] * r[3 * q + a] * axes[a] * axes[a] / (2 * log(4.0));
+    for (int u = 0; u < 2; ++u)
+      for (int v = 0; v < 2; ++v)
+        for (int p = 0; p < 3; ++p)
+          for (int q = 0; q < 3; ++q)
+            screen[u][v] += info.view[3 * u + p] * sigma[3 * p + q] * info.view[3 * v + q];
+    const double scale = screen[0][0] + screen[1][1];
+    print_message(
+        "trial %d: integral %.6f analytic %.6f; moments (%.5f %.5f %.5f) analytic (%.5f %.5f %.5f)\n", trial,
+        total * pixel_area, analytic, sxx, sxy, syy, screen[0][0], screen[0][1], screen[1][1]);
+    assert_true(fabs(total * pixel_area - analytic) <= 0.005 * analytic);
+    assert_true(fabs(sxx - screen[0][0]) <= 0.01 * scale);
+    assert_true(fabs(sxy - screen[0][1]) <= 0.01 * scale);
+    assert_true(fabs(syy - screen[1][1]) <= 0.01 * scale);
+    assert_true(fabs(mx) < 0.01 * sqrt(scale) && fabs(my) < 0.01 * sqrt(scale)); /* centred on the target */
+
+    egk_image one = render_centered(ensemble, azimuth, elevation, 1);
+    double* weight_one = malloc(sizeof(double) * count);
+    CHECK_OK(egk_image_copy_channel(one, EGK_IMAGE_WEIGHT, weight_one, count));
+    assert_memory_equal(weight, weight_one, sizeof(double) * count);
+    free(weight_one);
+    egk_image_release(one);
+    free(weight);
+    egk_image_release(image);
+    egk_ensemble_release(ensemble);
+  }
+}
+
+static void test_render_bad_calls(void** state) {
+  (void)state;
+  const double axes[3] = {1, 1, 1}, identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  egk_ensemble ensemble = single_kernel(axes, identity, 1.0);
+  egk_render_options options;
+  egk_render_options_default(&options);
+  egk_image image = NULL;
+  options.width = 0;
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
+  egk_render_options_default(&options);
+  options.zoom = -1;
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
+  options.struct_size = 8;
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_STRUCT_SIZE);
+  assert_int_equal(egk_render(NULL, NULL, &image), EGK_ERROR_NULL_POINTER);
+  assert_null(image);
+  CHECK_OK(egk_render(ensemble, NULL, &image));
+  double small[4];
+  assert_int_equal(egk_image_copy_channel(image, EGK_IMAGE_VALUE, small, 4), EGK_ERROR_INVALID_ARGUMENT);
+  egk_image_release(image);
+  egk_ensemble_release(ensemble);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_xray_single_kernel),
+                                     cmocka_unit_test(test_render_bad_calls)};
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
