@@ -10,6 +10,7 @@
 #include "../plugins/loader.hpp"
 #include "egk/egk_plugin.h"
 #include "../impl/refine.hpp"
+#include "../impl/transfer.hpp"
 #include "handles.hpp"
 #include "status.hpp"
 
@@ -620,6 +621,8 @@ egk_status egk_render_options_default(egk_render_options* options) {
   options->elevation = 20.0;
   options->zoom = 1.0;
   options->cutoff = 1e-4;
+  options->sheets = 128;
+  options->shading = 1;
   return EGK_OK;
 }
 
@@ -629,8 +632,12 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     egk_render_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_render_options_default));
     if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
-    if (options->mode != EGK_RENDER_XRAY)
+    if (options->mode != EGK_RENDER_XRAY && options->mode != EGK_RENDER_COMPOSITE)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.mode is not an egk_render_mode");
+    if (options->mode == EGK_RENDER_COMPOSITE && (options->sheets < 1 || options->sheets > 100000))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.sheets must be in [1, 100000]");
+    if (!(options->opacity_length >= 0.0) || !std::isfinite(options->opacity_length))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.opacity_length must be finite and >= 0");
     if (options->width < 1 || options->height < 1 || options->width > 16384 || options->height > 16384)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.width and height must be in [1, 16384]");
     if (!(options->zoom > 0.0) || !std::isfinite(options->zoom) || !std::isfinite(options->extent) ||
@@ -649,8 +656,35 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
       image->camera.pixel_size = options->extent / double(std::min(options->width, options->height));
     if (options->use_target)
       image->camera.target = egk::Vec3(options->target[0], options->target[1], options->target[2]);
-    image->image = egk::render_xray(result.kernels, twin_mask(result), image->camera, options->cutoff,
-                                    worker_threads(options->threads));
+    const std::vector<char> twins = twin_mask(result);
+    if (options->mode == EGK_RENDER_XRAY) {
+      image->image = egk::render_xray(result.kernels, twins, image->camera, options->cutoff,
+                                      worker_threads(options->threads));
+    } else {
+      double lo = HUGE_VAL, hi = -HUGE_VAL;
+      egk::Vec3 box_lo = centers.empty() ? egk::Vec3::Zero() : centers[0], box_hi = box_lo;
+      for (std::size_t i = 0; i < centers.size(); ++i) {
+        lo = std::min(lo, result.kernels[i].value), hi = std::max(hi, result.kernels[i].value);
+        box_lo = box_lo.cwiseMin(centers[i]), box_hi = box_hi.cwiseMax(centers[i]);
+      }
+      const double length =
+          options->opacity_length > 0.0 ? options->opacity_length : (box_hi - box_lo).norm() / 64.0;
+      const egk::TransferFunction transfer =
+          egk::transfer_from_spec(options->transfer ? options->transfer : "viridis", lo, hi, length);
+      egk::CompositeSettings composite;
+      composite.sheets = options->sheets;
+      composite.cutoff = options->cutoff;
+      composite.shading = options->shading != 0;
+      composite.threads = worker_threads(options->threads);
+      image->composite = egk::render_composite(result.kernels, twins, image->camera, transfer, composite);
+      image->is_composite = true;
+      image->image.width = image->composite.width;
+      image->image.height = image->composite.height;
+      image->image.pixel_size = image->composite.pixel_size;
+      image->image.weight = image->composite.weight_sum;
+      image->image.value_sum.assign(image->image.weight.size(), 0.0);
+    }
+    for (int c = 0; c < 3; ++c) image->background[c] = std::clamp(options->background[c], 0.0, 1.0);
     image->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     register_handle(image.get());
     *out_image = image.release();
@@ -685,12 +719,63 @@ egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, do
     if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
     if (unsigned(channel) > EGK_IMAGE_NORMALISED)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "channel is not an egk_image_channel");
+    if (image->is_composite && channel != EGK_IMAGE_WEIGHT)
+      return fail(EGK_ERROR_INVALID_ARGUMENT,
+                  "a composited image has the weight channel only (use egk_image_copy_rgba8)");
     const double peak = count ? *std::max_element(x.weight.begin(), x.weight.end()) : 0.0;
     for (std::size_t i = 0; i < count; ++i)
       out[i] = channel == EGK_IMAGE_WEIGHT ? x.weight[i]
                : channel == EGK_IMAGE_VALUE
                    ? x.value_sum[i]
                    : (x.weight[i] > 1e-12 * peak ? x.value_sum[i] / x.weight[i] : 0.0);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_image_copy_rgba8(egk_image image, unsigned char* out, size_t stride_bytes) {
+  return fenced([&] {
+    EGK_TRY(check_handle(image, "image"));
+    if (!out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
+    const int width = image->image.width, height = image->image.height;
+    const std::size_t stride = stride_bytes ? stride_bytes : 4 * std::size_t(width);
+    if (stride < 4 * std::size_t(width))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes is below 4 * width");
+    auto byte = [](double x) {
+      return static_cast<unsigned char>(std::lround(255.0 * std::clamp(x, 0.0, 1.0)));
+    };
+    double peak = 0.0;
+    for (double w : image->image.weight) peak = std::max(peak, w);
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    if (!image->is_composite)
+      for (std::size_t v = 0; v < image->image.weight.size(); ++v)
+        if (image->image.weight[v] > 1e-12 * peak) {
+          const double n = image->image.value_sum[v] / image->image.weight[v];
+          lo = std::min(lo, n), hi = std::max(hi, n);
+        }
+    static const double anchors[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
+                                          {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
+                                          {181, 222, 43}, {253, 231, 37}};
+    for (int j = 0; j < height; ++j)
+      for (int i = 0; i < width; ++i) {
+        const std::size_t v = std::size_t(j) * std::size_t(width) + std::size_t(i);
+        unsigned char* p = out + std::size_t(j) * stride + 4 * std::size_t(i);
+        if (image->is_composite) {
+          const float* c = &image->composite.rgba[4 * v];
+          for (int k = 0; k < 3; ++k) p[k] = byte(c[k] + (1.0 - c[3]) * image->background[k]);
+          p[3] = byte(c[3]);
+        } else {
+          const double w = image->image.weight[v];
+          double t = 0.0;
+          if (w > 1e-12 * peak && hi > lo) t = (image->image.value_sum[v] / w - lo) / (hi - lo);
+          const double x = std::clamp(t, 0.0, 1.0) * 9.0;
+          const int a = std::min(8, int(x));
+          for (int k = 0; k < 3; ++k)
+            p[k] = w > 1e-12 * peak
+                       ? byte((anchors[a][k] * (1.0 - (x - a)) + anchors[a + 1][k] * (x - a)) / 255.0)
+                       : byte(image->background[k]);
+          p[3] = 255;
+        }
+      }
     return EGK_OK;
   });
 }

@@ -41,7 +41,10 @@ struct egk_volume_t {
 };
 
 struct egk_image_t {
-  egk::XrayImage image;
+  egk::XrayImage image;            // X-ray channels (composite: weight only)
+  egk::CompositeImage composite;   // composite mode
+  bool is_composite = false;
+  double background[3] = {0, 0, 0};
   egk::Camera camera;
   double seconds = 0.0;
 };

@@ -105,3 +105,209 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
 }
 
 }  // namespace egk
+
+namespace egk {
+
+void TransferFunction::lookup(double v, double rgba[4]) const {
+  if (points.empty()) {
+    rgba[0] = rgba[1] = rgba[2] = rgba[3] = 0.0;
+    return;
+  }
+  if (v < points.front().value || points.size() == 1) {
+    const Point& p = points.front();
+    rgba[0] = p.r, rgba[1] = p.g, rgba[2] = p.b, rgba[3] = p.a;
+    return;
+  }
+  if (v >= points.back().value) {
+    const Point& p = points.back();
+    rgba[0] = p.r, rgba[1] = p.g, rgba[2] = p.b, rgba[3] = p.a;
+    return;
+  }
+  std::size_t hi = 1;
+  while (points[hi].value < v) ++hi;
+  const Point &a = points[hi - 1], &b = points[hi];
+  const double t = b.value > a.value ? (v - a.value) / (b.value - a.value) : 1.0;
+  rgba[0] = a.r + t * (b.r - a.r);
+  rgba[1] = a.g + t * (b.g - a.g);
+  rgba[2] = a.b + t * (b.b - a.b);
+  rgba[3] = a.a + t * (b.a - a.a);
+}
+
+namespace {
+
+double normal_cdf(double x) {
+  return 0.5 * std::erfc(-x / std::sqrt(2.0));
+}
+
+struct SlabKernel {
+  double x, y;            // screen centre in pixels
+  double i00, i01, i11;   // inverse screen covariance in pixels^-2
+  double peak, value;     // line-integral peak, value
+  double half_x, half_y;  // footprint extents in pixels
+  double z, s;            // depth (world) and conditional depth deviation (world)
+  double mu_x, mu_y;      // d mu / d pixel offset (world depth per pixel, screen x and y-up)
+  double z_lo, z_hi;      // depth extent
+};
+
+}  // namespace
+
+CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                                const Camera& camera, const TransferFunction& transfer,
+                                const CompositeSettings& settings) {
+  CompositeImage image;
+  image.width = camera.width;
+  image.height = camera.height;
+  image.pixel_size = camera.pixel_size;
+  const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
+  image.rgba.assign(4 * pixels, 0.0f);
+  image.weight_sum.assign(pixels, 0.0);
+  const double m2_max = 2.0 * std::log(1.0 / settings.cutoff);
+  const double inv_ln4x2 = 1.0 / (2.0 * std::log(4.0));
+  const double px = camera.pixel_size, s_inv = 1.0 / px;
+
+  std::vector<SlabKernel> slabs;
+  double depth_lo = HUGE_VAL, depth_hi = -HUGE_VAL;
+  for (std::size_t k = 0; k < kernels.size(); ++k) {
+    const Kernel& kernel = kernels[k];
+    if ((!skip.empty() && skip[k]) || kernel.amplitude == 0.0) continue;
+    const Mat3 covariance =
+        kernel.rotation * (kernel.axes.cwiseAbs2() * inv_ln4x2).asDiagonal() * kernel.rotation.transpose();
+    const Mat3 v = camera.view * covariance * camera.view.transpose();
+    const Eigen::Matrix2d a = v.topLeftCorner<2, 2>();
+    const Eigen::Vector2d b = v.topRightCorner<2, 1>();
+    const Eigen::Matrix2d a_inv = a.inverse();
+    const Eigen::Vector2d drift = a_inv * b;  // d mu / d screen (world units)
+    SlabKernel sk;
+    const Vec3 p = camera.view * (kernel.center - camera.target);
+    sk.x = 0.5 * camera.width + p[0] * s_inv;
+    sk.y = 0.5 * camera.height - p[1] * s_inv;
+    const double det_a_world = a.determinant();
+    const Eigen::Matrix2d a_pixels = a * (s_inv * s_inv);
+    const double det_a = a_pixels.determinant();
+    sk.i00 = a_pixels(1, 1) / det_a;
+    sk.i01 = -a_pixels(0, 1) / det_a;
+    sk.i11 = a_pixels(0, 0) / det_a;
+    sk.peak = kernel.amplitude * std::sqrt(2.0 * M_PI * v.determinant() / det_a_world);
+    sk.value = kernel.value;
+    sk.half_x = std::sqrt(m2_max * a_pixels(0, 0));
+    sk.half_y = std::sqrt(m2_max * a_pixels(1, 1));
+    sk.z = p[2];
+    sk.s = std::sqrt(std::max(v(2, 2) - b.dot(drift), 1e-300));
+    sk.mu_x = drift[0] * px;
+    sk.mu_y = drift[1] * px;
+    const double depth_extent = std::sqrt(m2_max * v(2, 2));
+    sk.z_lo = sk.z - depth_extent;
+    sk.z_hi = sk.z + depth_extent;
+    depth_lo = std::min(depth_lo, sk.z_lo);
+    depth_hi = std::max(depth_hi, sk.z_hi);
+    slabs.push_back(sk);
+  }
+  if (slabs.empty()) return image;
+  std::sort(slabs.begin(), slabs.end(),
+            [](const SlabKernel& a, const SlabKernel& b) { return a.z_lo < b.z_lo; });
+  const int sheets = std::max(1, settings.sheets);
+  const double thickness = (depth_hi - depth_lo) / sheets;
+  image.sheet_thickness = thickness;
+
+  // Sheets are filled a chunk at a time, kernel-major: every kernel computes its footprint and depth
+  // mean once per pixel and then only the CDF differences of the sheets within s * sqrt(m2_max) of the
+  // mean (its conditional depth spread), which is far fewer than the sheets its whole extent crosses.
+  const std::size_t chunk =
+      std::clamp<std::size_t>((std::size_t(8) << 20) / std::max<std::size_t>(pixels, 1), 1, 32);
+  const double reach = std::sqrt(m2_max);
+  std::vector<double> weight(chunk * pixels), value(chunk * pixels), normalised(pixels),
+      previous(pixels, 0.0);
+  std::vector<double> color(3 * pixels, 0.0), alpha(pixels, 0.0);
+  const unsigned threads = std::max(1u, std::min<unsigned>(settings.threads, unsigned(camera.height)));
+  const double exponent = thickness / transfer.opacity_length;
+  for (int first = 0; first < sheets; first += int(chunk)) {
+    const int count = std::min(int(chunk), sheets - first);
+    const double c0 = depth_lo + first * thickness, c1 = c0 + count * thickness;
+    std::fill(weight.begin(), weight.end(), 0.0);
+    std::fill(value.begin(), value.end(), 0.0);
+    std::vector<std::thread> pool;
+    for (unsigned t = 0; t < threads; ++t) {
+      const int row_begin = int(std::size_t(camera.height) * t / threads);
+      const int row_end = int(std::size_t(camera.height) * (t + 1) / threads);
+      pool.emplace_back([&, row_begin, row_end] {
+        for (const SlabKernel& k : slabs) {
+          if (k.z_lo > c1) break;  // sorted by z_lo
+          if (k.z_hi < c0) continue;
+          const int y0 = std::max(row_begin, int(std::ceil(k.y - k.half_y - 0.5)));
+          const int y1 = std::min(row_end - 1, int(std::floor(k.y + k.half_y - 0.5)));
+          const int x0 = std::max(0, int(std::ceil(k.x - k.half_x - 0.5)));
+          const int x1 = std::min(camera.width - 1, int(std::floor(k.x + k.half_x - 0.5)));
+          for (int j = y0; j <= y1; ++j) {
+            const double dy = -((j + 0.5) - k.y);
+            for (int i = x0; i <= x1; ++i) {
+              const double dx = (i + 0.5) - k.x;
+              const double m2 = k.i00 * dx * dx + 2.0 * k.i01 * dx * dy + k.i11 * dy * dy;
+              if (m2 > m2_max) continue;
+              const double mu = k.z + k.mu_x * dx + k.mu_y * dy;
+              const int s_lo = std::max(first, int(std::floor((mu - reach * k.s - depth_lo) / thickness)));
+              const int s_hi =
+                  std::min(first + count - 1, int(std::floor((mu + reach * k.s - depth_lo) / thickness)));
+              if (s_lo > s_hi) continue;
+              const double footprint = k.peak * std::exp(-0.5 * m2);
+              const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+              double below = normal_cdf((depth_lo + s_lo * thickness - mu) / k.s);
+              for (int sheet = s_lo; sheet <= s_hi; ++sheet) {
+                const double above = normal_cdf((depth_lo + (sheet + 1) * thickness - mu) / k.s);
+                const double g = footprint * (above - below);
+                below = above;
+                const std::size_t slot = std::size_t(sheet - first) * pixels + v;
+                weight[slot] += g;
+                value[slot] += g * k.value;
+              }
+            }
+          }
+        }
+      });
+    }
+    for (auto& thread : pool) thread.join();
+    // Normalise, classify, shade and composite the chunk's sheets front to back.
+    for (int sheet = 0; sheet < count; ++sheet) {
+      const double* w = &weight[std::size_t(sheet) * pixels];
+      const double* val = &value[std::size_t(sheet) * pixels];
+      for (std::size_t v = 0; v < pixels; ++v) {
+        image.weight_sum[v] += w[v];
+        normalised[v] = val[v] / std::max(w[v], thickness);
+      }
+      for (int j = 0; j < camera.height; ++j)
+        for (int i = 0; i < camera.width; ++i) {
+          const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+          if (alpha[v] > 0.999) continue;  // early ray termination
+          double rgba[4];
+          transfer.lookup(normalised[v], rgba);
+          if (rgba[3] <= 0.0) continue;
+          const double a = 1.0 - std::pow(1.0 - std::min(rgba[3], 1.0), exponent);
+          double light = 1.0;
+          if (settings.shading) {
+            const auto at = [&](int ii, int jj) {
+              ii = std::clamp(ii, 0, camera.width - 1), jj = std::clamp(jj, 0, camera.height - 1);
+              return normalised[std::size_t(jj) * std::size_t(camera.width) + std::size_t(ii)];
+            };
+            const Vec3 gradient((at(i + 1, j) - at(i - 1, j)) / (2 * px),
+                                (at(i, j - 1) - at(i, j + 1)) / (2 * px),
+                                (normalised[v] - previous[v]) / thickness);
+            const double norm = gradient.norm();
+            if (norm > 0.0) {
+              const double n_dot_l = std::abs(gradient[2]) / norm;  // headlight along the view axis
+              light = 0.3 + 0.7 * n_dot_l + 0.2 * std::pow(n_dot_l, 20.0);
+            }
+          }
+          const double weight_front = (1.0 - alpha[v]) * a;
+          for (int c = 0; c < 3; ++c) color[3 * v + c] += weight_front * std::min(1.0, rgba[c] * light);
+          alpha[v] += weight_front;
+        }
+      previous.swap(normalised);
+    }
+  }
+  for (std::size_t v = 0; v < pixels; ++v) {
+    for (int c = 0; c < 3; ++c) image.rgba[4 * v + c] = float(color[3 * v + c]);
+    image.rgba[4 * v + 3] = float(alpha[v]);
+  }
+  return image;
+}
+
+}  // namespace egk

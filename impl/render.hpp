@@ -37,4 +37,41 @@ struct XrayImage {
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
                       double cutoff, unsigned threads);
 
+// Transfer function: piecewise-linear colour (rgb in [0,1]) and opacity (per unit length
+// `opacity_length`) over absolute values, between control points sorted by value.
+struct TransferFunction {
+  struct Point {
+    double value, r, g, b, a;
+  };
+  std::vector<Point> points;
+  double opacity_length = 1.0;  // the length over which opacity a applies (slab correction)
+  void lookup(double v, double rgba[4]) const;
+};
+
+struct CompositeSettings {
+  int sheets = 128;      // image-aligned sheets between the nearest and farthest kernel extent
+  double cutoff = 1e-4;  // footprint truncation, as for X-ray
+  bool shading = true;   // Phong with a headlight on the per-pixel gradient
+  unsigned threads = 1;
+};
+
+struct CompositeImage {
+  int width = 0, height = 0;
+  double pixel_size = 1.0;
+  std::vector<float> rgba;         // premultiplied, front-to-back composited, row 0 at the top
+  std::vector<double> weight_sum;  // sum over sheets of the slab weights (= the X-ray weight)
+  double sheet_thickness = 0.0;
+};
+
+// Sheet-buffer splatting: kernel k adds to sheet [z0, z1] at pixel p its exact slab integral
+//   F_k(p) [Phi((z1 - mu(p))/s) - Phi((z0 - mu(p))/s)],  mu(p) = z_k + b^T A^-1 (p - p_k), s^2 = c - b^T A^-1
+//   b
+// (docs/rendering.md), so the sheets of one kernel add up to its X-ray footprint. Each sheet's value
+// is V / max(W, thickness) — normalised by the accumulated weight where the kernels sum to 1 or more
+// (paper section 5), fading out where they sum to less — then classified, shaded and composited front
+// to back with opacity corrected for the thickness, alpha' = 1 - (1 - alpha)^(thickness/opacity_length).
+CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                                const Camera& camera, const TransferFunction& transfer,
+                                const CompositeSettings& settings);
+
 }  // namespace egk

@@ -118,6 +118,103 @@ static void test_xray_single_kernel(void** state) {
   }
 }
 
+/* 2. The sheets of the composited path, summed with opacity out of the picture, give the X-ray image. */
+static void test_sheets_sum_to_xray(void** state) {
+  (void)state;
+  const size_t count = 200;
+  double xyz[600], values[200];
+  unsigned long long seed = 8;
+  for (size_t i = 0; i < 3 * count; ++i) xyz[i] = test_random(&seed);
+  for (size_t i = 0; i < count; ++i) values[i] = xyz[3 * i];
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values, count, 0, EGK_ARRAY_BORROW));
+  egk_fit_options fit;
+  egk_fit_options_default(&fit);
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, &fit, &ensemble));
+  egk_render_options options;
+  egk_render_options_default(&options);
+  options.width = 160, options.height = 120, options.cutoff = 1e-8, options.sheets = 40;
+  egk_image xray = NULL, composite = NULL;
+  CHECK_OK(egk_render(ensemble, &options, &xray));
+  options.mode = EGK_RENDER_COMPOSITE;
+  CHECK_OK(egk_render(ensemble, &options, &composite));
+  const size_t n = 160 * 120;
+  double* a = malloc(sizeof(double) * n);
+  double* b = malloc(sizeof(double) * n);
+  CHECK_OK(egk_image_copy_channel(xray, EGK_IMAGE_WEIGHT, a, n));
+  CHECK_OK(egk_image_copy_channel(composite, EGK_IMAGE_WEIGHT, b, n));
+  double peak = 0, worst = 0, sum_a = 0, sum_b = 0;
+  for (size_t v = 0; v < n; ++v) peak = a[v] > peak ? a[v] : peak;
+  for (size_t v = 0; v < n; ++v) {
+    sum_a += a[v], sum_b += b[v];
+    if (a[v] > 1e-3 * peak && fabs(a[v] - b[v]) / a[v] > worst) worst = fabs(a[v] - b[v]) / a[v];
+  }
+  print_message("sheets vs X-ray: total %.9g vs %.9g, largest relative pixel difference %.3g\n", sum_b, sum_a,
+                worst);
+  assert_true(fabs(sum_a - sum_b) <= 0.01 * sum_a);
+  assert_true(worst <= 0.01);
+  double dummy[1];
+  assert_int_equal(egk_image_copy_channel(composite, EGK_IMAGE_VALUE, dummy, 1), EGK_ERROR_INVALID_ARGUMENT);
+  free(a), free(b);
+  egk_image_release(xray);
+  egk_image_release(composite);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
+/* 3. One kernel (value 1) through a step transfer function at g = 0.5: the opaque silhouette is the
+ * projection of the ellipsoid q <= log4(2), an ellipse of area pi q sqrt(det((V Q^-1 V^T)_2x2)). */
+static void test_composite_silhouette(void** state) {
+  (void)state;
+  const double axes[3] = {1.6, 1.0, 0.55};
+  double r[9];
+  test_rotation(0.8, 0.3, -0.4, 0.2, r);
+  egk_ensemble ensemble = single_kernel(axes, r, 1.0);
+  egk_kernel k0 = test_kernel(ensemble, 0);
+  (void)k0;
+  double values[5] = {1, 1, 1, 1, 1};
+  CHECK_OK(egk_ensemble_set_values(ensemble, values, 5, 0));
+  egk_render_options options;
+  egk_render_options_default(&options);
+  options.mode = EGK_RENDER_COMPOSITE;
+  options.width = options.height = 300;
+  options.extent = 6.0;
+  options.use_target = 1;
+  options.azimuth = 40, options.elevation = 25;
+  options.sheets = 600;
+  options.transfer = "step:0.5";
+  options.shading = 0;
+  egk_image image = NULL;
+  CHECK_OK(egk_render(ensemble, &options, &image));
+  egk_image_info info;
+  info.struct_size = sizeof info;
+  CHECK_OK(egk_image_get_info(image, &info));
+  unsigned char* rgba = malloc(4 * 300 * 300);
+  CHECK_OK(egk_image_copy_rgba8(image, rgba, 0));
+  size_t opaque = 0;
+  for (size_t v = 0; v < 300 * 300; ++v) opaque += rgba[4 * v + 3] >= 128;
+  const double area = opaque * info.pixel_size * info.pixel_size;
+  double covariance[9] = {0}, screen[2][2] = {{0, 0}, {0, 0}}; /* Q^-1 = R diag(a^2) R^T */
+  for (int p = 0; p < 3; ++p)
+    for (int q = 0; q < 3; ++q)
+      for (int a = 0; a < 3; ++a) covariance[3 * p + q] += r[3 * p + a] * r[3 * q + a] * axes[a] * axes[a];
+  for (int u = 0; u < 2; ++u)
+    for (int v = 0; v < 2; ++v)
+      for (int p = 0; p < 3; ++p)
+        for (int q = 0; q < 3; ++q)
+          screen[u][v] += info.view[3 * u + p] * covariance[3 * p + q] * info.view[3 * v + q];
+  const double level = log(2.0) / log(4.0);
+  const double analytic = M_PI * level * sqrt(screen[0][0] * screen[1][1] - screen[0][1] * screen[0][1]);
+  print_message("silhouette area %.5f, analytic %.5f\n", area, analytic);
+  assert_true(fabs(area - analytic) <= 0.02 * analytic);
+  free(rgba);
+  egk_image_release(image);
+  egk_ensemble_release(ensemble);
+}
+
 static void test_render_bad_calls(void** state) {
   (void)state;
   const double axes[3] = {1, 1, 1}, identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -142,7 +239,8 @@ static void test_render_bad_calls(void** state) {
 }
 
 int main(void) {
-  const struct CMUnitTest tests[] = {cmocka_unit_test(test_xray_single_kernel),
-                                     cmocka_unit_test(test_render_bad_calls)};
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_xray_single_kernel), cmocka_unit_test(test_sheets_sum_to_xray),
+      cmocka_unit_test(test_composite_silhouette), cmocka_unit_test(test_render_bad_calls)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -31,6 +31,9 @@ typedef struct cli_args {
   unsigned width, height;
   double azimuth, elevation, zoom;
   const char* channel;
+  int composite;
+  int sheets;
+  const char* transfer;
 } cli_args;
 
 typedef struct progress_state {

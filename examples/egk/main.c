@@ -27,9 +27,10 @@ static const char* const kUsage =
     "  egk eval INPUT [fit options | --kernels K.csv] [--ghosts] [--refine [--outside-weight W]] [--grid N]\n"
     "                [--cutoff C]\n"
     "                [--field wave|ramp] [--slice x|y|z=F --png-weight W.png --png-density D.png] [--json]\n"
-    "  egk render INPUT [fit options | --kernels K.csv] [--refine] [--ghosts] [--mode xray] [--size WxH]\n"
-    "                [--azimuth A] [--elevation E] [--zoom Z] [--channel value|weight|normalised] -o "
-    "IMAGE.png [--json]\n"
+    "  egk render INPUT [fit options | --kernels K.csv] [--refine] [--ghosts] [--mode xray|composite]\n"
+    "                [--size WxH] [--azimuth A] [--elevation E] [--zoom Z] [--channel "
+    "value|weight|normalised]\n"
+    "                [--tf viridis|grey|step:V|FILE] [--sheets N] -o IMAGE.png [--json]\n"
     "  egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
     "  egk plugins\n"
     "  egk --version | --help\n"
@@ -158,8 +159,17 @@ static int parse_args(int argc, char** argv, cli_args* args) {
         return usage_error("--cutoff needs a number in (0, 1), got", value);
     } else if (strcmp(flag, "--mode") == 0) {
       NEED_VALUE();
-      if (strcmp(value, "xray") != 0)
-        return usage_error("--mode: only xray is implemented so far, got", value);
+      if (strcmp(value, "xray") != 0 && strcmp(value, "composite") != 0)
+        return usage_error("--mode is xray or composite, got", value);
+      args->composite = strcmp(value, "composite") == 0;
+    } else if (strcmp(flag, "--sheets") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &number) || number < 1 || number > 100000 || number != (int)number)
+        return usage_error("--sheets needs a whole number from 1 to 100000, got", value);
+      args->sheets = (int)number;
+    } else if (strcmp(flag, "--tf") == 0) {
+      NEED_VALUE();
+      args->transfer = value;
     } else if (strcmp(flag, "--size") == 0) {
       NEED_VALUE();
       if (sscanf(value, "%ux%u", &args->width, &args->height) != 2 || args->width < 1 || args->height < 1 ||

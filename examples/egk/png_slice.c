@@ -162,3 +162,34 @@ int egk_write_slice_png(const char* path, const double* slice, const unsigned ch
   }
   return 0;
 }
+
+int egk_write_rgba_png(const char* path, const unsigned char* rgba, int width, int height, char* errbuf,
+                       int errlen) {
+  FILE* file = fopen(path, "wb");
+  if (!file) {
+    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
+    return -1;
+  }
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+  png_infop info = png ? png_create_info_struct(png) : NULL;
+  if (!png || !info || setjmp(png_jmpbuf(png))) {
+    snprintf(errbuf, (size_t)errlen, "libpng failed writing %s", path);
+    png_destroy_write_struct(&png, &info);
+    fclose(file);
+    remove(path);
+    return -1;
+  }
+  png_init_io(png, file);
+  png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8, PNG_COLOR_TYPE_RGB_ALPHA,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  for (int y = 0; y < height; ++y) png_write_row(png, (png_bytep)(rgba + 4 * (size_t)y * width));
+  png_write_end(png, NULL);
+  png_destroy_write_struct(&png, &info);
+  if (fclose(file) != 0) {
+    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
+    remove(path);
+    return -1;
+  }
+  return 0;
+}

@@ -10,6 +10,10 @@
 int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
                         int height, double lo, double hi, const char* field, char* errbuf, int errlen);
 
+/* An RGBA image (row 0 at the top) as a PNG. 0 or -1 with a message. */
+int egk_write_rgba_png(const char* path, const unsigned char* rgba, int width, int height, char* errbuf,
+                       int errlen);
+
 /* Colour map: t in [0,1] -> rgb. */
 void egk_colormap(double t, unsigned char rgb[3]);
 

@@ -41,13 +41,31 @@ int command_render(cli_args* args) {
     if (!isnan(args->azimuth)) options.azimuth = args->azimuth;
     if (!isnan(args->elevation)) options.elevation = args->elevation;
     if (args->zoom > 0) options.zoom = args->zoom;
+    if (args->composite) options.mode = EGK_RENDER_COMPOSITE;
+    if (args->sheets) options.sheets = args->sheets;
+    options.transfer = args->transfer;
     options.threads = args->fit.threads;
     const egk_status status = egk_render(ensemble, &options, &image);
     if (status != EGK_OK) result = report_failure("render", status);
   }
   egk_image_info info;
   info.struct_size = sizeof info;
-  if (result == 0) {
+  if (result == 0 && args->composite) {
+    egk_image_get_info(image, &info);
+    unsigned char* rgba = malloc(4 * (size_t)info.width * info.height);
+    char message[512];
+    if (!rgba) {
+      result = report_failure("render", EGK_ERROR_OUT_OF_MEMORY);
+    } else {
+      egk_image_copy_rgba8(image, rgba, 0);
+      if (egk_write_rgba_png(args->outputs[0], rgba, (int)info.width, (int)info.height, message,
+                             sizeof message) != 0) {
+        fprintf(stderr, "egk: %s\n", message);
+        result = 1;
+      }
+    }
+    free(rgba);
+  } else if (result == 0) {
     egk_image_get_info(image, &info);
     const size_t count = (size_t)info.width * info.height;
     pixels = malloc(sizeof(double) * count);
@@ -76,14 +94,15 @@ int command_render(cli_args* args) {
   if (result == 0) {
     size_t kernels = 0;
     egk_ensemble_count(ensemble, &kernels);
+    const char* mode = args->composite ? "composite" : "xray";
     if (args->json)
       printf(
-          "{\"input\": \"%s\", \"mode\": \"xray\", \"kernels\": %zu, \"size\": [%u, %u], \"pixel_size\": "
-          "%.9g, "
-          "\"seconds\": %.6f, \"output\": \"%s\"}\n",
-          args->input, kernels, info.width, info.height, info.pixel_size, info.seconds, args->outputs[0]);
+          "{\"input\": \"%s\", \"mode\": \"%s\", \"kernels\": %zu, \"size\": [%u, %u], "
+          "\"pixel_size\": %.9g, \"seconds\": %.6f, \"output\": \"%s\"}\n",
+          args->input, mode, kernels, info.width, info.height, info.pixel_size, info.seconds,
+          args->outputs[0]);
     else
-      printf("rendered %zu kernels (xray) into %u x %u in %.3f s: wrote %s\n", kernels, info.width,
+      printf("rendered %zu kernels (%s) into %u x %u in %.3f s: wrote %s\n", kernels, mode, info.width,
              info.height, info.seconds, args->outputs[0]);
   }
   free(pixels);

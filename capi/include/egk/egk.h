@@ -310,7 +310,8 @@ EGK_API void egk_volume_release(egk_volume volume); /* NULL is a no-op */
 typedef struct egk_image_t* egk_image;
 
 typedef enum egk_render_mode {
-  EGK_RENDER_XRAY = 0 /* whole-kernel footprints: line integrals of the kernels */
+  EGK_RENDER_XRAY = 0,     /* whole-kernel footprints: line integrals of the kernels */
+  EGK_RENDER_COMPOSITE = 1 /* image-aligned sheet buffers, classified, shaded, composited front to back */
 } egk_render_mode;
 
 typedef struct egk_render_options {
@@ -325,6 +326,14 @@ typedef struct egk_render_options {
   int use_target;
   double cutoff;    /* footprints truncated where exp(-m^2/2) < cutoff; default 1e-4 */
   unsigned threads; /* 0 = all hardware threads */
+  /* composite mode: */
+  int sheets;            /* image-aligned sheets over the kernels' depth range; default 128 */
+  const char* transfer;  /* "viridis" (default), "grey", "step:V" (opaque white from value V up), or the
+                            path of a transfer-function file (docs/rendering.md) */
+  double opacity_length; /* the length over which the transfer function's opacity applies; 0 = 1/64 of
+                            the bounding sphere's diameter */
+  int shading;           /* 1 (default): Phong with a headlight on the per-pixel gradient; 0: flat */
+  double background[3];  /* rgb in [0,1] behind the volume for egk_image_copy_rgba8; default black */
 } egk_render_options;
 
 typedef struct egk_image_info {
@@ -337,9 +346,10 @@ typedef struct egk_image_info {
 } egk_image_info;
 
 typedef enum egk_image_channel {
-  EGK_IMAGE_WEIGHT = 0,    /* sum_k of the line integral of amp_k g_k through the pixel centre */
+  EGK_IMAGE_WEIGHT = 0,    /* sum_k of the line integral of amp_k g_k through the pixel centre (composite:
+                              the sum of all sheets' weights, which is the same up to truncation) */
   EGK_IMAGE_VALUE = 1,     /* sum_k f_k times the same: the integrated value */
-  EGK_IMAGE_NORMALISED = 2 /* value / weight where weight > 1e-12 of its maximum, else 0 */
+  EGK_IMAGE_NORMALISED = 2 /* value / weight where weight > 1e-12 of its maximum, else 0 (X-ray only) */
 } egk_image_channel;
 
 EGK_API egk_status egk_render_options_default(egk_render_options* options);
@@ -348,6 +358,10 @@ EGK_API egk_status egk_image_get_info(egk_image image, egk_image_info* out);
 /* width*height doubles, row 0 at the top; count must be width*height. */
 EGK_API egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, double* out,
                                           size_t count);
+/* 8-bit RGBA into the caller's buffer, row 0 at the top, rows stride_bytes apart (0 = 4 * width).
+ * Composite: the composited colour over options.background, alpha = accumulated opacity. X-ray: the
+ * normalised value through the viridis colour map, alpha 255. */
+EGK_API egk_status egk_image_copy_rgba8(egk_image image, unsigned char* out, size_t stride_bytes);
 EGK_API void egk_image_release(egk_image image); /* NULL is a no-op */
 
 /* ---------------------------------------------------------------------------------------------- */

@@ -1,0 +1,80 @@
+#include "transfer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "errors.hpp"
+
+namespace egk {
+namespace {
+
+// Anchors of viridis at t = 0, 1/9, ..., 1 (the same table as the PNG writer's colour bar).
+const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
+                                {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
+                                {181, 222, 43}, {253, 231, 37}};
+
+}  // namespace
+
+TransferFunction transfer_from_spec(const std::string& spec, double value_lo, double value_hi,
+                                    double opacity_length) {
+  TransferFunction tf;
+  tf.opacity_length = opacity_length;
+  if (value_hi <= value_lo) value_hi = value_lo + 1.0;
+  const double span = value_hi - value_lo;
+  if (spec == "viridis") {
+    for (int k = 0; k < 10; ++k) {
+      const double t = k / 9.0;
+      tf.points.push_back(
+          {value_lo + t * span, kViridis[k][0] / 255, kViridis[k][1] / 255, kViridis[k][2] / 255, 0.6 * t});
+    }
+    return tf;
+  }
+  if (spec == "grey") {
+    tf.points = {{value_lo, 0, 0, 0, 0.0}, {value_hi, 1, 1, 1, 0.5}};
+    return tf;
+  }
+  if (spec.rfind("step:", 0) == 0) {
+    char* end = nullptr;
+    const double level = std::strtod(spec.c_str() + 5, &end);
+    if (end == spec.c_str() + 5 || *end != '\0' || !std::isfinite(level))
+      throw Error(ErrorCode::InvalidArgument, "transfer '" + spec + "': step needs a number, e.g. step:0.5");
+    tf.points = {{level, 1, 1, 1, 0.0}, {level, 1, 1, 1, 1.0}};
+    return tf;
+  }
+  std::ifstream file(spec);
+  if (!file)
+    throw Error(ErrorCode::Io,
+                "transfer '" + spec + "' is no preset (viridis, grey, step:V) and no readable file");
+  std::string line;
+  int number = 0;
+  while (std::getline(file, line)) {
+    ++number;
+    const std::size_t hash = line.find('#');
+    if (hash != std::string::npos) line.erase(hash);
+    std::istringstream in(line);
+    std::string first;
+    if (!(in >> first)) continue;
+    const std::string where = spec + ": line " + std::to_string(number);
+    if (first == "opacity_length") {
+      if (!(in >> tf.opacity_length) || !(tf.opacity_length > 0))
+        throw Error(ErrorCode::Format, where + ": opacity_length needs a number > 0");
+      continue;
+    }
+    TransferFunction::Point p;
+    std::istringstream value(first);
+    if (!(value >> p.value) || !(in >> p.r >> p.g >> p.b >> p.a))
+      throw Error(ErrorCode::Format, where + ": expected 'VALUE R G B A'");
+    for (double c : {p.r, p.g, p.b, p.a})
+      if (!(c >= 0.0 && c <= 1.0)) throw Error(ErrorCode::Format, where + ": R G B A must be in [0, 1]");
+    tf.points.push_back(p);
+  }
+  if (tf.points.empty()) throw Error(ErrorCode::Format, spec + ": no control points");
+  std::stable_sort(
+      tf.points.begin(), tf.points.end(),
+      [](const TransferFunction::Point& a, const TransferFunction::Point& b) { return a.value < b.value; });
+  return tf;
+}
+
+}  // namespace egk
