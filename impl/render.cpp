@@ -5,6 +5,15 @@
 #include <thread>
 
 namespace egk {
+namespace {
+
+// Rows are dealt to the workers in stripes of 4, so that kernels crowded in one part of the image keep
+// every worker busy; each pixel still belongs to one worker (deterministic sums).
+bool owns_row(int row, unsigned worker, unsigned workers) {
+  return unsigned(row / 4) % workers == worker;
+}
+
+}  // namespace
 
 Camera orbit_camera(const std::vector<Vec3>& points, double azimuth, double elevation, int width, int height,
                     double zoom) {
@@ -75,16 +84,15 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
   std::vector<std::thread> pool;
   for (unsigned t = 0; t < threads; ++t) {
-    const int row_begin = int(std::size_t(camera.height) * t / threads);
-    const int row_end = int(std::size_t(camera.height) * (t + 1) / threads);
-    pool.emplace_back([&, row_begin, row_end] {
+    pool.emplace_back([&, t] {
       for (const Footprint& f : prints) {
         if (!f.used) continue;
-        const int y0 = std::max(row_begin, int(std::ceil(f.y - f.half_y - 0.5)));
-        const int y1 = std::min(row_end - 1, int(std::floor(f.y + f.half_y - 0.5)));
+        const int y0 = std::max(0, int(std::ceil(f.y - f.half_y - 0.5)));
+        const int y1 = std::min(camera.height - 1, int(std::floor(f.y + f.half_y - 0.5)));
         const int x0 = std::max(0, int(std::ceil(f.x - f.half_x - 0.5)));
         const int x1 = std::min(camera.width - 1, int(std::floor(f.x + f.half_x - 0.5)));
         for (int j = y0; j <= y1; ++j) {
+          if (!owns_row(j, t, threads)) continue;
           // screen y grows upwards while rows grow downwards: dy = -(row offset)
           const double dy = -((j + 0.5) - f.y);
           for (int i = x0; i <= x1; ++i) {
@@ -227,17 +235,16 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
     std::fill(value.begin(), value.end(), 0.0);
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t) {
-      const int row_begin = int(std::size_t(camera.height) * t / threads);
-      const int row_end = int(std::size_t(camera.height) * (t + 1) / threads);
-      pool.emplace_back([&, row_begin, row_end] {
+      pool.emplace_back([&, t] {
         for (const SlabKernel& k : slabs) {
           if (k.z_lo > c1) break;  // sorted by z_lo
           if (k.z_hi < c0) continue;
-          const int y0 = std::max(row_begin, int(std::ceil(k.y - k.half_y - 0.5)));
-          const int y1 = std::min(row_end - 1, int(std::floor(k.y + k.half_y - 0.5)));
+          const int y0 = std::max(0, int(std::ceil(k.y - k.half_y - 0.5)));
+          const int y1 = std::min(camera.height - 1, int(std::floor(k.y + k.half_y - 0.5)));
           const int x0 = std::max(0, int(std::ceil(k.x - k.half_x - 0.5)));
           const int x1 = std::min(camera.width - 1, int(std::floor(k.x + k.half_x - 0.5)));
           for (int j = y0; j <= y1; ++j) {
+            if (!owns_row(j, t, threads)) continue;
             const double dy = -((j + 0.5) - k.y);
             for (int i = x0; i <= x1; ++i) {
               const double dx = (i + 0.5) - k.x;
@@ -265,43 +272,55 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
       });
     }
     for (auto& thread : pool) thread.join();
-    // Normalise, classify, shade and composite the chunk's sheets front to back.
-    for (int sheet = 0; sheet < count; ++sheet) {
-      const double* w = &weight[std::size_t(sheet) * pixels];
-      const double* val = &value[std::size_t(sheet) * pixels];
-      for (std::size_t v = 0; v < pixels; ++v) {
-        image.weight_sum[v] += w[v];
-        normalised[v] = val[v] / std::max(w[v], thickness);
-      }
-      for (int j = 0; j < camera.height; ++j)
-        for (int i = 0; i < camera.width; ++i) {
-          const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-          if (alpha[v] > 0.999) continue;  // early ray termination
-          double rgba[4];
-          transfer.lookup(normalised[v], rgba);
-          if (rgba[3] <= 0.0) continue;
-          const double a = 1.0 - std::pow(1.0 - std::min(rgba[3], 1.0), exponent);
-          double light = 1.0;
-          if (settings.shading) {
-            const auto at = [&](int ii, int jj) {
-              ii = std::clamp(ii, 0, camera.width - 1), jj = std::clamp(jj, 0, camera.height - 1);
-              return normalised[std::size_t(jj) * std::size_t(camera.width) + std::size_t(ii)];
-            };
-            const Vec3 gradient((at(i + 1, j) - at(i - 1, j)) / (2 * px),
-                                (at(i, j - 1) - at(i, j + 1)) / (2 * px),
-                                (normalised[v] - previous[v]) / thickness);
-            const double norm = gradient.norm();
-            if (norm > 0.0) {
-              const double n_dot_l = std::abs(gradient[2]) / norm;  // headlight along the view axis
-              light = 0.3 + 0.7 * n_dot_l + 0.2 * std::pow(n_dot_l, 20.0);
+    // Normalise, classify, shade and composite the chunk's sheets front to back, a band of rows per
+    // worker (neighbouring rows are read from the chunk's buffers, so bands are independent).
+    const auto normalised_at = [&](int sheet, std::size_t v) {
+      const std::size_t slot = std::size_t(sheet) * pixels + v;
+      return value[slot] / std::max(weight[slot], thickness);
+    };
+    std::vector<std::thread> compositors;
+    for (unsigned t = 0; t < threads; ++t) {
+      const int row_begin = int(std::size_t(camera.height) * t / threads);
+      const int row_end = int(std::size_t(camera.height) * (t + 1) / threads);
+      compositors.emplace_back([&, row_begin, row_end] {
+        for (int sheet = 0; sheet < count; ++sheet)
+          for (int j = row_begin; j < row_end; ++j)
+            for (int i = 0; i < camera.width; ++i) {
+              const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+              image.weight_sum[v] += weight[std::size_t(sheet) * pixels + v];
+              if (alpha[v] > 0.999) continue;  // early ray termination
+              const double here = normalised_at(sheet, v);
+              double rgba[4];
+              transfer.lookup(here, rgba);
+              if (rgba[3] <= 0.0) continue;
+              const double a = 1.0 - std::pow(1.0 - std::min(rgba[3], 1.0), exponent);
+              double light = 1.0;
+              if (settings.shading) {
+                const auto at = [&](int ii, int jj) {
+                  ii = std::clamp(ii, 0, camera.width - 1), jj = std::clamp(jj, 0, camera.height - 1);
+                  return normalised_at(sheet, std::size_t(jj) * std::size_t(camera.width) + std::size_t(ii));
+                };
+                const double before = sheet == 0 ? previous[v] : normalised_at(sheet - 1, v);
+                const Vec3 gradient((at(i + 1, j) - at(i - 1, j)) / (2 * px),
+                                    (at(i, j - 1) - at(i, j + 1)) / (2 * px), (here - before) / thickness);
+                const double norm = gradient.norm();
+                if (norm > 0.0) {
+                  const double n_dot_l = std::abs(gradient[2]) / norm;  // headlight along the view axis
+                  light = 0.3 + 0.7 * n_dot_l + 0.2 * std::pow(n_dot_l, 20.0);
+                }
+              }
+              const double weight_front = (1.0 - alpha[v]) * a;
+              for (int c = 0; c < 3; ++c) color[3 * v + c] += weight_front * std::min(1.0, rgba[c] * light);
+              alpha[v] += weight_front;
             }
+        for (int j = row_begin; j < row_end; ++j)
+          for (int i = 0; i < camera.width; ++i) {
+            const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+            previous[v] = normalised_at(count - 1, v);
           }
-          const double weight_front = (1.0 - alpha[v]) * a;
-          for (int c = 0; c < 3; ++c) color[3 * v + c] += weight_front * std::min(1.0, rgba[c] * light);
-          alpha[v] += weight_front;
-        }
-      previous.swap(normalised);
+      });
     }
+    for (auto& thread : compositors) thread.join();
   }
   for (std::size_t v = 0; v < pixels; ++v) {
     for (int c = 0; c < 3; ++c) image.rgba[4 * v + c] = float(color[3 * v + c]);

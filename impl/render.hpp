@@ -32,7 +32,7 @@ struct XrayImage {
 
 // Each kernel's footprint is the exact line integral of amp * 0.25^q: with Sigma = R diag(a^2/(2 ln 4)) R^T
 // in view space and A its 2x2 screen block, F(p) = amp sqrt(2 pi det Sigma / det A) exp(-p^T A^-1 p / 2),
-// evaluated at pixel centres and truncated where exp(...) < cutoff. Workers own bands of rows; each pixel
+// evaluated at pixel centres and truncated where exp(...) < cutoff. Workers own stripes of rows; each pixel
 // sums its kernels in index order (deterministic). Kernels flagged in skip are left out.
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
                       double cutoff, unsigned threads);
