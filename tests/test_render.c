@@ -215,6 +215,51 @@ static void test_composite_silhouette(void** state) {
   egk_ensemble_release(ensemble);
 }
 
+/* Transfer-function files: a good one renders, a malformed one and a missing one are clear errors. */
+static void test_transfer_files(void** state) {
+  (void)state;
+  const char* tmp = getenv("EGK_TEST_TMP");
+  char good[1024], bad[1024];
+  snprintf(good, sizeof good, "%s/tf_good.txt", tmp ? tmp : ".");
+  snprintf(bad, sizeof bad, "%s/tf_bad.txt", tmp ? tmp : ".");
+  FILE* f = fopen(good, "w");
+  fprintf(f, "# value r g b a\nopacity_length 0.5\n1.0 1 1 1 0.9\n0.0 0 0 0 0   # unsorted is fine\n");
+  fclose(f);
+  f = fopen(bad, "w");
+  fprintf(f, "0.0 0 0 0 0\n0.5 1 1 2 0.5\n");
+  fclose(f);
+  const double axes[3] = {1, 0.8, 0.6}, identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  egk_ensemble ensemble = single_kernel(axes, identity, 1.0);
+  double values[5] = {1, 1, 1, 1, 1};
+  CHECK_OK(egk_ensemble_set_values(ensemble, values, 5, 0));
+  egk_render_options options;
+  egk_render_options_default(&options);
+  options.mode = EGK_RENDER_COMPOSITE;
+  options.width = options.height = 64;
+  options.extent = 5.0;
+  options.use_target = 1;
+  options.sheets = 32;
+  options.transfer = good;
+  egk_image image = NULL;
+  CHECK_OK(egk_render(ensemble, &options, &image));
+  unsigned char rgba[64 * 64 * 4];
+  CHECK_OK(egk_image_copy_rgba8(image, rgba, 0));
+  const unsigned char* centre = rgba + 4 * (32 * 64 + 32);
+  assert_true(centre[3] > 100 && centre[0] > 50); /* opaque and bright where g ~ 1 */
+  assert_int_equal(rgba[3], 0);                   /* transparent in the corner */
+  egk_image_release(image);
+  image = NULL;
+  options.transfer = bad;
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_FORMAT);
+  assert_non_null(strstr(egk_last_error_message(), "line 2"));
+  options.transfer = "/nonexistent/tf.txt";
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_IO);
+  options.transfer = "step:abc";
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
+  assert_null(image);
+  egk_ensemble_release(ensemble);
+}
+
 static void test_render_bad_calls(void** state) {
   (void)state;
   const double axes[3] = {1, 1, 1}, identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -241,6 +286,7 @@ static void test_render_bad_calls(void** state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_xray_single_kernel), cmocka_unit_test(test_sheets_sum_to_xray),
-      cmocka_unit_test(test_composite_silhouette), cmocka_unit_test(test_render_bad_calls)};
+      cmocka_unit_test(test_composite_silhouette), cmocka_unit_test(test_transfer_files),
+      cmocka_unit_test(test_render_bad_calls)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
