@@ -650,12 +650,20 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     std::vector<egk::Vec3> centers(result.kernels.size());
     for (std::size_t i = 0; i < centers.size(); ++i) centers[i] = result.kernels[i].center;
     auto image = std::make_unique<egk_image_t>();
-    image->camera = egk::orbit_camera(centers, options->azimuth, options->elevation, int(options->width),
-                                      int(options->height), options->zoom);
-    if (options->extent > 0.0)
-      image->camera.pixel_size = options->extent / double(std::min(options->width, options->height));
-    if (options->use_target)
-      image->camera.target = egk::Vec3(options->target[0], options->target[1], options->target[2]);
+    if (!(options->fov >= 0.0 && options->fov < 179.0))
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.fov must be in [0, 179) degrees");
+    egk::Camera& camera = image->camera;
+    camera = egk::orbit_camera(centers, options->azimuth, options->elevation, int(options->width),
+                               int(options->height), options->zoom, options->fov);
+    if (options->use_target) {
+      const egk::Vec3 target(options->target[0], options->target[1], options->target[2]);
+      camera.eye += target - camera.target;
+      camera.target = target;
+    }
+    if (options->extent > 0.0) {
+      camera.pixel_size = options->extent / double(std::min(options->width, options->height));
+      if (camera.perspective) camera.focal = (camera.eye - camera.target).norm() / camera.pixel_size;
+    }
     const std::vector<char> twins = twin_mask(result);
     if (options->mode == EGK_RENDER_XRAY) {
       image->image = egk::render_xray(result.kernels, twins, image->camera, options->cutoff,

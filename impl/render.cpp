@@ -16,7 +16,7 @@ bool owns_row(int row, unsigned worker, unsigned workers) {
 }  // namespace
 
 Camera orbit_camera(const std::vector<Vec3>& points, double azimuth, double elevation, int width, int height,
-                    double zoom) {
+                    double zoom, double fov) {
   Camera camera;
   camera.width = width;
   camera.height = height;
@@ -35,7 +35,60 @@ Camera orbit_camera(const std::vector<Vec3>& points, double azimuth, double elev
   camera.view.row(1) = up;
   camera.view.row(2) = forward;
   camera.pixel_size = 2.0 * radius / (double(std::min(width, height)) * zoom);
+  if (fov > 0.0) {
+    const double half = 0.5 * fov * M_PI / 180.0;
+    const double distance = radius / std::sin(half) / zoom;
+    camera.perspective = true;
+    camera.eye = camera.target + distance * eye;
+    camera.focal = 0.5 * double(std::min(width, height)) / std::tan(half);
+    camera.pixel_size = distance / camera.focal;
+  }
   return camera;
+}
+
+Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
+  Projected p;
+  const double inv_ln4x2 = 1.0 / (2.0 * std::log(4.0));
+  const Mat3 covariance =
+      kernel.rotation * (kernel.axes.cwiseAbs2() * inv_ln4x2).asDiagonal() * kernel.rotation.transpose();
+  const Vec3 origin = camera.perspective ? camera.eye : camera.target;
+  const Vec3 c = camera.view * (kernel.center - origin);
+  Mat3 jacobian = Mat3::Zero();  // d(column, row, Z) / d(X, Y, Z)
+  double obliquity = 1.0;
+  if (camera.perspective) {
+    if (!(c[2] > 1e-9 * camera.focal * camera.pixel_size)) return p;  // behind or at the eye
+    const double f = camera.focal / c[2];
+    p.column = 0.5 * camera.width + f * c[0];
+    p.row = 0.5 * camera.height - f * c[1];
+    jacobian << f, 0, -f * c[0] / c[2], 0, -f, f * c[1] / c[2], 0, 0, 1;
+    obliquity = c.norm() / c[2];
+  } else {
+    const double s = 1.0 / camera.pixel_size;
+    p.column = 0.5 * camera.width + s * c[0];
+    p.row = 0.5 * camera.height - s * c[1];
+    jacobian << s, 0, 0, 0, -s, 0, 0, 0, 1;
+  }
+  const Mat3 ray = jacobian * camera.view * covariance * camera.view.transpose() * jacobian.transpose();
+  const Eigen::Matrix2d a = ray.topLeftCorner<2, 2>();
+  const Eigen::Vector2d b = ray.topRightCorner<2, 1>();
+  const double det_a = a.determinant();
+  if (!(det_a > 0.0)) return p;
+  const Eigen::Matrix2d a_inv = a.inverse();
+  p.i00 = a_inv(0, 0), p.i01 = a_inv(0, 1), p.i11 = a_inv(1, 1);
+  p.peak = kernel.amplitude * obliquity * std::sqrt(2.0 * M_PI * ray.determinant() / det_a);
+  p.value = kernel.value;
+  p.half_column = std::sqrt(m2_max * a(0, 0));
+  p.half_row = std::sqrt(m2_max * a(1, 1));
+  const Eigen::Vector2d drift = a_inv * b;  // d mu / d(column, row)
+  p.depth = c[2];
+  p.depth_sigma = std::sqrt(std::max(ray(2, 2) - b.dot(drift), 1e-300));
+  p.drift_column = drift[0];
+  p.drift_row = drift[1];
+  const double extent = std::sqrt(m2_max * ray(2, 2));
+  p.depth_lo = p.depth - extent;
+  p.depth_hi = p.depth + extent;
+  p.used = kernel.amplitude != 0.0 && std::isfinite(p.peak);
+  return p;
 }
 
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
@@ -48,56 +101,27 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
   image.weight.assign(pixels, 0.0);
   image.value_sum.assign(pixels, 0.0);
 
-  // Per kernel: screen position (in pixels), inverse screen covariance (in pixels^-2), peak, extents.
-  struct Footprint {
-    double x, y, i00, i01, i11, peak, value, half_x, half_y;
-    bool used;
-  };
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
-  const double inv_ln4x2 = 1.0 / (2.0 * std::log(4.0));
-  std::vector<Footprint> prints(kernels.size());
-  for (std::size_t k = 0; k < kernels.size(); ++k) {
-    const Kernel& kernel = kernels[k];
-    Footprint& f = prints[k];
-    f.used = !(!skip.empty() && skip[k]) && kernel.amplitude != 0.0;
-    if (!f.used) continue;
-    const Mat3 covariance =
-        kernel.rotation * (kernel.axes.cwiseAbs2() * inv_ln4x2).asDiagonal() * kernel.rotation.transpose();
-    const Mat3 view_cov = camera.view * covariance * camera.view.transpose();
-    const double s = 1.0 / camera.pixel_size;
-    const double a00 = view_cov(0, 0) * s * s, a01 = view_cov(0, 1) * s * s, a11 = view_cov(1, 1) * s * s;
-    const double det_a = a00 * a11 - a01 * a01;
-    const Vec3 p = camera.view * (kernel.center - camera.target);
-    f.x = 0.5 * camera.width + p[0] * s;
-    f.y = 0.5 * camera.height - p[1] * s;  // rows grow downwards
-    f.i00 = a11 / det_a;
-    f.i01 = -a01 / det_a;
-    f.i11 = a00 / det_a;
-    // line integral: sqrt(2 pi det Sigma / det A_world) in world units
-    const double det_a_world = view_cov(0, 0) * view_cov(1, 1) - view_cov(0, 1) * view_cov(0, 1);
-    f.peak = kernel.amplitude * std::sqrt(2.0 * M_PI * view_cov.determinant() / det_a_world);
-    f.value = kernel.value;
-    f.half_x = std::sqrt(m2_max * a00);
-    f.half_y = std::sqrt(m2_max * a11);
-  }
+  std::vector<Projected> prints(kernels.size());
+  for (std::size_t k = 0; k < kernels.size(); ++k)
+    if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
   std::vector<std::thread> pool;
   for (unsigned t = 0; t < threads; ++t) {
     pool.emplace_back([&, t] {
-      for (const Footprint& f : prints) {
+      for (const Projected& f : prints) {
         if (!f.used) continue;
-        const int y0 = std::max(0, int(std::ceil(f.y - f.half_y - 0.5)));
-        const int y1 = std::min(camera.height - 1, int(std::floor(f.y + f.half_y - 0.5)));
-        const int x0 = std::max(0, int(std::ceil(f.x - f.half_x - 0.5)));
-        const int x1 = std::min(camera.width - 1, int(std::floor(f.x + f.half_x - 0.5)));
+        const int y0 = std::max(0, int(std::ceil(f.row - f.half_row - 0.5)));
+        const int y1 = std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)));
+        const int x0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
+        const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
         for (int j = y0; j <= y1; ++j) {
           if (!owns_row(j, t, threads)) continue;
-          // screen y grows upwards while rows grow downwards: dy = -(row offset)
-          const double dy = -((j + 0.5) - f.y);
+          const double dr = (j + 0.5) - f.row;
           for (int i = x0; i <= x1; ++i) {
-            const double dx = (i + 0.5) - f.x;
-            const double m2 = f.i00 * dx * dx + 2.0 * f.i01 * dx * dy + f.i11 * dy * dy;
+            const double dc = (i + 0.5) - f.column;
+            const double m2 = f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr;
             if (m2 > m2_max) continue;
             const double g = f.peak * std::exp(-0.5 * m2);
             const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
@@ -147,16 +171,6 @@ double normal_cdf(double x) {
   return 0.5 * std::erfc(-x / std::sqrt(2.0));
 }
 
-struct SlabKernel {
-  double x, y;            // screen centre in pixels
-  double i00, i01, i11;   // inverse screen covariance in pixels^-2
-  double peak, value;     // line-integral peak, value
-  double half_x, half_y;  // footprint extents in pixels
-  double z, s;            // depth (world) and conditional depth deviation (world)
-  double mu_x, mu_y;      // d mu / d pixel offset (world depth per pixel, screen x and y-up)
-  double z_lo, z_hi;      // depth extent
-};
-
 }  // namespace
 
 CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
@@ -170,49 +184,20 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   image.rgba.assign(4 * pixels, 0.0f);
   image.weight_sum.assign(pixels, 0.0);
   const double m2_max = 2.0 * std::log(1.0 / settings.cutoff);
-  const double inv_ln4x2 = 1.0 / (2.0 * std::log(4.0));
-  const double px = camera.pixel_size, s_inv = 1.0 / px;
-
-  std::vector<SlabKernel> slabs;
+  std::vector<Projected> slabs;
   double depth_lo = HUGE_VAL, depth_hi = -HUGE_VAL;
   for (std::size_t k = 0; k < kernels.size(); ++k) {
-    const Kernel& kernel = kernels[k];
-    if ((!skip.empty() && skip[k]) || kernel.amplitude == 0.0) continue;
-    const Mat3 covariance =
-        kernel.rotation * (kernel.axes.cwiseAbs2() * inv_ln4x2).asDiagonal() * kernel.rotation.transpose();
-    const Mat3 v = camera.view * covariance * camera.view.transpose();
-    const Eigen::Matrix2d a = v.topLeftCorner<2, 2>();
-    const Eigen::Vector2d b = v.topRightCorner<2, 1>();
-    const Eigen::Matrix2d a_inv = a.inverse();
-    const Eigen::Vector2d drift = a_inv * b;  // d mu / d screen (world units)
-    SlabKernel sk;
-    const Vec3 p = camera.view * (kernel.center - camera.target);
-    sk.x = 0.5 * camera.width + p[0] * s_inv;
-    sk.y = 0.5 * camera.height - p[1] * s_inv;
-    const double det_a_world = a.determinant();
-    const Eigen::Matrix2d a_pixels = a * (s_inv * s_inv);
-    const double det_a = a_pixels.determinant();
-    sk.i00 = a_pixels(1, 1) / det_a;
-    sk.i01 = -a_pixels(0, 1) / det_a;
-    sk.i11 = a_pixels(0, 0) / det_a;
-    sk.peak = kernel.amplitude * std::sqrt(2.0 * M_PI * v.determinant() / det_a_world);
-    sk.value = kernel.value;
-    sk.half_x = std::sqrt(m2_max * a_pixels(0, 0));
-    sk.half_y = std::sqrt(m2_max * a_pixels(1, 1));
-    sk.z = p[2];
-    sk.s = std::sqrt(std::max(v(2, 2) - b.dot(drift), 1e-300));
-    sk.mu_x = drift[0] * px;
-    sk.mu_y = drift[1] * px;
-    const double depth_extent = std::sqrt(m2_max * v(2, 2));
-    sk.z_lo = sk.z - depth_extent;
-    sk.z_hi = sk.z + depth_extent;
-    depth_lo = std::min(depth_lo, sk.z_lo);
-    depth_hi = std::max(depth_hi, sk.z_hi);
-    slabs.push_back(sk);
+    if (!skip.empty() && skip[k]) continue;
+    const Projected p = project(kernels[k], camera, m2_max);
+    if (!p.used) continue;
+    depth_lo = std::min(depth_lo, p.depth_lo);
+    depth_hi = std::max(depth_hi, p.depth_hi);
+    slabs.push_back(p);
   }
+  const double px = camera.pixel_size;
   if (slabs.empty()) return image;
   std::sort(slabs.begin(), slabs.end(),
-            [](const SlabKernel& a, const SlabKernel& b) { return a.z_lo < b.z_lo; });
+            [](const Projected& a, const Projected& b) { return a.depth_lo < b.depth_lo; });
   const int sheets = std::max(1, settings.sheets);
   const double thickness = (depth_hi - depth_lo) / sheets;
   image.sheet_thickness = thickness;
@@ -236,30 +221,31 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t) {
       pool.emplace_back([&, t] {
-        for (const SlabKernel& k : slabs) {
-          if (k.z_lo > c1) break;  // sorted by z_lo
-          if (k.z_hi < c0) continue;
-          const int y0 = std::max(0, int(std::ceil(k.y - k.half_y - 0.5)));
-          const int y1 = std::min(camera.height - 1, int(std::floor(k.y + k.half_y - 0.5)));
-          const int x0 = std::max(0, int(std::ceil(k.x - k.half_x - 0.5)));
-          const int x1 = std::min(camera.width - 1, int(std::floor(k.x + k.half_x - 0.5)));
+        for (const Projected& k : slabs) {
+          if (k.depth_lo > c1) break;  // sorted by depth_lo
+          if (k.depth_hi < c0) continue;
+          const int y0 = std::max(0, int(std::ceil(k.row - k.half_row - 0.5)));
+          const int y1 = std::min(camera.height - 1, int(std::floor(k.row + k.half_row - 0.5)));
+          const int x0 = std::max(0, int(std::ceil(k.column - k.half_column - 0.5)));
+          const int x1 = std::min(camera.width - 1, int(std::floor(k.column + k.half_column - 0.5)));
           for (int j = y0; j <= y1; ++j) {
             if (!owns_row(j, t, threads)) continue;
-            const double dy = -((j + 0.5) - k.y);
+            const double dr = (j + 0.5) - k.row;
             for (int i = x0; i <= x1; ++i) {
-              const double dx = (i + 0.5) - k.x;
-              const double m2 = k.i00 * dx * dx + 2.0 * k.i01 * dx * dy + k.i11 * dy * dy;
+              const double dc = (i + 0.5) - k.column;
+              const double m2 = k.i00 * dc * dc + 2.0 * k.i01 * dc * dr + k.i11 * dr * dr;
               if (m2 > m2_max) continue;
-              const double mu = k.z + k.mu_x * dx + k.mu_y * dy;
-              const int s_lo = std::max(first, int(std::floor((mu - reach * k.s - depth_lo) / thickness)));
-              const int s_hi =
-                  std::min(first + count - 1, int(std::floor((mu + reach * k.s - depth_lo) / thickness)));
+              const double mu = k.depth + k.drift_column * dc + k.drift_row * dr;
+              const int s_lo =
+                  std::max(first, int(std::floor((mu - reach * k.depth_sigma - depth_lo) / thickness)));
+              const int s_hi = std::min(first + count - 1,
+                                        int(std::floor((mu + reach * k.depth_sigma - depth_lo) / thickness)));
               if (s_lo > s_hi) continue;
               const double footprint = k.peak * std::exp(-0.5 * m2);
               const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-              double below = normal_cdf((depth_lo + s_lo * thickness - mu) / k.s);
+              double below = normal_cdf((depth_lo + s_lo * thickness - mu) / k.depth_sigma);
               for (int sheet = s_lo; sheet <= s_hi; ++sheet) {
-                const double above = normal_cdf((depth_lo + (sheet + 1) * thickness - mu) / k.s);
+                const double above = normal_cdf((depth_lo + (sheet + 1) * thickness - mu) / k.depth_sigma);
                 const double g = footprint * (above - below);
                 below = above;
                 const std::size_t slot = std::size_t(sheet - first) * pixels + v;

@@ -6,22 +6,37 @@
 
 namespace egk {
 
-// Orthographic orbit camera. World point x maps to screen (r.(x - target), u.(x - target)) in world
-// units and depth d.(x - target), d pointing away from the viewer; pixel (i, j) (row 0 at the top)
-// covers the square of side `pixel_size` centred on screen ((i + 0.5 - width/2), (height/2 - j - 0.5))
-// times pixel_size.
+// Orbit camera. View coordinates (X, Y, Z) = view * (x - origin), rows r (right), u (up), d (away from
+// the viewer); origin = target (orthographic) or the eye (perspective). Pixel coordinates (column, row),
+// row 0 at the top, pixel (i, j) centred on (i + 0.5, j + 0.5):
+//   orthographic: (W/2 + X/pixel_size, H/2 - Y/pixel_size), depth Z;
+//   perspective:  (W/2 + focal X/Z, H/2 - focal Y/Z), depth Z (sheets are planes of constant Z).
 struct Camera {
   Vec3 target = Vec3::Zero();
   Mat3 view = Mat3::Identity();  // rows r, u, d
   int width = 512, height = 512;
-  double pixel_size = 1.0;
+  double pixel_size = 1.0;  // orthographic: world length of a pixel; perspective: at the target's depth
+  bool perspective = false;
+  Vec3 eye = Vec3::Zero();  // perspective only
+  double focal = 1.0;       // perspective: focal length in pixels
 };
 
 // A camera at azimuth/elevation (degrees; azimuth around +z from +x, elevation towards +z) looking at
 // the centre of the points' bounding box, with the box's bounding sphere filling the shorter image side
-// at zoom 1 (zoom 2 = twice as close).
+// at zoom 1 (zoom 2 = twice as close). fov > 0 (degrees, vertical... of the shorter side) makes it a
+// perspective camera at the distance where the sphere fills that field of view.
 Camera orbit_camera(const std::vector<Vec3>& points, double azimuth, double elevation, int width, int height,
-                    double zoom);
+                    double zoom, double fov = 0.0);
+
+// A kernel in ray space (see render_xray): pixel position, inverse 2x2 pixel covariance, footprint peak,
+// extents, and the conditional depth distribution along each pixel's ray (mean depth + drift * offset,
+// deviation depth_sigma).
+struct Projected {
+  bool used = false;
+  double column = 0, row = 0, i00 = 0, i01 = 0, i11 = 0, peak = 0, value = 0, half_column = 0, half_row = 0;
+  double depth = 0, depth_sigma = 1, drift_column = 0, drift_row = 0, depth_lo = 0, depth_hi = 0;
+};
+Projected project(const Kernel& kernel, const Camera& camera, double m2_max);
 
 struct XrayImage {
   int width = 0, height = 0;
@@ -30,10 +45,14 @@ struct XrayImage {
   std::vector<double> value_sum;  // sum_k f_k * the same
 };
 
-// Each kernel's footprint is the exact line integral of amp * 0.25^q: with Sigma = R diag(a^2/(2 ln 4)) R^T
-// in view space and A its 2x2 screen block, F(p) = amp sqrt(2 pi det Sigma / det A) exp(-p^T A^-1 p / 2),
-// evaluated at pixel centres and truncated where exp(...) < cutoff. Workers own stripes of rows; each pixel
-// sums its kernels in index order (deterministic). Kernels flagged in skip are left out.
+// Each kernel's footprint is the line integral of amp * 0.25^q. With Sigma = R diag(a^2/(2 ln 4)) R^T, the
+// map to "ray space" q = (column, row, Z) has Jacobian J at the kernel centre (exact for orthographic, the
+// local affine approximation of EWA splatting for perspective), Sigma_ray = J V Sigma V^T J^T, A its 2x2
+// pixel block, and F(p) = amp * obliquity * sqrt(2 pi det Sigma_ray / det A) exp(-p^T A^-1 p / 2), the
+// obliquity |x - eye| / Z turning the integral over depth into one over ray length (1 orthographic).
+// Evaluated at pixel centres, truncated where exp(...) < cutoff. Workers own stripes of rows; each pixel
+// sums its kernels in index order (deterministic). Kernels flagged in skip, with amplitude 0, or (in
+// perspective) not in front of the eye are left out.
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
                       double cutoff, unsigned threads);
 

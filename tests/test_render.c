@@ -30,7 +30,8 @@ static egk_ensemble single_kernel(const double axes[3], const double rotation[9]
   return ensemble;
 }
 
-static egk_image render_centered(egk_ensemble ensemble, double azimuth, double elevation, unsigned threads) {
+static egk_image render_centered_fov(egk_ensemble ensemble, double azimuth, double elevation,
+                                     unsigned threads, double fov) {
   egk_render_options options;
   CHECK_OK(egk_render_options_default(&options));
   options.width = 300, options.height = 260;
@@ -39,9 +40,14 @@ static egk_image render_centered(egk_ensemble ensemble, double azimuth, double e
   options.use_target = 1; /* look at kernel 0 */
   options.cutoff = 1e-9;
   options.threads = threads;
+  options.fov = fov;
   egk_image image = NULL;
   CHECK_OK(egk_render(ensemble, &options, &image));
   return image;
+}
+
+static egk_image render_centered(egk_ensemble ensemble, double azimuth, double elevation, unsigned threads) {
+  return render_centered_fov(ensemble, azimuth, elevation, threads, 0.0);
 }
 
 static void test_xray_single_kernel(void** state) {
@@ -105,6 +111,23 @@ static void test_xray_single_kernel(void** state) {
     assert_true(fabs(sxy - screen[0][1]) <= 0.01 * scale);
     assert_true(fabs(syy - screen[1][1]) <= 0.01 * scale);
     assert_true(fabs(mx) < 0.01 * sqrt(scale) && fabs(my) < 0.01 * sqrt(scale)); /* centred on the target */
+
+    /* perspective (EWA local affine): the kernel at the target integrates to the same mass at the target's
+     * pixel size */
+    egk_image wide = render_centered_fov(ensemble, azimuth, elevation, 2, 40.0);
+    egk_image_info wide_info;
+    wide_info.struct_size = sizeof wide_info;
+    CHECK_OK(egk_image_get_info(wide, &wide_info));
+    double* wide_weight = malloc(sizeof(double) * count);
+    CHECK_OK(egk_image_copy_channel(wide, EGK_IMAGE_WEIGHT, wide_weight, count));
+    double wide_total = 0.0;
+    for (size_t v = 0; v < count; ++v) wide_total += wide_weight[v];
+    print_message("trial %d perspective: integral %.6f analytic %.6f\n", trial,
+                  wide_total * wide_info.pixel_size * wide_info.pixel_size, analytic);
+    assert_true(fabs(wide_total * wide_info.pixel_size * wide_info.pixel_size - analytic) <=
+                0.005 * analytic);
+    free(wide_weight);
+    egk_image_release(wide);
 
     egk_image one = render_centered(ensemble, azimuth, elevation, 1);
     double* weight_one = malloc(sizeof(double) * count);

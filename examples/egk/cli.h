@@ -32,6 +32,7 @@ typedef struct cli_args {
   double azimuth, elevation, zoom;
   const char* channel;
   int composite;
+  double fov;
   int sheets;
   const char* transfer;
 } cli_args;

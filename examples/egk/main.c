@@ -162,6 +162,10 @@ static int parse_args(int argc, char** argv, cli_args* args) {
       if (strcmp(value, "xray") != 0 && strcmp(value, "composite") != 0)
         return usage_error("--mode is xray or composite, got", value);
       args->composite = strcmp(value, "composite") == 0;
+    } else if (strcmp(flag, "--perspective") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &args->fov) || !(args->fov > 0 && args->fov < 179))
+        return usage_error("--perspective needs a field of view in degrees in (0, 179), got", value);
     } else if (strcmp(flag, "--sheets") == 0) {
       NEED_VALUE();
       if (!parse_number(value, &number) || number < 1 || number > 100000 || number != (int)number)

@@ -44,6 +44,7 @@ int command_render(cli_args* args) {
     if (args->composite) options.mode = EGK_RENDER_COMPOSITE;
     if (args->sheets) options.sheets = args->sheets;
     options.transfer = args->transfer;
+    options.fov = args->fov;
     options.threads = args->fit.threads;
     const egk_status status = egk_render(ensemble, &options, &image);
     if (status != EGK_OK) result = report_failure("render", status);

@@ -334,6 +334,9 @@ typedef struct egk_render_options {
                             the bounding sphere's diameter */
   int shading;           /* 1 (default): Phong with a headlight on the per-pixel gradient; 0: flat */
   double background[3];  /* rgb in [0,1] behind the volume for egk_image_copy_rgba8; default black */
+  double fov;            /* > 0: perspective camera with this field of view (degrees, across the shorter
+                            side), footprints by the local affine approximation (EWA); 0 = orthographic
+                            (default) */
 } egk_render_options;
 
 typedef struct egk_image_info {
