@@ -53,6 +53,9 @@ const char* topology_name(egk_topology t);
 /* Reads args->input (and --q, --format, --variable) into a new context; 0 or an exit code. */
 int open_input(cli_args* args, egk_context* out_context, double* seconds);
 
+/* open_input, then the --kernels CSV if given (*out_kernels NULL otherwise); 0 or an exit code. */
+int open_input_and_kernels(cli_args* args, egk_context* out_context, egk_kernel** out_kernels, size_t* count);
+
 /* egk eval (eval.c) */
 int command_eval(cli_args* args);
 /* Fits (or takes given kernels) and refines if args->refine; 0 or an exit code. refine_stats may be NULL. */

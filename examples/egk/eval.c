@@ -292,16 +292,10 @@ int command_eval(cli_args* args) {
   if ((args->png_weight || args->png_density) && !args->has_slice)
     return usage_error("--png-* needs --slice", NULL);
   egk_context context = NULL;
-  double seconds_read = 0.0;
-  const int opened = open_input(args, &context, &seconds_read);
-  if (opened != 0) return opened;
-
   size_t given_count = 0;
   egk_kernel* given = NULL;
-  if (args->kernels_path && !(given = read_kernel_csv(args->kernels_path, &given_count))) {
-    egk_context_release(context);
-    return 1;
-  }
+  const int opened = open_input_and_kernels(args, &context, &given, &given_count);
+  if (opened != 0) return opened;
   evaluation main_eval;
   int result = fit_and_evaluate(context, args, args->fit.method, NULL, given, given_count, &main_eval);
   size_t count = 0;

@@ -335,6 +335,21 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   return 0;
 }
 
+int open_input_and_kernels(cli_args* args, egk_context* out_context, egk_kernel** out_kernels,
+                           size_t* count) {
+  double seconds_read = 0.0;
+  const int opened = open_input(args, out_context, &seconds_read);
+  if (opened != 0) return opened;
+  *out_kernels = NULL;
+  *count = 0;
+  if (args->kernels_path && !(*out_kernels = read_kernel_csv(args->kernels_path, count))) {
+    egk_context_release(*out_context);
+    *out_context = NULL;
+    return 1;
+  }
+  return 0;
+}
+
 static int command_fit(cli_args* args) {
   if (!args->input) return usage_error("fit needs an INPUT file", NULL);
   if (args->output_count == 0 && !args->json) return usage_error("fit needs -o OUT (or --json)", NULL);

@@ -80,6 +80,41 @@ static void text(canvas* c, int x, int y, const char* s, int scale) {
   }
 }
 
+/* Writes rows of 8-bit pixels (3 or 4 channels, row 0 at the top) with optional text chunks; removes
+ * the file on failure. 0 or -1 with a message. */
+static int write_png(const char* path, const unsigned char* pixels, int width, int height, int channels,
+                     png_text* texts, int text_count, char* errbuf, int errlen) {
+  FILE* file = fopen(path, "wb");
+  if (!file) {
+    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
+    return -1;
+  }
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+  png_infop info = png ? png_create_info_struct(png) : NULL;
+  if (!png || !info || setjmp(png_jmpbuf(png))) {
+    snprintf(errbuf, (size_t)errlen, "libpng failed writing %s", path);
+    png_destroy_write_struct(&png, &info);
+    fclose(file);
+    remove(path);
+    return -1;
+  }
+  png_init_io(png, file);
+  png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8,
+               channels == 4 ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  if (text_count > 0) png_set_text(png, info, texts, text_count);
+  png_write_info(png, info);
+  for (int y = 0; y < height; ++y) png_write_row(png, (png_bytep)(pixels + (size_t)channels * y * width));
+  png_write_end(png, NULL);
+  png_destroy_write_struct(&png, &info);
+  if (fclose(file) != 0) {
+    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
+    remove(path);
+    return -1;
+  }
+  return 0;
+}
+
 int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
                         int height, double lo, double hi, const char* field, char* errbuf, int errlen) {
   if (width < 1 || height < 1) {
@@ -121,25 +156,6 @@ int egk_write_slice_png(const char* path, const double* slice, const unsigned ch
   snprintf(label, sizeof label, "%.3g", lo);
   text(&c, bar_x + bar_w + 6, 20 + image_h - 10, label, 2);
 
-  FILE* file = fopen(path, "wb");
-  if (!file) {
-    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
-    free(c.rgb);
-    return -1;
-  }
-  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
-  png_infop info = png ? png_create_info_struct(png) : NULL;
-  if (!png || !info || setjmp(png_jmpbuf(png))) {
-    snprintf(errbuf, (size_t)errlen, "libpng failed writing %s", path);
-    png_destroy_write_struct(&png, &info);
-    fclose(file);
-    free(c.rgb);
-    remove(path);
-    return -1;
-  }
-  png_init_io(png, file);
-  png_set_IHDR(png, info, (png_uint_32)c.width, (png_uint_32)c.height, 8, PNG_COLOR_TYPE_RGB,
-               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   char min_text[40], max_text[40], size_text[40];
   snprintf(min_text, sizeof min_text, "%.17g", lo);
   snprintf(max_text, sizeof max_text, "%.17g", hi);
@@ -148,48 +164,12 @@ int egk_write_slice_png(const char* path, const double* slice, const unsigned ch
                        {PNG_TEXT_COMPRESSION_NONE, "egk:max", max_text, 0, 0, 0, 0},
                        {PNG_TEXT_COMPRESSION_NONE, "egk:field", (char*)(field ? field : ""), 0, 0, 0, 0},
                        {PNG_TEXT_COMPRESSION_NONE, "egk:size", size_text, 0, 0, 0, 0}};
-  png_set_text(png, info, texts, 4);
-  png_write_info(png, info);
-  for (int y = 0; y < c.height; ++y) png_write_row(png, c.rgb + 3 * (size_t)y * c.width);
-  png_write_end(png, NULL);
-  png_destroy_write_struct(&png, &info);
-  const int failed = fclose(file) != 0;
+  const int result = write_png(path, c.rgb, c.width, c.height, 3, texts, 4, errbuf, errlen);
   free(c.rgb);
-  if (failed) {
-    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
-    remove(path);
-    return -1;
-  }
-  return 0;
+  return result;
 }
 
 int egk_write_rgba_png(const char* path, const unsigned char* rgba, int width, int height, char* errbuf,
                        int errlen) {
-  FILE* file = fopen(path, "wb");
-  if (!file) {
-    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
-    return -1;
-  }
-  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
-  png_infop info = png ? png_create_info_struct(png) : NULL;
-  if (!png || !info || setjmp(png_jmpbuf(png))) {
-    snprintf(errbuf, (size_t)errlen, "libpng failed writing %s", path);
-    png_destroy_write_struct(&png, &info);
-    fclose(file);
-    remove(path);
-    return -1;
-  }
-  png_init_io(png, file);
-  png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8, PNG_COLOR_TYPE_RGB_ALPHA,
-               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-  png_write_info(png, info);
-  for (int y = 0; y < height; ++y) png_write_row(png, (png_bytep)(rgba + 4 * (size_t)y * width));
-  png_write_end(png, NULL);
-  png_destroy_write_struct(&png, &info);
-  if (fclose(file) != 0) {
-    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
-    remove(path);
-    return -1;
-  }
-  return 0;
+  return write_png(path, rgba, width, height, 4, NULL, 0, errbuf, errlen);
 }

@@ -21,15 +21,10 @@ int command_render(cli_args* args) {
       return usage_error("--channel is weight, value or normalised, got", args->channel);
   }
   egk_context context = NULL;
-  double seconds_read = 0.0;
-  const int opened = open_input(args, &context, &seconds_read);
-  if (opened != 0) return opened;
   size_t given_count = 0;
   egk_kernel* given = NULL;
-  if (args->kernels_path && !(given = read_kernel_csv(args->kernels_path, &given_count))) {
-    egk_context_release(context);
-    return 1;
-  }
+  const int opened = open_input_and_kernels(args, &context, &given, &given_count);
+  if (opened != 0) return opened;
   egk_ensemble ensemble = NULL;
   int result = make_ensemble(context, args, args->fit.method, given, given_count, &ensemble, NULL);
   egk_image image = NULL;
