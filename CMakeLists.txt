@@ -55,6 +55,7 @@ endfunction()
 egk_add_plugin(plot3d plugins/plot3d.cpp)
 egk_add_plugin(csv_reader plugins/csv_reader.cpp)
 egk_add_plugin(csv_kernels exporters/csv_kernels.cpp)
+egk_add_plugin(ply_3dgs exporters/ply_3dgs.cpp)
 
 install(TARGETS egk LIBRARY DESTINATION lib)
 install(DIRECTORY capi/include/egk DESTINATION include)

@@ -4,15 +4,11 @@
 // ensemble that egk_ensemble_refine changed. Numbers are written with %.17g, so doubles
 // round-trip exactly. The file is written to a temporary file beside the target and renamed on success:
 // on any failure the target is untouched.
-#include <sys/stat.h>
-#include <unistd.h>
 
-#include <cerrno>
 #include <cinttypes>
 #include <cstdio>
-#include <cstring>
-#include <string>
 
+#include "atomic_file.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -46,30 +42,8 @@ egk_status write_rows(egk_ensemble ensemble, std::FILE* file) {
 
 egk_status write_csv(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   (void)options;
-  std::string temporary = std::string(path) + ".tmp.XXXXXX";
-  const int descriptor = mkstemp(temporary.data());
-  if (descriptor < 0)
-    return egk_plugin_error(EGK_ERROR_IO, "cannot create a file beside %s: %s", path, std::strerror(errno));
-  const mode_t mask = umask(0);  // mkstemp makes 0600 files: give the usual 0666 & ~umask
-  umask(mask);
-  fchmod(descriptor, 0666 & ~mask);
-  std::FILE* file = fdopen(descriptor, "w");
-  if (!file) {
-    close(descriptor);
-    unlink(temporary.c_str());
-    return egk_plugin_error(EGK_ERROR_IO, "cannot write %s: %s", temporary.c_str(), std::strerror(errno));
-  }
-  egk_status status = write_rows(ensemble, file);
-  const bool write_failed = std::ferror(file) != 0;
-  if (std::fclose(file) != 0 || write_failed) {
-    if (status == EGK_OK)
-      status = egk_plugin_error(EGK_ERROR_IO, "writing %s failed: %s", path, std::strerror(errno));
-  }
-  if (status == EGK_OK && std::rename(temporary.c_str(), path) != 0)
-    status = egk_plugin_error(EGK_ERROR_IO, "cannot rename %s to %s: %s", temporary.c_str(), path,
-                              std::strerror(errno));
-  if (status != EGK_OK) unlink(temporary.c_str());
-  return status;
+  return egk_exporters::write_atomically(path, "w",
+                                         [&](std::FILE* file) { return write_rows(ensemble, file); });
 }
 
 const egk_exporter_desc kExporters[] = {

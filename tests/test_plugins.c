@@ -232,6 +232,98 @@ static void test_csv_kernel_export(void** state) {
   egk_context_release(context);
 }
 
+/* 3DGS PLY: parsed here independently; every kernel's covariance comes back within 1e-5. */
+static void test_ply_export(void** state) {
+  (void)state;
+  double xyz[903], values[301];
+  unsigned long long seed = 31;
+  for (int i = 0; i < 900; ++i) xyz[i] = test_random(&seed);
+  for (int a = 0; a < 3; ++a) xyz[900 + a] = xyz[30 + a]; /* point 300 duplicates point 10: written once */
+  for (int i = 0; i < 301; ++i) values[i] = cos((double)i);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 301, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values, 301, 0, EGK_ARRAY_BORROW));
+  egk_ensemble ensemble = fit_context(context, EGK_METHOD_LM);
+  CHECK_OK(egk_ensemble_refine(ensemble, NULL, NULL));
+  const char* path = temp_path("kernels.ply");
+  CHECK_OK(egk_export_file(ensemble, path, NULL));
+
+  FILE* f = fopen(path, "rb");
+  assert_non_null(f);
+  char line[256];
+  size_t vertices = 0;
+  int properties = 0, index_x = -1, index_opacity = -1, index_scale = -1, index_rot = -1;
+  assert_non_null(fgets(line, sizeof line, f));
+  assert_string_equal(line, "ply\n");
+  assert_non_null(fgets(line, sizeof line, f));
+  assert_string_equal(line, "format binary_little_endian 1.0\n");
+  while (fgets(line, sizeof line, f) && strcmp(line, "end_header\n") != 0) {
+    char name[64];
+    if (sscanf(line, "element vertex %zu", &vertices) == 1) continue;
+    assert_int_equal(sscanf(line, "property float %63s", name), 1);
+    if (strcmp(name, "x") == 0) index_x = properties;
+    if (strcmp(name, "opacity") == 0) index_opacity = properties;
+    if (strcmp(name, "scale_0") == 0) index_scale = properties;
+    if (strcmp(name, "rot_0") == 0) index_rot = properties;
+    ++properties;
+  }
+  assert_int_equal(properties, 62); /* 3 + 3 + 3 + 45 + 1 + 3 + 4 */
+  assert_int_equal(index_x, 0);
+  assert_int_equal(index_opacity, 54);
+  assert_int_equal(index_scale, 55);
+  assert_int_equal(index_rot, 58);
+  assert_int_equal(vertices, 300);
+  float* data = malloc(sizeof(float) * 62 * vertices);
+  assert_int_equal(fread(data, sizeof(float), 62 * vertices, f), 62 * vertices);
+  assert_int_equal(fgetc(f), EOF);
+  fclose(f);
+  double worst = 0.0;
+  for (size_t n = 0; n < vertices; ++n) {
+    const float* p = data + 62 * n;
+    const egk_kernel k = test_kernel(ensemble, n); /* the twin is the last point, so order matches */
+    for (int a = 0; a < 3; ++a) assert_true(fabs(p[a] - k.center[a]) <= 1e-6);
+    double w = p[58], x = p[59], y = p[60], z = p[61];
+    const double norm = sqrt(w * w + x * x + y * y + z * z);
+    w /= norm, x /= norm, y /= norm, z /= norm;
+    const double r[9] = {1 - 2 * (y * y + z * z), 2 * (x * y - w * z),     2 * (x * z + w * y),
+                         2 * (x * y + w * z),     1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                         2 * (x * z - w * y),     2 * (y * z + w * x),     1 - 2 * (x * x + y * y)};
+    double scale = 0.0;
+    for (int a = 0; a < 3; ++a) scale = fmax(scale, k.axes[a] * k.axes[a] / (2 * log(4.0)));
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        double from_ply = 0.0, expected = 0.0;
+        for (int a = 0; a < 3; ++a) {
+          const double sigma = exp(p[55 + a]);
+          from_ply += r[3 * i + a] * r[3 * j + a] * sigma * sigma;
+          expected += k.rotation[3 * i + a] * k.rotation[3 * j + a] * k.axes[a] * k.axes[a] / (2 * log(4.0));
+        }
+        const double error = fabs(from_ply - expected) / scale;
+        if (error > worst) worst = error;
+      }
+    const double alpha = 1.0 / (1.0 + exp(-p[54]));
+    assert_true(alpha > 0.0 && alpha < 1.0);
+  }
+  print_message("PLY: %zu splats, largest covariance error %.3g (relative to the largest variance)\n",
+                vertices, worst);
+  assert_true(worst <= 1e-5);
+  free(data);
+
+  /* a refused export (released ensemble) leaves a pre-existing target untouched */
+  FILE* old = fopen(temp_path("keep.ply"), "w");
+  fputs("old", old);
+  fclose(old);
+  egk_ensemble_release(ensemble);
+  assert_int_equal(egk_export_file(ensemble, temp_path("keep.ply"), NULL), EGK_ERROR_INVALID_ARGUMENT);
+  old = fopen(temp_path("keep.ply"), "r");
+  char kept[8] = {0};
+  assert_non_null(fgets(kept, sizeof kept, old));
+  fclose(old);
+  assert_string_equal(kept, "old");
+  egk_context_release(context);
+}
+
 int main(void) {
   const char* base = getenv("EGK_TEST_TMP");
   snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", base ? base : ".");
@@ -239,10 +331,9 @@ int main(void) {
   snprintf(command, sizeof command, "mkdir -p '%s'", temp_dir);
   if (system(command) != 0) return 1;
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_plot3d_layouts),
-      cmocka_unit_test(test_plot3d_errors_leave_context_unchanged),
-      cmocka_unit_test(test_csv_reader),
-      cmocka_unit_test(test_csv_kernel_export),
+      cmocka_unit_test(test_plot3d_layouts), cmocka_unit_test(test_plot3d_errors_leave_context_unchanged),
+      cmocka_unit_test(test_csv_reader),     cmocka_unit_test(test_csv_kernel_export),
+      cmocka_unit_test(test_ply_export),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

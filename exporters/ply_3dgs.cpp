@@ -1,0 +1,118 @@
+// Exporter plugin: the kernels as a 3D Gaussian-splatting PLY, in the layout of the reference
+// Gaussian-splatting code, so splat viewers open it: binary little endian float32 properties
+//   x y z nx ny nz f_dc_0..2 f_rest_0..44 opacity scale_0..2 rot_0..3
+// with scale_j = ln sigma_j, sigma_j^2 = a_j^2 / (2 ln 4) (our kernel 0.25^q is the Gaussian with those
+// standard deviations along its axes), rot = the unit quaternion (w, x, y, z) of R, normals 0,
+// f_dc = (rgb - 0.5) / 0.28209479177387814 (the degree-0 spherical-harmonic constant) with rgb from the
+// viridis colour map of the value over the ensemble's value range, f_rest = 0, and opacity = logit(alpha),
+// alpha = amplitude * (0.05 + 0.9 t) clamped to [1e-4, 0.9999], t the normalised value. Twins (duplicate
+// points) are written once.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <vector>
+
+#include "atomic_file.hpp"
+#include "egk/egk_plugin.h"
+
+namespace {
+
+const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
+                                {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
+                                {181, 222, 43}, {253, 231, 37}};
+
+void colour(double t, double rgb[3]) {
+  t = std::clamp(t, 0.0, 1.0) * 9.0;
+  const int i = std::min(8, int(t));
+  for (int c = 0; c < 3; ++c)
+    rgb[c] = (kViridis[i][c] * (1.0 - (t - i)) + kViridis[i + 1][c] * (t - i)) / 255.0;
+}
+
+// Unit quaternion (w, x, y, z) of a rotation matrix (row-major), by the largest-diagonal branch.
+void quaternion(const double* r, double q[4]) {
+  const double trace = r[0] + r[4] + r[8];
+  if (trace > 0.0) {
+    const double s = 2.0 * std::sqrt(1.0 + trace);
+    q[0] = 0.25 * s, q[1] = (r[7] - r[5]) / s, q[2] = (r[2] - r[6]) / s, q[3] = (r[3] - r[1]) / s;
+  } else if (r[0] > r[4] && r[0] > r[8]) {
+    const double s = 2.0 * std::sqrt(1.0 + r[0] - r[4] - r[8]);
+    q[0] = (r[7] - r[5]) / s, q[1] = 0.25 * s, q[2] = (r[1] + r[3]) / s, q[3] = (r[2] + r[6]) / s;
+  } else if (r[4] > r[8]) {
+    const double s = 2.0 * std::sqrt(1.0 + r[4] - r[0] - r[8]);
+    q[0] = (r[2] - r[6]) / s, q[1] = (r[1] + r[3]) / s, q[2] = 0.25 * s, q[3] = (r[5] + r[7]) / s;
+  } else {
+    const double s = 2.0 * std::sqrt(1.0 + r[8] - r[0] - r[4]);
+    q[0] = (r[3] - r[1]) / s, q[1] = (r[2] + r[6]) / s, q[2] = (r[5] + r[7]) / s, q[3] = 0.25 * s;
+  }
+  const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  for (int k = 0; k < 4; ++k) q[k] /= n;
+}
+
+void put_float(std::vector<unsigned char>& out, double value) {
+  const float f = float(value);
+  unsigned char bytes[4];
+  std::memcpy(bytes, &f, 4);  // little-endian hosts (x86_64, aarch64)
+  out.insert(out.end(), bytes, bytes + 4);
+}
+
+egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
+  (void)options;
+  size_t count = 0;
+  egk_status status = egk_ensemble_count(ensemble, &count);
+  if (status != EGK_OK) return status;
+  std::vector<egk_kernel> kernels;
+  kernels.reserve(count);
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  for (size_t i = 0; i < count; ++i) {
+    egk_kernel k;
+    k.struct_size = sizeof k;
+    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK) return status;
+    if (k.flags & EGK_KERNEL_DUPLICATE) continue;
+    lo = std::min(lo, k.value), hi = std::max(hi, k.value);
+    kernels.push_back(k);
+  }
+  const double span = hi > lo ? hi - lo : 1.0;
+  const double sigma_factor = 1.0 / std::sqrt(2.0 * std::log(4.0));
+  const double sh0 = 0.28209479177387814;
+  std::vector<unsigned char> body;
+  body.reserve(kernels.size() * 62 * 4);
+  for (const egk_kernel& k : kernels) {
+    for (int a = 0; a < 3; ++a) put_float(body, k.center[a]);
+    for (int a = 0; a < 3; ++a) put_float(body, 0.0);
+    const double t = (k.value - lo) / span;
+    double rgb[3];
+    colour(t, rgb);
+    for (int c = 0; c < 3; ++c) put_float(body, (rgb[c] - 0.5) / sh0);
+    for (int c = 0; c < 45; ++c) put_float(body, 0.0);
+    const double alpha = std::clamp(k.amplitude * (0.05 + 0.9 * t), 1e-4, 0.9999);
+    put_float(body, std::log(alpha / (1.0 - alpha)));
+    for (int a = 0; a < 3; ++a) put_float(body, std::log(k.axes[a] * sigma_factor));
+    double q[4];
+    quaternion(k.rotation, q);
+    for (int c = 0; c < 4; ++c) put_float(body, q[c]);
+  }
+  return egk_exporters::write_atomically(path, "wb", [&](std::FILE* file) {
+    std::fprintf(file, "ply\nformat binary_little_endian 1.0\nelement vertex %zu\n", kernels.size());
+    const char* const names[] = {"x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"};
+    for (const char* name : names) std::fprintf(file, "property float %s\n", name);
+    for (int c = 0; c < 45; ++c) std::fprintf(file, "property float f_rest_%d\n", c);
+    std::fprintf(file, "property float opacity\n");
+    for (int a = 0; a < 3; ++a) std::fprintf(file, "property float scale_%d\n", a);
+    for (int c = 0; c < 4; ++c) std::fprintf(file, "property float rot_%d\n", c);
+    std::fprintf(file, "end_header\n");
+    std::fwrite(body.data(), 1, body.size(), file);
+    return EGK_OK;
+  });
+}
+
+const egk_exporter_desc kExporters[] = {
+    {"ply", "ply", "3D Gaussian-splatting PLY (reference layout) for splat viewers", write_ply}};
+const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "ply_3dgs", 0, nullptr, 1, kExporters};
+
+}  // namespace
+
+extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
+  return &kPlugin;
+}
