@@ -56,6 +56,8 @@ egk_add_plugin(plot3d plugins/plot3d.cpp)
 egk_add_plugin(csv_reader plugins/csv_reader.cpp)
 egk_add_plugin(csv_kernels exporters/csv_kernels.cpp)
 egk_add_plugin(ply_3dgs exporters/ply_3dgs.cpp)
+egk_add_plugin(vtk_kernels exporters/vtk_kernels.cpp)
+egk_add_plugin(vtk_reader plugins/vtk_reader.cpp)
 
 install(TARGETS egk LIBRARY DESTINATION lib)
 install(DIRECTORY capi/include/egk DESTINATION include)

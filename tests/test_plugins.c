@@ -324,6 +324,149 @@ static void test_ply_export(void** state) {
   egk_context_release(context);
 }
 
+/* Legacy VTK: structured grids (ASCII and BINARY), unstructured grids (4.2 and 5.1 cell layouts), the
+ * VTK exporter's output read back, and clear errors. */
+static void write_structured_vtk(const char* path, int binary) {
+  FILE* f = fopen(path, "wb");
+  fprintf(
+      f, "# vtk DataFile Version 3.0\ngrid\n%s\nDATASET STRUCTURED_GRID\nDIMENSIONS %d %d %d\nPOINTS %d %s\n",
+      binary ? "BINARY" : "ASCII", NX, NY, NZ, N, binary ? "float" : "double");
+  for (int p = 0; p < N; ++p)
+    for (int a = 0; a < 3; ++a) {
+      if (binary)
+        put_real(f, grid_coordinate(a, p), 1, 4);
+      else
+        fprintf(f, "%.17g ", grid_coordinate(a, p));
+    }
+  fprintf(f, "\nPOINT_DATA %d\nVECTORS velocity double\n", N);
+  for (int p = 0; p < 3 * N; ++p) binary ? put_real(f, 1.0, 1, 8) : (void)fprintf(f, "1 ");
+  fprintf(f, "\nSCALARS temperature float 1\nLOOKUP_TABLE default\n");
+  for (int p = 0; p < N; ++p) binary ? put_real(f, 10.0 + p, 1, 4) : (void)fprintf(f, "%d\n", 10 + p);
+  fclose(f);
+}
+
+static void test_vtk_reader(void** state) {
+  (void)state;
+  for (int binary = 0; binary <= 1; ++binary) {
+    const char* path = temp_path(binary ? "grid_binary.vtk" : "grid_ascii.vtk");
+    write_structured_vtk(path, binary);
+    egk_context context = NULL;
+    CHECK_OK(egk_context_create(&context));
+    CHECK_OK(egk_read_file(context, path, NULL));
+    egk_fit_options options;
+    egk_fit_options_default(&options);
+    options.method = EGK_METHOD_PCA;
+    options.topology = EGK_TOPOLOGY_CELLS;
+    egk_ensemble ensemble = NULL;
+    CHECK_OK(egk_fit(context, &options, &ensemble));
+    assert_int_equal(test_stats(ensemble).tetrahedra, 5 * (NX - 1) * (NY - 1) * (NZ - 1));
+    for (int p = 0; p < N; ++p) {
+      const egk_kernel k = test_kernel(ensemble, (size_t)p);
+      for (int a = 0; a < 3; ++a)
+        assert_true(fabs(k.center[a] - grid_coordinate(a, p)) <= (binary ? 1e-6 : 0.0));
+      assert_true(k.value == 10.0 + p);
+    }
+    egk_ensemble_release(ensemble);
+    egk_context_release(context);
+  }
+
+  /* unstructured: 8 points, two tetrahedra and a hexahedron (points only), in both cell layouts */
+  static const double cube[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0},
+                                    {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+  for (int layout = 0; layout <= 1; ++layout) {
+    const char* path = temp_path("mesh.vtk");
+    FILE* f = fopen(path, "w");
+    fprintf(f, "# vtk DataFile Version %s\nmesh\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 8 float\n",
+            layout ? "5.1" : "4.2");
+    for (int p = 0; p < 8; ++p) fprintf(f, "%g %g %g\n", cube[p][0], cube[p][1], cube[p][2]);
+    if (layout)
+      fprintf(f,
+              "CELLS 4 16\nOFFSETS vtktypeint64\n0 4 8 16\nCONNECTIVITY vtktypeint64\n0 1 3 4 1 2 3 6 0 1 2 "
+              "3 4 5 6 7\n");
+    else
+      fprintf(f, "CELLS 3 19\n4 0 1 3 4\n4 1 2 3 6\n8 0 1 2 3 4 5 6 7\n");
+    fprintf(f, "CELL_TYPES 3\n10\n10\n12\n");
+    fclose(f);
+    egk_context context = NULL;
+    CHECK_OK(egk_context_create(&context));
+    CHECK_OK(egk_read_file(context, path, NULL));
+    int has_cells = 0;
+    size_t points = 0;
+    CHECK_OK(egk_context_get_info(context, &points, NULL, &has_cells));
+    assert_int_equal(points, 8);
+    assert_true(has_cells);
+    egk_fit_options options;
+    egk_fit_options_default(&options);
+    options.method = EGK_METHOD_PCA;
+    egk_ensemble ensemble = NULL;
+    CHECK_OK(egk_fit(context, &options, &ensemble));
+    assert_int_equal(test_stats(ensemble).tetrahedra, 2);
+    egk_ensemble_release(ensemble);
+    egk_context_release(context);
+  }
+
+  /* the VTK exporter's POLYDATA comes back with its points and values */
+  double xyz[300], values[100];
+  unsigned long long seed = 77;
+  for (int i = 0; i < 300; ++i) xyz[i] = test_random(&seed);
+  for (int i = 0; i < 100; ++i) values[i] = 0.5 * i;
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 100, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values, 100, 0, EGK_ARRAY_BORROW));
+  egk_ensemble ensemble = fit_context(context, EGK_METHOD_LM);
+  const char* exported = temp_path("kernels.vtk");
+  CHECK_OK(egk_export_file(ensemble, exported, NULL));
+  egk_context back = NULL;
+  CHECK_OK(egk_context_create(&back));
+  egk_read_options read;
+  egk_read_options_default(&read);
+  read.variable = "value";
+  CHECK_OK(egk_read_file(back, exported, &read));
+  egk_ensemble again = fit_context(back, EGK_METHOD_PCA);
+  for (size_t i = 0; i < 100; ++i) {
+    const egk_kernel a = test_kernel(ensemble, i), b = test_kernel(again, i);
+    for (int c = 0; c < 3; ++c) assert_true(a.center[c] == b.center[c]);
+    assert_true(a.value == b.value);
+  }
+  /* the tensor's eigenvalues are the semi-axes: its trace is a + b + c */
+  FILE* f = fopen(exported, "r");
+  char line[512];
+  while (fgets(line, sizeof line, f) && strncmp(line, "TENSORS", 7) != 0) {
+  }
+  double t[9];
+  assert_int_equal(fscanf(f, "%lf %lf %lf %lf %lf %lf %lf %lf %lf", &t[0], &t[1], &t[2], &t[3], &t[4], &t[5],
+                          &t[6], &t[7], &t[8]),
+                   9);
+  fclose(f);
+  const egk_kernel first = test_kernel(ensemble, 0);
+  assert_true(fabs(t[0] + t[4] + t[8] - (first.axes[0] + first.axes[1] + first.axes[2])) < 1e-12);
+  egk_ensemble_release(again);
+  egk_ensemble_release(ensemble);
+  egk_context_release(back);
+
+  /* clear errors */
+  const char* bad = temp_path("bad.vtk");
+  f = fopen(bad, "w");
+  fprintf(f, "# vtk DataFile Version 3.0\nimage\nASCII\nDATASET STRUCTURED_POINTS\nDIMENSIONS 2 2 2\n");
+  fclose(f);
+  assert_int_equal(egk_read_file(context, bad, NULL), EGK_ERROR_FORMAT);
+  assert_non_null(strstr(egk_last_error_message(), "STRUCTURED_POINTS"));
+  write_structured_vtk(bad, 1);
+  f = fopen(bad, "r+b");
+  assert_int_equal(ftruncate(fileno(f), 200), 0);
+  fclose(f);
+  assert_int_equal(egk_read_file(context, bad, NULL), EGK_ERROR_FORMAT);
+  assert_non_null(strstr(egk_last_error_message(), "runs past the end"));
+  read.variable = "pressure";
+  write_structured_vtk(bad, 0);
+  assert_int_equal(egk_read_file(context, bad, &read), EGK_ERROR_INVALID_ARGUMENT);
+  size_t points = 0;
+  CHECK_OK(egk_context_get_info(context, &points, NULL, NULL));
+  assert_int_equal(points, 100); /* unchanged by the failed reads */
+  egk_context_release(context);
+}
+
 int main(void) {
   const char* base = getenv("EGK_TEST_TMP");
   snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", base ? base : ".");
@@ -333,7 +476,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_plot3d_layouts), cmocka_unit_test(test_plot3d_errors_leave_context_unchanged),
       cmocka_unit_test(test_csv_reader),     cmocka_unit_test(test_csv_kernel_export),
-      cmocka_unit_test(test_ply_export),
+      cmocka_unit_test(test_ply_export),     cmocka_unit_test(test_vtk_reader),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,0 +1,337 @@
+// Reader plugin: legacy VTK files (ASCII or BINARY big-endian, file versions up to 5.1):
+// STRUCTURED_GRID (dimensions -> the cells topology), UNSTRUCTURED_GRID (tetrahedra, VTK type 10, used as
+// given; other cell types contribute their points only), POLYDATA (points). POINT_DATA SCALARS give the
+// values: options->variable names one, else the first. Anything else is a clear FORMAT error.
+#include <cctype>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "egk/egk_plugin.h"
+#include "file_bytes.hpp"
+
+namespace {
+
+struct Failure {
+  egk_status status;
+  std::string message;
+};
+
+class Parser {
+ public:
+  Parser(const std::vector<unsigned char>& bytes, const char* path) : bytes_(bytes), path_(path) {}
+  bool binary = false;
+  int version_major = 0, version_minor = 0;
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw Failure{EGK_ERROR_FORMAT, path_ + ": line " + std::to_string(line_) + ": " + what};
+  }
+  bool at_end() {
+    skip_space();
+    return pos_ >= bytes_.size();
+  }
+  // The rest of the current line (without the newline).
+  std::string line() {
+    std::string text;
+    while (pos_ < bytes_.size() && bytes_[pos_] != '\n') text += char(bytes_[pos_++]);
+    if (pos_ < bytes_.size()) ++pos_, ++line_;
+    if (!text.empty() && text.back() == '\r') text.pop_back();
+    return text;
+  }
+  std::string token() {
+    skip_space();
+    std::string text;
+    while (pos_ < bytes_.size() && !std::isspace(bytes_[pos_])) text += char(bytes_[pos_++]);
+    if (text.empty()) fail("unexpected end of file");
+    return text;
+  }
+  long long integer() {
+    const std::string t = token();
+    char* end = nullptr;
+    const long long value = std::strtoll(t.c_str(), &end, 10);
+    if (*end != '\0') fail("'" + t + "' is not an integer");
+    return value;
+  }
+  void end_of_line() {  // after a keyword line's last token, before binary data
+    while (pos_ < bytes_.size() && bytes_[pos_] != '\n') {
+      if (!std::isspace(bytes_[pos_])) fail("unexpected text after the keyword's arguments");
+      ++pos_;
+    }
+    if (pos_ < bytes_.size()) ++pos_, ++line_;
+  }
+  // n numbers of a VTK data type, as doubles.
+  std::vector<double> numbers(std::size_t n, const std::string& type) {
+    if (n > bytes_.size()) fail("declares " + std::to_string(n) + " values, more than the file holds");
+    std::vector<double> out(n);
+    if (!binary) {
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::string t = token();
+        char* end = nullptr;
+        out[i] = std::strtod(t.c_str(), &end);
+        if (*end != '\0') fail("'" + t + "' is not a number");
+      }
+      return out;
+    }
+    end_of_line();
+    const std::size_t size = type_size(type);
+    if (pos_ + n * size > bytes_.size())
+      fail("binary data of " + std::to_string(n) + " " + type + " runs past the end");
+    for (std::size_t i = 0; i < n; ++i, pos_ += size) out[i] = load(bytes_.data() + pos_, type);
+    return out;
+  }
+
+ private:
+  void skip_space() {
+    while (pos_ < bytes_.size() && std::isspace(bytes_[pos_])) {
+      if (bytes_[pos_] == '\n') ++line_;
+      ++pos_;
+    }
+  }
+  std::size_t type_size(const std::string& t) const {
+    if (t == "float" || t == "int" || t == "unsigned_int" || t == "vtktypeint32" || t == "vtktypeuint32")
+      return 4;
+    if (t == "double" || t == "long" || t == "unsigned_long" || t == "vtktypeint64" || t == "vtktypeuint64" ||
+        t == "vtkIdType")
+      return 8;
+    if (t == "short" || t == "unsigned_short") return 2;
+    if (t == "char" || t == "unsigned_char" || t == "bit") return 1;
+    fail("unknown data type '" + t + "'");
+  }
+  double load(const unsigned char* p, const std::string& t) const {
+    const std::size_t size = type_size(t);
+    std::uint64_t raw = 0;
+    for (std::size_t k = 0; k < size; ++k) raw = raw << 8 | p[k];  // big endian
+    if (t == "float") {
+      const std::uint32_t bits = std::uint32_t(raw);
+      float f;
+      std::memcpy(&f, &bits, 4);
+      return f;
+    }
+    if (t == "double") {
+      double d;
+      std::memcpy(&d, &raw, 8);
+      return d;
+    }
+    const bool is_signed = t.rfind("unsigned", 0) != 0 && t.find("uint") == std::string::npos;
+    if (is_signed && size < 8 && (raw >> (8 * size - 1)) & 1) raw |= ~std::uint64_t(0) << (8 * size);
+    return is_signed ? double(std::int64_t(raw)) : double(raw);
+  }
+  const std::vector<unsigned char>& bytes_;
+  std::string path_;
+  std::size_t pos_ = 0;
+  int line_ = 1;
+};
+
+struct Dataset {
+  std::vector<double> points;  // xyz interleaved
+  std::size_t dims[3] = {0, 0, 0};
+  std::vector<long long> tets;
+  std::vector<double> values;
+  std::string value_name;
+};
+
+// Cells: legacy "KEY n size" + size ints, or (>= 5.0) "KEY n_offsets n_connectivity" + OFFSETS +
+// CONNECTIVITY.
+void read_cells(Parser& p, std::vector<long long>& offsets, std::vector<long long>& connectivity) {
+  const long long first = p.integer(), second = p.integer();
+  if (first < 0 || second < 0) p.fail("negative cell counts");
+  offsets.clear(), connectivity.clear();
+  if (p.version_major >= 5) {
+    std::string key = p.token(), type = p.token();
+    if (key != "OFFSETS") p.fail("expected OFFSETS, got " + key);
+    for (double v : p.numbers(std::size_t(first), type)) offsets.push_back((long long)v);
+    key = p.token(), type = p.token();
+    if (key != "CONNECTIVITY") p.fail("expected CONNECTIVITY, got " + key);
+    for (double v : p.numbers(std::size_t(second), type)) connectivity.push_back((long long)v);
+  } else {
+    const std::vector<double> flat = p.numbers(std::size_t(second), "int");
+    offsets.push_back(0);
+    for (std::size_t i = 0, c = 0; c < std::size_t(first); ++c) {
+      if (i >= flat.size()) p.fail("CELLS list shorter than declared");
+      const long long k = (long long)flat[i++];
+      if (k < 0 || i + std::size_t(k) > flat.size()) p.fail("CELLS list shorter than declared");
+      for (long long j = 0; j < k; ++j) connectivity.push_back((long long)flat[i++]);
+      offsets.push_back((long long)connectivity.size());
+    }
+  }
+}
+
+// One attribute of POINT_DATA / CELL_DATA with `count` tuples; keeps the chosen point scalars.
+void read_attribute(Parser& p, const std::string& key, std::size_t count, bool point_data, const char* wanted,
+                    Dataset& data) {
+  if (key == "SCALARS") {
+    const std::string name = p.token(), type = p.token();
+    // optional component count, then LOOKUP_TABLE
+    std::string next = p.token();
+    long long components = 1;
+    if (next != "LOOKUP_TABLE") {
+      components = std::strtoll(next.c_str(), nullptr, 10);
+      if (components < 1 || components > 4) p.fail("SCALARS component count must be 1 to 4");
+      next = p.token();
+    }
+    if (next != "LOOKUP_TABLE") p.fail("expected LOOKUP_TABLE after SCALARS " + name);
+    p.token();  // table name
+    const std::vector<double> values = p.numbers(count * std::size_t(components), type);
+    const bool take = point_data && data.value_name.empty() && (!wanted || name == wanted);
+    if (take) {
+      data.values.resize(count);
+      for (std::size_t i = 0; i < count; ++i) data.values[i] = values[i * std::size_t(components)];
+      data.value_name = name;
+    }
+  } else if (key == "VECTORS" || key == "NORMALS") {
+    p.token();
+    p.numbers(3 * count, p.token());
+  } else if (key == "TENSORS" || key == "TENSORS6") {
+    p.token();
+    p.numbers((key == "TENSORS" ? 9 : 6) * count, p.token());
+  } else if (key == "TEXTURE_COORDINATES") {
+    p.token();
+    const long long dim = p.integer();
+    p.numbers(std::size_t(dim) * count, p.token());
+  } else if (key == "COLOR_SCALARS") {
+    p.token();
+    const long long n = p.integer();
+    p.numbers(std::size_t(n) * count, p.binary ? "unsigned_char" : "float");
+  } else if (key == "LOOKUP_TABLE") {
+    p.token();
+    const long long n = p.integer();
+    p.numbers(4 * std::size_t(n), p.binary ? "unsigned_char" : "float");
+  } else if (key == "FIELD") {
+    p.token();
+    const long long arrays = p.integer();
+    for (long long a = 0; a < arrays; ++a) {
+      const std::string name = p.token();
+      const long long components = p.integer(), tuples = p.integer();
+      const std::string type = p.token();
+      const std::vector<double> values = p.numbers(std::size_t(components * tuples), type);
+      if (point_data && data.value_name.empty() && wanted && name == wanted && std::size_t(tuples) == count) {
+        data.values.resize(count);
+        for (std::size_t i = 0; i < count; ++i) data.values[i] = values[i * std::size_t(components)];
+        data.value_name = name;
+      }
+    }
+  } else {
+    p.fail("unsupported attribute '" + key + "'");
+  }
+}
+
+Dataset parse(Parser& p, const char* wanted) {
+  const std::string header = p.line();
+  if (header.rfind("# vtk DataFile Version", 0) != 0)
+    p.fail("not a legacy VTK file (no '# vtk DataFile Version')");
+  if (std::sscanf(header.c_str() + 22, "%d.%d", &p.version_major, &p.version_minor) != 2)
+    p.fail("unreadable version in '" + header + "'");
+  if (p.version_major > 5 || (p.version_major == 5 && p.version_minor > 1))
+    p.fail("file version " + std::to_string(p.version_major) + "." + std::to_string(p.version_minor) +
+           " is newer than 5.1");
+  p.line();  // title
+  const std::string format = p.token();
+  if (format == "BINARY")
+    p.binary = true;
+  else if (format != "ASCII")
+    p.fail("expected ASCII or BINARY, got '" + format + "'");
+  if (p.token() != "DATASET") p.fail("expected DATASET");
+  const std::string kind = p.token();
+  if (kind != "STRUCTURED_GRID" && kind != "UNSTRUCTURED_GRID" && kind != "POLYDATA")
+    p.fail("DATASET " + kind + " is not supported (STRUCTURED_GRID, UNSTRUCTURED_GRID, POLYDATA)");
+  Dataset data;
+  std::vector<long long> offsets, connectivity, types;
+  std::size_t attribute_count = 0;
+  bool point_data = false, have_points = false;
+  while (!p.at_end()) {
+    const std::string key = p.token();
+    if (key == "DIMENSIONS") {
+      for (auto& d : data.dims) {
+        const long long v = p.integer();
+        if (v < 1 || v > (1 << 24)) p.fail("DIMENSIONS out of range");
+        d = std::size_t(v);
+      }
+    } else if (key == "POINTS") {
+      const long long n = p.integer();
+      if (n < 0) p.fail("negative point count");
+      data.points = p.numbers(3 * std::size_t(n), p.token());
+      have_points = true;
+    } else if (key == "CELLS") {
+      read_cells(p, offsets, connectivity);
+    } else if (key == "CELL_TYPES") {
+      const long long n = p.integer();
+      types.clear();
+      for (double v : p.numbers(std::size_t(n), "int")) types.push_back((long long)v);
+    } else if (key == "VERTICES" || key == "LINES" || key == "POLYGONS" || key == "TRIANGLE_STRIPS") {
+      std::vector<long long> o, c;
+      read_cells(p, o, c);
+    } else if (key == "POINT_DATA" || key == "CELL_DATA") {
+      point_data = key == "POINT_DATA";
+      attribute_count = std::size_t(p.integer());
+    } else if (key == "METADATA") {
+      while (!p.at_end() && !p.line().empty()) {
+      }
+    } else if (attribute_count > 0 || key == "FIELD") {
+      read_attribute(p, key, attribute_count, point_data, wanted, data);
+    } else {
+      p.fail("unexpected keyword '" + key + "'");
+    }
+  }
+  if (!have_points) p.fail("no POINTS");
+  const std::size_t n = data.points.size() / 3;
+  if (kind == "STRUCTURED_GRID" && data.dims[0] * data.dims[1] * data.dims[2] != n)
+    p.fail("DIMENSIONS do not match the number of points");
+  if (kind != "STRUCTURED_GRID") data.dims[0] = data.dims[1] = data.dims[2] = 0;
+  if (kind == "UNSTRUCTURED_GRID" && !offsets.empty()) {
+    if (types.size() + 1 != offsets.size()) p.fail("CELL_TYPES count differs from the number of cells");
+    for (std::size_t c = 0; c < types.size(); ++c) {
+      if (types[c] != 10) continue;  // VTK_TETRA
+      if (offsets[c + 1] - offsets[c] != 4) p.fail("a tetrahedron without 4 points");
+      for (long long k = offsets[c]; k < offsets[c + 1]; ++k) {
+        const long long v = connectivity[std::size_t(k)];
+        if (v < 0 || std::size_t(v) >= n) p.fail("cell point index out of range");
+        data.tets.push_back(v);
+      }
+    }
+  }
+  if (wanted && data.value_name.empty())
+    throw Failure{EGK_ERROR_INVALID_ARGUMENT, "no point scalars named '" + std::string(wanted) + "'"};
+  if (!data.values.empty() && data.values.size() != n)
+    p.fail("POINT_DATA count differs from the point count");
+  return data;
+}
+
+egk_status read_vtk(egk_context context, const char* path, const egk_read_options* options) {
+  std::vector<unsigned char> bytes;
+  egk_status status = egk_plugins::read_file_bytes(path, bytes);
+  if (status != EGK_OK) return status;
+  Dataset data;
+  try {
+    Parser parser(bytes, path);
+    data = parse(parser, options ? options->variable : nullptr);
+  } catch (const Failure& failure) {
+    return egk_plugin_error(failure.status, "%s", failure.message.c_str());
+  } catch (const std::exception& error) {
+    return egk_plugin_error(EGK_ERROR_FORMAT, "%s: %s", path, error.what());
+  }
+  const std::size_t n = data.points.size() / 3;
+  status = egk_context_set_points(context, data.points.data(), data.points.data() + 1, data.points.data() + 2,
+                                  n, 3 * sizeof(double), EGK_ARRAY_COPY);
+  if (status == EGK_OK && !data.values.empty())
+    status = egk_context_set_values(context, data.values.data(), n, sizeof(double), EGK_ARRAY_COPY);
+  if (status == EGK_OK && data.dims[0] >= 2 && data.dims[1] >= 2 && data.dims[2] >= 2)
+    status = egk_context_set_structured(context, data.dims[0], data.dims[1], data.dims[2]);
+  if (status == EGK_OK && !data.tets.empty()) {
+    std::vector<int64_t> tets(data.tets.begin(), data.tets.end());
+    status = egk_context_set_tetrahedra(context, tets.data(), tets.size() / 4, EGK_ARRAY_COPY);
+  }
+  return status;
+}
+
+const egk_reader_desc kReaders[] = {
+    {"vtk", "vtk",
+     "legacy VTK (ASCII/BINARY, <= 5.1): structured/unstructured grids, polydata, point scalars", read_vtk}};
+const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_reader", 1, kReaders, 0, nullptr};
+
+}  // namespace
+
+extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
+  return &kPlugin;
+}
