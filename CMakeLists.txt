@@ -59,6 +59,22 @@ egk_add_plugin(ply_3dgs exporters/ply_3dgs.cpp)
 egk_add_plugin(vtk_kernels exporters/vtk_kernels.cpp)
 egk_add_plugin(vtk_reader plugins/vtk_reader.cpp)
 
+# The OpenVDB exporter: the only room that includes OpenVDB (Debian: libopenvdb-dev, libboost-iostreams-dev).
+option(EGK_WITH_OPENVDB "Build the OpenVDB exporter" ON)
+if(EGK_WITH_OPENVDB)
+  list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+  find_package(OpenVDB)
+  if(OpenVDB_FOUND)
+    egk_add_plugin(vdb exporters/vdb_export.cpp)
+    target_link_libraries(egk_plugin_vdb PRIVATE OpenVDB::openvdb)
+    # OpenVDB's grid templates must keep default visibility: instantiated hidden inside a plugin they make
+    # openvdb::initialize() crash (seen with Debian 12's OpenVDB 10).
+    set_target_properties(egk_plugin_vdb PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
+  else()
+    message(WARNING "OpenVDB not found: the vdb exporter is not built (run ./setup.sh)")
+  endif()
+endif()
+
 install(TARGETS egk LIBRARY DESTINATION lib)
 install(DIRECTORY capi/include/egk DESTINATION include)
 

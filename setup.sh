@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 packages=(build-essential cmake pkg-config libcgal-dev libgmp-dev libmpfr-dev libboost-dev
-          libeigen3-dev libnlopt-dev libcmocka-dev libpng-dev)
+          libeigen3-dev libnlopt-dev libcmocka-dev libpng-dev libopenvdb-dev libboost-iostreams-dev)
 missing=()
 for package in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")

@@ -830,6 +830,8 @@ egk_status egk_export_options_default(egk_export_options* options) {
   if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
   *options = egk_export_options{};
   options->struct_size = sizeof(egk_export_options);
+  options->threshold = 1e-3;
+  options->cutoff = 1e-3;
   return EGK_OK;
 }
 

@@ -42,3 +42,27 @@ egk_status write_atomically(const char* path, const char* mode, Write&& write) {
 }
 
 }  // namespace egk_exporters
+
+namespace egk_exporters {
+
+// For writers that open files by name (OpenVDB): write(temporary_path) -> egk_status writes the whole file;
+// it is renamed over path on success and removed on failure.
+template <class Write>
+egk_status write_atomically_by_name(const char* path, Write&& write) {
+  std::string temporary = std::string(path) + ".tmp.XXXXXX";
+  const int descriptor = mkstemp(temporary.data());
+  if (descriptor < 0)
+    return egk_plugin_error(EGK_ERROR_IO, "cannot create a file beside %s: %s", path, std::strerror(errno));
+  const mode_t mask = umask(0);
+  umask(mask);
+  fchmod(descriptor, 0666 & ~mask);
+  close(descriptor);
+  egk_status status = write(temporary);
+  if (status == EGK_OK && std::rename(temporary.c_str(), path) != 0)
+    status = egk_plugin_error(EGK_ERROR_IO, "cannot rename %s to %s: %s", temporary.c_str(), path,
+                              std::strerror(errno));
+  if (status != EGK_OK) unlink(temporary.c_str());
+  return status;
+}
+
+}  // namespace egk_exporters

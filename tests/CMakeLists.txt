@@ -47,3 +47,10 @@ add_dependencies(test_eval egk_cli)
 
 egk_add_test(test_render test_render.c)
 target_link_libraries(test_render PRIVATE egk m)
+
+if(TARGET egk_plugin_vdb)
+  egk_add_test(test_vdb test_vdb.cpp)
+  target_link_libraries(test_vdb PRIVATE egk OpenVDB::openvdb)
+  set_target_properties(test_vdb PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
+  add_dependencies(test_vdb egk_plugin_vdb)
+endif()

@@ -402,6 +402,12 @@ EGK_API egk_status egk_read_file(egk_context context, const char* path, const eg
 typedef struct egk_export_options {
   size_t struct_size; /* = sizeof(egk_export_options) */
   const char* format; /* exporter name; NULL = by file extension */
+  /* volume exporters (OpenVDB): */
+  double voxel_size;  /* 0 = the longest side of the kernel centers' bounding box / 256 */
+  double threshold;   /* voxels are active where the weight exceeds this; default 1e-3 */
+  int inside_only;    /* 1: only voxels inside the mesh are active; default 0 */
+  double cutoff;      /* kernel truncation, as egk_eval_options.cutoff; default 1e-3 */
+  unsigned threads;   /* 0 = all hardware threads */
 } egk_export_options;
 EGK_API egk_status egk_export_options_default(egk_export_options* options);
 
