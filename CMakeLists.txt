@@ -75,6 +75,16 @@ if(EGK_WITH_OPENVDB)
   endif()
 endif()
 
+# The glTF exporter: the only room that includes tinygltf (Debian: libtinygltf-dev, a shared library).
+find_package(TinyGLTF QUIET)
+if(TinyGLTF_FOUND)
+  egk_add_plugin(gltf exporters/gltf_ellipsoids.cpp)
+  target_link_libraries(egk_plugin_gltf PRIVATE TinyGLTF::TinyGLTF)
+  target_include_directories(egk_plugin_gltf PRIVATE /usr/include/stb)
+else()
+  message(WARNING "tinygltf not found: the glb exporter is not built (run ./setup.sh)")
+endif()
+
 install(TARGETS egk LIBRARY DESTINATION lib)
 install(DIRECTORY capi/include/egk DESTINATION include)
 

@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 packages=(build-essential cmake pkg-config libcgal-dev libgmp-dev libmpfr-dev libboost-dev
-          libeigen3-dev libnlopt-dev libcmocka-dev libpng-dev libopenvdb-dev libboost-iostreams-dev)
+          libeigen3-dev libnlopt-dev libcmocka-dev libpng-dev libopenvdb-dev libboost-iostreams-dev
+          libtinygltf-dev libstb-dev nlohmann-json3-dev)
 missing=()
 for package in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
@@ -16,6 +17,17 @@ if [ ${#missing[@]} -gt 0 ]; then
   echo "setup: installing ${missing[*]}"
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# The Khronos glTF validator for the glTF test (npm registry; only if not there yet).
+if ! command -v npm > /dev/null; then
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends nodejs npm
+fi
+if [ ! -d build/node/node_modules/gltf-validator ]; then
+  mkdir -p build/node
+  npm install --prefix build/node --silent --no-audit --no-fund gltf-validator@2.0.0-dev.3.10 > /dev/null
 fi
 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build.log 2>&1 || { cat build.log; exit 1; }

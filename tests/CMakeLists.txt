@@ -54,3 +54,16 @@ if(TARGET egk_plugin_vdb)
   set_target_properties(test_vdb PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
   add_dependencies(test_vdb egk_plugin_vdb)
 endif()
+
+if(TARGET egk_plugin_gltf)
+  egk_add_test(test_gltf test_gltf.cpp)
+  target_link_libraries(test_gltf PRIVATE egk TinyGLTF::TinyGLTF)
+  target_include_directories(test_gltf PRIVATE /usr/include/stb)
+  add_dependencies(test_gltf egk_plugin_gltf)
+endif()
+
+if(TARGET egk_plugin_gltf)
+  add_test(NAME test_gltf_validator
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator.sh $<TARGET_FILE:egk_cli>
+                   ${CMAKE_BINARY_DIR}/node/node_modules ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+endif()
