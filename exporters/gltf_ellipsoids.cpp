@@ -2,7 +2,8 @@
 // one merged mesh of low-poly ellipsoids (a UV sphere of 6 rings x 8 segments, 42 vertices and 80
 // triangles each) with POSITION, NORMAL and COLOR_0 (viridis of the value over the ensemble's range) and
 // one material. Each ellipsoid is the kernel's 0.25 iso-surface, c + R diag(a, b, c) u for unit-sphere
-// points u. Twins are written once. Blender 3.4 (Debian 12): import with import_shading='SMOOTH' or
+// points u, with egk's (x, y, z) written as glTF's (x, z, -y) (glTF is +Y up; importers map it back).
+// Twins are written once. Blender 3.4 (Debian 12): import with import_shading='SMOOTH' or
 // 'FLAT'; its default 'NORMALS' fails on the numpy Debian ships.
 #include <tiny_gltf.h>
 
@@ -95,19 +96,25 @@ egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_o
     }
     for (std::size_t v = 0; v < per; ++v) {
       const float* u = &sphere.points[3 * v];
+      double p[3], nrm[3];
       for (int r = 0; r < 3; ++r) {
-        double p = k.center[r], nrm = 0.0;
+        p[r] = k.center[r], nrm[r] = 0.0;
         for (int a = 0; a < 3; ++a) {
-          p += k.rotation[3 * r + a] * k.axes[a] * u[a];
-          nrm += k.rotation[3 * r + a] * u[a] / k.axes[a];  // normal of the ellipsoid: R diag(1/a) u
+          p[r] += k.rotation[3 * r + a] * k.axes[a] * u[a];
+          nrm[r] += k.rotation[3 * r + a] * u[a] / k.axes[a];  // normal of the ellipsoid: R diag(1/a) u
         }
-        positions.push_back(float(p));
-        normals.push_back(float(nrm));
-        min[r] = std::min(min[r], float(p)), max[r] = std::max(max[r], float(p));
       }
-      float* nrm = &normals[normals.size() - 3];
-      const float length = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
-      for (int r = 0; r < 3; ++r) nrm[r] /= length;
+      // glTF is +Y up: egk's (x, y, z) is written as (x, z, -y), which Blender's importer maps back to
+      // (x, y, z), so the ellipsoids line up with the OpenVDB export.
+      const double gp[3] = {p[0], p[2], -p[1]}, gn[3] = {nrm[0], nrm[2], -nrm[1]};
+      for (int r = 0; r < 3; ++r) {
+        positions.push_back(float(gp[r]));
+        normals.push_back(float(gn[r]));
+        min[r] = std::min(min[r], float(gp[r])), max[r] = std::max(max[r], float(gp[r]));
+      }
+      float* unit = &normals[normals.size() - 3];
+      const float length = std::sqrt(unit[0] * unit[0] + unit[1] * unit[1] + unit[2] * unit[2]);
+      for (int r = 0; r < 3; ++r) unit[r] /= length;
       colors.insert(colors.end(), rgba, rgba + 4);
     }
     for (std::uint32_t index : sphere.triangles) indices.push_back(std::uint32_t(n * per) + index);

@@ -67,3 +67,10 @@ if(TARGET egk_plugin_gltf)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator.sh $<TARGET_FILE:egk_cli>
                    ${CMAKE_BINARY_DIR}/node/node_modules ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR})
 endif()
+
+# Real client: Debian's Blender imports the glb and the vdb and renders them (setup.sh installs it).
+if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb)
+  add_test(NAME test_blender
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender_check.sh $<TARGET_FILE:egk_cli> ${EGK_TEST_DATA_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR})
+endif()

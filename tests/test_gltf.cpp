@@ -63,7 +63,8 @@ void test_glb_ellipsoids(void**) {
     k.struct_size = sizeof k;
     assert_int_equal(egk_ensemble_get_kernel(ensemble, n, &k), EGK_OK);
     for (std::size_t v = 0; v < per; ++v) {
-      const float* x = p + 3 * (n * per + v);
+      const float* g = p + 3 * (n * per + v);
+      const double x[3] = {g[0], -g[2], g[1]};  // glTF (x, z, -y) back to egk's (x, y, z)
       const double d[3] = {x[0] - k.center[0], x[1] - k.center[1], x[2] - k.center[2]};
       double q = 0.0;
       for (int r = 0; r < 3; ++r)
