@@ -1,5 +1,5 @@
-// Exporter plugin: the kernels as a legacy VTK file (ASCII, version 4.2) for ParaView: POLYDATA with one
-// vertex per kernel (twins once) and POINT_DATA
+// Exporter plugin: the kernels as a legacy VTK file (and, as "vtu", the same as VTK XML) (ASCII, version 4.2)
+// for ParaView: POLYDATA with one vertex per kernel (twins once) and POINT_DATA
 //   SCALARS value, SCALARS amplitude, TENSORS kernel = R diag(a, b, c) R^T
 // The tensor's eigenvalues are the semi-axes, so ParaView's Tensor Glyph filter (sphere glyph, "extract
 // eigenvalues" on, scale factor 1) draws each fitted (0.25 iso-value) ellipsoid.
@@ -11,18 +11,36 @@
 
 namespace {
 
-egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  (void)options;
+// The kernels without twins.
+egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& kernels) {
   size_t count = 0;
   egk_status status = egk_ensemble_count(ensemble, &count);
-  if (status != EGK_OK) return status;
-  std::vector<egk_kernel> kernels;
-  for (size_t i = 0; i < count; ++i) {
+  for (size_t i = 0; status == EGK_OK && i < count; ++i) {
     egk_kernel k;
     k.struct_size = sizeof k;
-    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK) return status;
-    if (!(k.flags & EGK_KERNEL_DUPLICATE)) kernels.push_back(k);
+    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) == EGK_OK && !(k.flags & EGK_KERNEL_DUPLICATE))
+      kernels.push_back(k);
   }
+  return status;
+}
+
+// R diag(a, b, c) R^T, row-major: its eigenvalues are the semi-axes.
+struct Tensor {
+  double m[9];
+};
+Tensor kernel_tensor(const egk_kernel& k) {
+  Tensor t{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      for (int a = 0; a < 3; ++a) t.m[3 * r + c] += k.rotation[3 * r + a] * k.axes[a] * k.rotation[3 * c + a];
+  return t;
+}
+
+egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
+  (void)options;
+  std::vector<egk_kernel> kernels;
+  const egk_status status = data_kernels(ensemble, kernels);
+  if (status != EGK_OK) return status;
   return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();
     std::fprintf(f, "# vtk DataFile Version 4.2\negk kernels\nASCII\nDATASET POLYDATA\nPOINTS %zu double\n",
@@ -36,21 +54,63 @@ egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_o
     std::fprintf(f, "SCALARS amplitude double 1\nLOOKUP_TABLE default\n");
     for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
     std::fprintf(f, "TENSORS kernel double\n");
+    for (const egk_kernel& k : kernels) {
+      const Tensor t = kernel_tensor(k);
+      for (int r = 0; r < 3; ++r)
+        std::fprintf(f, "%.17g %.17g %.17g\n", t.m[3 * r], t.m[3 * r + 1], t.m[3 * r + 2]);
+    }
+    return EGK_OK;
+  });
+}
+
+// The same content as VTK XML (.vtu, ASCII): an UnstructuredGrid of VTK_VERTEX cells.
+egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
+  (void)options;
+  std::vector<egk_kernel> kernels;
+  const egk_status status = data_kernels(ensemble, kernels);
+  if (status != EGK_OK) return status;
+  return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
+    const size_t n = kernels.size();
+    std::fprintf(f,
+                 "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
+                 "byte_order=\"LittleEndian\">\n"
+                 "<UnstructuredGrid>\n<Piece NumberOfPoints=\"%zu\" NumberOfCells=\"%zu\">\n<Points>\n"
+                 "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+                 n, n);
     for (const egk_kernel& k : kernels)
-      for (int r = 0; r < 3; ++r) {
-        double row[3] = {0, 0, 0};
-        for (int c = 0; c < 3; ++c)
-          for (int a = 0; a < 3; ++a) row[c] += k.rotation[3 * r + a] * k.axes[a] * k.rotation[3 * c + a];
-        std::fprintf(f, "%.17g %.17g %.17g\n", row[0], row[1], row[2]);
-      }
+      std::fprintf(f, "%.17g %.17g %.17g\n", k.center[0], k.center[1], k.center[2]);
+    std::fprintf(f,
+                 "</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" "
+                 "format=\"ascii\">\n");
+    for (size_t i = 0; i < n; ++i) std::fprintf(f, "%zu\n", i);
+    std::fprintf(f, "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for (size_t i = 0; i < n; ++i) std::fprintf(f, "%zu\n", i + 1);
+    std::fprintf(f, "</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    for (size_t i = 0; i < n; ++i) std::fputs("1\n", f);
+    std::fprintf(f,
+                 "</DataArray>\n</Cells>\n<PointData Scalars=\"value\" Tensors=\"kernel\">\n"
+                 "<DataArray type=\"Float64\" Name=\"value\" format=\"ascii\">\n");
+    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
+    std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"amplitude\" format=\"ascii\">\n");
+    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
+    std::fprintf(f,
+                 "</DataArray>\n<DataArray type=\"Float64\" Name=\"kernel\" NumberOfComponents=\"9\" "
+                 "format=\"ascii\">\n");
+    for (const egk_kernel& k : kernels) {
+      const Tensor t = kernel_tensor(k);
+      for (int c = 0; c < 9; ++c) std::fprintf(f, "%.17g%c", t.m[c], c == 8 ? '\n' : ' ');
+    }
+    std::fprintf(f, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     return EGK_OK;
   });
 }
 
 const egk_exporter_desc kExporters[] = {
+    {"vtu", "vtu", "VTK XML UnstructuredGrid of vertices: value, amplitude, kernel tensor (ParaView)",
+     write_vtu},
     {"vtk", "vtk", "legacy VTK POLYDATA: value, amplitude and a kernel tensor for ParaView's Tensor Glyph",
      write_vtk}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_kernels", 0, nullptr, 1, kExporters};
+const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_kernels", 0, nullptr, 2, kExporters};
 
 }  // namespace
 

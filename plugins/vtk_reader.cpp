@@ -1,7 +1,9 @@
 // Reader plugin: legacy VTK files (ASCII or BINARY big-endian, file versions up to 5.1):
-// STRUCTURED_GRID (dimensions -> the cells topology), UNSTRUCTURED_GRID (tetrahedra, VTK type 10, used as
-// given; other cell types contribute their points only), POLYDATA (points). POINT_DATA SCALARS give the
+// STRUCTURED_GRID (dimensions -> the cells topology), UNSTRUCTURED_GRID (tetrahedra used as given; voxels
+// and hexahedra split into 5 tetrahedra, wedges into 3, pyramids into 2; other cells contribute their
+// points only), POLYDATA (points). POINT_DATA SCALARS give the
 // values: options->variable names one, else the first. Anything else is a clear FORMAT error.
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <cstdint>
@@ -123,6 +125,18 @@ class Parser {
   std::size_t pos_ = 0;
   int line_ = 1;
 };
+
+// Cells split into tetrahedra (VTK point order). Hexahedra and voxels: the 5-tetrahedron split of the
+// structured grids (one central tetrahedron), which conforms between neighbours of a structured grid but
+// not necessarily across the faces of an arbitrary unstructured mesh; wedges: 3; pyramids: 2.
+const std::vector<std::array<int, 4>> kTetra = {{0, 1, 2, 3}};
+// corner c = di + 2 dj + 4 dk of the structured split; VTK voxels use that order, hexahedra go round.
+const std::vector<std::array<int, 4>> kVoxel = {
+    {0, 3, 5, 6}, {1, 0, 3, 5}, {2, 0, 3, 6}, {4, 0, 5, 6}, {7, 3, 5, 6}};
+const std::vector<std::array<int, 4>> kHexahedron = {
+    {0, 2, 5, 7}, {1, 0, 2, 5}, {3, 0, 2, 7}, {4, 0, 5, 7}, {6, 2, 5, 7}};
+const std::vector<std::array<int, 4>> kWedge = {{0, 1, 2, 3}, {1, 2, 3, 4}, {2, 3, 4, 5}};
+const std::vector<std::array<int, 4>> kPyramid = {{0, 1, 2, 4}, {0, 2, 3, 4}};
 
 struct Dataset {
   std::vector<double> points;  // xyz interleaved
@@ -282,13 +296,37 @@ Dataset parse(Parser& p, const char* wanted) {
   if (kind == "UNSTRUCTURED_GRID" && !offsets.empty()) {
     if (types.size() + 1 != offsets.size()) p.fail("CELL_TYPES count differs from the number of cells");
     for (std::size_t c = 0; c < types.size(); ++c) {
-      if (types[c] != 10) continue;  // VTK_TETRA
-      if (offsets[c + 1] - offsets[c] != 4) p.fail("a tetrahedron without 4 points");
-      for (long long k = offsets[c]; k < offsets[c + 1]; ++k) {
-        const long long v = connectivity[std::size_t(k)];
-        if (v < 0 || std::size_t(v) >= n) p.fail("cell point index out of range");
-        data.tets.push_back(v);
+      const long long* ids = connectivity.data() + offsets[c];
+      const long long size = offsets[c + 1] - offsets[c];
+      for (long long k = 0; k < size; ++k)
+        if (ids[k] < 0 || std::size_t(ids[k]) >= n) p.fail("cell point index out of range");
+      const std::vector<std::array<int, 4>>* split = nullptr;
+      std::size_t expected = 0;
+      switch (types[c]) {
+        case 10:
+          split = &kTetra, expected = 4;
+          break;
+        case 11:
+          split = &kVoxel, expected = 8;
+          break;
+        case 12:
+          split = &kHexahedron, expected = 8;
+          break;
+        case 13:
+          split = &kWedge, expected = 6;
+          break;
+        case 14:
+          split = &kPyramid, expected = 5;
+          break;
+        default:
+          break;  // other cells: points only
       }
+      if (!split) continue;
+      if (std::size_t(size) != expected)
+        p.fail("cell " + std::to_string(c) + " of type " + std::to_string(types[c]) + " has " +
+               std::to_string(size) + " points");
+      for (const auto& tet : *split)
+        for (int v : tet) data.tets.push_back(ids[v]);
     }
   }
   if (wanted && data.value_name.empty())

@@ -370,7 +370,7 @@ static void test_vtk_reader(void** state) {
     egk_context_release(context);
   }
 
-  /* unstructured: 8 points, two tetrahedra and a hexahedron (points only), in both cell layouts */
+  /* unstructured: 8 points, two tetrahedra and a hexahedron (5 tetrahedra), in both cell layouts */
   static const double cube[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0},
                                     {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
   for (int layout = 0; layout <= 1; ++layout) {
@@ -400,9 +400,48 @@ static void test_vtk_reader(void** state) {
     options.method = EGK_METHOD_PCA;
     egk_ensemble ensemble = NULL;
     CHECK_OK(egk_fit(context, &options, &ensemble));
-    assert_int_equal(test_stats(ensemble).tetrahedra, 2);
+    assert_int_equal(test_stats(ensemble).tetrahedra, 2 + 5);
     egk_ensemble_release(ensemble);
     egk_context_release(context);
+  }
+
+  /* a hexahedral mesh (2 x 1 x 1 hexahedra), a wedge and a pyramid: 5 + 5 + 3 + 2 tetrahedra, and the
+   * hexahedra's 10 tetrahedra fill their volume: the inside test counts the box's grid points */
+  {
+    const char* path = temp_path("hexes.vtk");
+    FILE* f = fopen(path, "w");
+    fprintf(f, "# vtk DataFile Version 3.0\nhexes\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 18 double\n");
+    for (int k = 0; k < 2; ++k)
+      for (int j = 0; j < 2; ++j)
+        for (int i = 0; i < 3; ++i) fprintf(f, "%d %d %d\n", i, j, k);
+    fprintf(f, "5 5 0\n5 5 1\n6 5 0\n6 6 0\n5 6 0\n6 6 1\n");
+    /* point (i,j,k) = i + 3 j + 6 k; VTK hexahedron order: bottom 0-1-2-3 round, then the top */
+    fprintf(f,
+            "CELLS 4 31\n8 0 1 4 3 6 7 10 9\n8 1 2 5 4 7 8 11 10\n6 12 14 15 13 15 17\n5 14 15 16 12 17\n");
+    fprintf(f, "CELL_TYPES 4\n12\n12\n13\n14\n");
+    fclose(f);
+    egk_context mesh = NULL;
+    CHECK_OK(egk_context_create(&mesh));
+    CHECK_OK(egk_read_file(mesh, path, NULL));
+    egk_fit_options options;
+    egk_fit_options_default(&options);
+    options.method = EGK_METHOD_PCA;
+    egk_ensemble ensemble = NULL;
+    CHECK_OK(egk_fit(mesh, &options, &ensemble));
+    assert_int_equal(test_stats(ensemble).tetrahedra, 5 + 5 + 3 + 2);
+    egk_eval_options eval;
+    egk_eval_options_default(&eval);
+    for (int a = 0; a < 3; ++a)
+      eval.dims[a] = a == 0 ? 30 : 20, eval.origin[a] = -0.45, eval.spacing[a] = 0.1;
+    egk_volume volume = NULL;
+    CHECK_OK(egk_evaluate(ensemble, &eval, &volume));
+    egk_eval_stats stats;
+    stats.struct_size = sizeof stats;
+    CHECK_OK(egk_volume_get_stats(volume, &stats));
+    assert_int_equal(stats.inside_points, 20 * 10 * 10); /* x in (0, 2), y, z in (0, 1) at spacing 0.1 */
+    egk_volume_release(volume);
+    egk_ensemble_release(ensemble);
+    egk_context_release(mesh);
   }
 
   /* the VTK exporter's POLYDATA comes back with its points and values */
@@ -441,6 +480,17 @@ static void test_vtk_reader(void** state) {
   fclose(f);
   const egk_kernel first = test_kernel(ensemble, 0);
   assert_true(fabs(t[0] + t[4] + t[8] - (first.axes[0] + first.axes[1] + first.axes[2])) < 1e-12);
+  /* the .vtu holds the same points, cells and arrays as XML */
+  const char* xml = temp_path("kernels.vtu");
+  CHECK_OK(egk_export_file(ensemble, xml, NULL));
+  f = fopen(xml, "r");
+  static char text[1 << 16];
+  const size_t got = fread(text, 1, sizeof text - 1, f);
+  text[got] = '\0';
+  fclose(f);
+  assert_non_null(strstr(text, "<Piece NumberOfPoints=\"100\" NumberOfCells=\"100\">"));
+  assert_non_null(strstr(text, "Name=\"kernel\" NumberOfComponents=\"9\""));
+  assert_non_null(strstr(text, "Name=\"amplitude\""));
   egk_ensemble_release(again);
   egk_ensemble_release(ensemble);
   egk_context_release(back);
