@@ -760,9 +760,6 @@ egk_status egk_image_copy_rgba8(egk_image image, unsigned char* out, size_t stri
           const double n = image->image.value_sum[v] / image->image.weight[v];
           lo = std::min(lo, n), hi = std::max(hi, n);
         }
-    static const double anchors[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
-                                          {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
-                                          {181, 222, 43}, {253, 231, 37}};
     for (int j = 0; j < height; ++j)
       for (int i = 0; i < width; ++i) {
         const std::size_t v = std::size_t(j) * std::size_t(width) + std::size_t(i);
@@ -775,12 +772,9 @@ egk_status egk_image_copy_rgba8(egk_image image, unsigned char* out, size_t stri
           const double w = image->image.weight[v];
           double t = 0.0;
           if (w > 1e-12 * peak && hi > lo) t = (image->image.value_sum[v] / w - lo) / (hi - lo);
-          const double x = std::clamp(t, 0.0, 1.0) * 9.0;
-          const int a = std::min(8, int(x));
-          for (int k = 0; k < 3; ++k)
-            p[k] = w > 1e-12 * peak
-                       ? byte((anchors[a][k] * (1.0 - (x - a)) + anchors[a + 1][k] * (x - a)) / 255.0)
-                       : byte(image->background[k]);
+          double rgb[3];
+          egk::viridis(t, rgb);
+          for (int k = 0; k < 3; ++k) p[k] = w > 1e-12 * peak ? byte(rgb[k]) : byte(image->background[k]);
           p[3] = 255;
         }
       }

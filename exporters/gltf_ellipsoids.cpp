@@ -13,13 +13,10 @@
 #include <vector>
 
 #include "atomic_file.hpp"
+#include "common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
-
-const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
-                                {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
-                                {181, 222, 43}, {253, 231, 37}};
 
 struct Sphere {
   std::vector<float> points;  // unit sphere, xyz
@@ -61,19 +58,10 @@ std::size_t append(std::vector<unsigned char>& buffer, const std::vector<T>& dat
 
 egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   (void)options;
-  size_t count = 0;
-  egk_status status = egk_ensemble_count(ensemble, &count);
-  if (status != EGK_OK) return status;
   std::vector<egk_kernel> kernels;
-  double lo = HUGE_VAL, hi = -HUGE_VAL;
-  for (size_t i = 0; i < count; ++i) {
-    egk_kernel k;
-    k.struct_size = sizeof k;
-    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK) return status;
-    if (k.flags & EGK_KERNEL_DUPLICATE) continue;
-    lo = std::min(lo, k.value), hi = std::max(hi, k.value);
-    kernels.push_back(k);
-  }
+  double lo = 0.0, hi = 0.0;
+  const egk_status status = egk_exporters::data_kernels(ensemble, kernels, &lo, &hi);
+  if (status != EGK_OK) return status;
   if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "glb: no kernels");
   const Sphere sphere = uv_sphere(6, 8);
   const std::size_t per = sphere.points.size() / 3;
@@ -87,13 +75,10 @@ egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_o
   const double span = hi > lo ? hi - lo : 1.0;
   for (std::size_t n = 0; n < kernels.size(); ++n) {
     const egk_kernel& k = kernels[n];
-    double t = std::clamp((k.value - lo) / span, 0.0, 1.0) * 9.0;
-    const int c0 = std::min(8, int(t));
+    double srgb[3];
+    egk_exporters::viridis((k.value - lo) / span, srgb);
     float rgba[4] = {0, 0, 0, 1};
-    for (int c = 0; c < 3; ++c) {
-      const double srgb = (kViridis[c0][c] * (1.0 - (t - c0)) + kViridis[c0 + 1][c] * (t - c0)) / 255.0;
-      rgba[c] = float(std::pow(srgb, 2.2));  // COLOR_0 is linear
-    }
+    for (int c = 0; c < 3; ++c) rgba[c] = float(std::pow(srgb[c], 2.2));  // COLOR_0 is linear
     for (std::size_t v = 0; v < per; ++v) {
       const float* u = &sphere.points[3 * v];
       double p[3], nrm[3];

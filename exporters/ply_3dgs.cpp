@@ -15,20 +15,10 @@
 #include <vector>
 
 #include "atomic_file.hpp"
+#include "common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
-
-const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
-                                {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
-                                {181, 222, 43}, {253, 231, 37}};
-
-void colour(double t, double rgb[3]) {
-  t = std::clamp(t, 0.0, 1.0) * 9.0;
-  const int i = std::min(8, int(t));
-  for (int c = 0; c < 3; ++c)
-    rgb[c] = (kViridis[i][c] * (1.0 - (t - i)) + kViridis[i + 1][c] * (t - i)) / 255.0;
-}
 
 // Unit quaternion (w, x, y, z) of a rotation matrix (row-major), by the largest-diagonal branch.
 void quaternion(const double* r, double q[4]) {
@@ -59,20 +49,10 @@ void put_float(std::vector<unsigned char>& out, double value) {
 
 egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   (void)options;
-  size_t count = 0;
-  egk_status status = egk_ensemble_count(ensemble, &count);
-  if (status != EGK_OK) return status;
   std::vector<egk_kernel> kernels;
-  kernels.reserve(count);
-  double lo = HUGE_VAL, hi = -HUGE_VAL;
-  for (size_t i = 0; i < count; ++i) {
-    egk_kernel k;
-    k.struct_size = sizeof k;
-    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK) return status;
-    if (k.flags & EGK_KERNEL_DUPLICATE) continue;
-    lo = std::min(lo, k.value), hi = std::max(hi, k.value);
-    kernels.push_back(k);
-  }
+  double lo = 0.0, hi = 0.0;
+  const egk_status status = egk_exporters::data_kernels(ensemble, kernels, &lo, &hi);
+  if (status != EGK_OK) return status;
   const double span = hi > lo ? hi - lo : 1.0;
   const double sigma_factor = 1.0 / std::sqrt(2.0 * std::log(4.0));
   const double sh0 = 0.28209479177387814;
@@ -83,7 +63,7 @@ egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_o
     for (int a = 0; a < 3; ++a) put_float(body, 0.0);
     const double t = (k.value - lo) / span;
     double rgb[3];
-    colour(t, rgb);
+    egk_exporters::viridis(t, rgb);
     for (int c = 0; c < 3; ++c) put_float(body, (rgb[c] - 0.5) / sh0);
     for (int c = 0; c < 45; ++c) put_float(body, 0.0);
     const double alpha = std::clamp(k.amplitude * (0.05 + 0.9 * t), 1e-4, 0.9999);

@@ -7,22 +7,10 @@
 #include <vector>
 
 #include "atomic_file.hpp"
+#include "common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
-
-// The kernels without twins.
-egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& kernels) {
-  size_t count = 0;
-  egk_status status = egk_ensemble_count(ensemble, &count);
-  for (size_t i = 0; status == EGK_OK && i < count; ++i) {
-    egk_kernel k;
-    k.struct_size = sizeof k;
-    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) == EGK_OK && !(k.flags & EGK_KERNEL_DUPLICATE))
-      kernels.push_back(k);
-  }
-  return status;
-}
 
 // R diag(a, b, c) R^T, row-major: its eigenvalues are the semi-axes.
 struct Tensor {
@@ -39,7 +27,7 @@ Tensor kernel_tensor(const egk_kernel& k) {
 egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   (void)options;
   std::vector<egk_kernel> kernels;
-  const egk_status status = data_kernels(ensemble, kernels);
+  const egk_status status = egk_exporters::data_kernels(ensemble, kernels);
   if (status != EGK_OK) return status;
   return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();
@@ -67,7 +55,7 @@ egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_o
 egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   (void)options;
   std::vector<egk_kernel> kernels;
-  const egk_status status = data_kernels(ensemble, kernels);
+  const egk_status status = egk_exporters::data_kernels(ensemble, kernels);
   if (status != EGK_OK) return status;
   return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();

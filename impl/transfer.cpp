@@ -10,12 +10,19 @@
 namespace egk {
 namespace {
 
-// Anchors of viridis at t = 0, 1/9, ..., 1 (the same table as the PNG writer's colour bar).
+// Anchors of viridis at t = 0, 1/9, ..., 1 (published values; the CLI's colour bar has its own copy).
 const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
                                 {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
                                 {181, 222, 43}, {253, 231, 37}};
 
 }  // namespace
+
+void viridis(double t, double rgb[3]) {
+  t = std::clamp(t, 0.0, 1.0) * 9.0;
+  const int i = std::min(8, int(t));
+  for (int c = 0; c < 3; ++c)
+    rgb[c] = (kViridis[i][c] * (1.0 - (t - i)) + kViridis[i + 1][c] * (t - i)) / 255.0;
+}
 
 TransferFunction transfer_from_spec(const std::string& spec, double value_lo, double value_hi,
                                     double opacity_length) {

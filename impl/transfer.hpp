@@ -12,6 +12,9 @@ namespace egk {
 //   opacity_length L
 //   VALUE R G B A        (control points, any order; R, G, B, A in [0, 1])
 // Throws Error(Io / Format / InvalidArgument) with the line number.
+// The viridis colour map (anchors at t = 0, 1/9, ..., 1): t in [0, 1] -> sRGB in [0, 1].
+void viridis(double t, double rgb[3]);
+
 TransferFunction transfer_from_spec(const std::string& spec, double value_lo, double value_hi,
                                     double opacity_length);
 
