@@ -118,6 +118,28 @@ void clear_cells(egk_context_t& context) {
   context.nx = context.ny = context.nz = 0;
 }
 
+// Every export option is checked here, once, so that the exporter plugins can rely on them.
+egk_status check_export_options(const egk_export_options& o) {
+  auto bad = [](const std::string& message) {
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options." + message);
+  };
+  if (!(std::isfinite(o.voxel_size) && o.voxel_size >= 0.0))
+    return bad("voxel_size must be 0 (automatic) or a positive number");
+  if (!(std::isfinite(o.threshold) && o.threshold >= 0.0)) return bad("threshold must be a number >= 0");
+  if (!(o.cutoff > 0.0 && o.cutoff < 1.0)) return bad("cutoff must lie in (0, 1)");
+  if (o.inside_only != 0 && o.inside_only != 1) return bad("inside_only must be 0 or 1");
+  if (o.gltf_instancing != 0 && o.gltf_instancing != 1) return bad("gltf_instancing must be 0 or 1");
+  if (std::isnan(o.value_min) || std::isnan(o.value_max) || o.value_min > o.value_max)
+    return bad("value_min must not exceed value_max (and neither may be NaN)");
+  for (int a = 0; a < 3; ++a)
+    if (std::isnan(o.region_min[a]) || std::isnan(o.region_max[a]) || o.region_min[a] > o.region_max[a])
+      return bad("region_min must not exceed region_max on any axis (and neither may be NaN)");
+  if (o.sphere_rings < 2 || o.sphere_rings > 64) return bad("sphere_rings must lie in 2..64");
+  if (o.sphere_segments < 3 || o.sphere_segments > 128) return bad("sphere_segments must lie in 3..128");
+  if (!(o.iso_level > 0.0 && o.iso_level < 1.0)) return bad("iso_level must lie in (0, 1)");
+  return EGK_OK;
+}
+
 }  // namespace
 
 extern "C" {
@@ -826,6 +848,12 @@ egk_status egk_export_options_default(egk_export_options* options) {
   options->struct_size = sizeof(egk_export_options);
   options->threshold = 1e-3;
   options->cutoff = 1e-3;
+  options->value_min = -HUGE_VAL;
+  options->value_max = HUGE_VAL;
+  for (int a = 0; a < 3; ++a) options->region_min[a] = -HUGE_VAL, options->region_max[a] = HUGE_VAL;
+  options->sphere_rings = 6;
+  options->sphere_segments = 8;
+  options->iso_level = 0.25;
   return EGK_OK;
 }
 
@@ -860,6 +888,7 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_export_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
+    EGK_TRY(check_export_options(*options));
     const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
     if (!entry)
       return fail(EGK_ERROR_NOT_FOUND,

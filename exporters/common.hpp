@@ -27,6 +27,51 @@ inline egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& k
   return status;
 }
 
+// The kernels an exporter of kernels writes: data_kernels thinned by the options (every k-th, value range,
+// region; see egk_export_options). lo and hi stay the whole ensemble's value range, so thinned files colour
+// like the full one.
+inline egk_status selected_kernels(egk_ensemble ensemble, const egk_export_options* options,
+                                   std::vector<egk_kernel>& kernels, double* lo, double* hi) {
+  std::vector<egk_kernel> all;
+  const egk_status status = data_kernels(ensemble, all, lo, hi);
+  if (status != EGK_OK) return status;
+  const std::size_t every = options->every > 1 ? options->every : 1;
+  for (std::size_t n = 0; n < all.size(); n += every) {
+    const egk_kernel& k = all[n];
+    bool keep = k.value >= options->value_min && k.value <= options->value_max;
+    for (int a = 0; a < 3; ++a)
+      keep = keep && k.center[a] >= options->region_min[a] && k.center[a] <= options->region_max[a];
+    if (keep) kernels.push_back(k);
+  }
+  return EGK_OK;
+}
+
+// Unit quaternion (w, x, y, z) of the kernel's rotation R (row-major). An improper R (det -1, possible for
+// kernels a caller passed in) is replaced by -R, which describes the same ellipsoid. Largest-diagonal branch.
+inline void kernel_quaternion(const double* rotation, double q[4]) {
+  const double det = rotation[0] * (rotation[4] * rotation[8] - rotation[5] * rotation[7]) -
+                     rotation[1] * (rotation[3] * rotation[8] - rotation[5] * rotation[6]) +
+                     rotation[2] * (rotation[3] * rotation[7] - rotation[4] * rotation[6]);
+  double r[9];
+  for (int k = 0; k < 9; ++k) r[k] = det < 0.0 ? -rotation[k] : rotation[k];
+  const double trace = r[0] + r[4] + r[8];
+  if (trace > 0.0) {
+    const double s = 2.0 * std::sqrt(1.0 + trace);
+    q[0] = 0.25 * s, q[1] = (r[7] - r[5]) / s, q[2] = (r[2] - r[6]) / s, q[3] = (r[3] - r[1]) / s;
+  } else if (r[0] > r[4] && r[0] > r[8]) {
+    const double s = 2.0 * std::sqrt(1.0 + r[0] - r[4] - r[8]);
+    q[0] = (r[7] - r[5]) / s, q[1] = 0.25 * s, q[2] = (r[1] + r[3]) / s, q[3] = (r[2] + r[6]) / s;
+  } else if (r[4] > r[8]) {
+    const double s = 2.0 * std::sqrt(1.0 + r[4] - r[0] - r[8]);
+    q[0] = (r[2] - r[6]) / s, q[1] = (r[1] + r[3]) / s, q[2] = 0.25 * s, q[3] = (r[5] + r[7]) / s;
+  } else {
+    const double s = 2.0 * std::sqrt(1.0 + r[8] - r[0] - r[4]);
+    q[0] = (r[3] - r[1]) / s, q[1] = (r[2] + r[6]) / s, q[2] = (r[5] + r[7]) / s, q[3] = 0.25 * s;
+  }
+  const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  for (int k = 0; k < 4; ++k) q[k] /= n;
+}
+
 // The viridis colour map (anchors at t = 0, 1/9, ..., 1), sRGB in [0, 1].
 inline void viridis(double t, double rgb[3]) {
   static const double anchors[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},

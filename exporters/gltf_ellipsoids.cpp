@@ -1,15 +1,24 @@
-// Exporter plugin: the kernels as glTF 2.0 binary (.glb) ellipsoids for Blender 3.x and other viewers:
-// one merged mesh of low-poly ellipsoids (a UV sphere of 6 rings x 8 segments, 42 vertices and 80
-// triangles each) with POSITION, NORMAL and COLOR_0 (viridis of the value over the ensemble's range) and
-// one material. Each ellipsoid is the kernel's 0.25 iso-surface, c + R diag(a, b, c) u for unit-sphere
-// points u, with egk's (x, y, z) written as glTF's (x, z, -y) (glTF is +Y up; importers map it back).
-// Twins are written once. Blender 3.4 (Debian 12): import with import_shading='SMOOTH' or
-// 'FLAT'; its default 'NORMALS' fails on the numpy Debian ships.
+// Exporter plugin: the kernels as glTF 2.0 binary (.glb) ellipsoids, in one of two layouts:
+// - merged (default, for Blender 3.x, whose importer has no EXT_mesh_gpu_instancing and is slow with tens of
+//   thousands of nodes): one mesh of low-poly ellipsoids (a UV sphere of options->sphere_rings x
+//   sphere_segments, default 6 x 8: 42 vertices and 80 triangles each) with POSITION, NORMAL, COLOR_0
+//   (viridis of the value over the ensemble's range, linear, unsigned bytes) and one material;
+// - instancing (options->gltf_instancing): one unit UV sphere drawn once per kernel through
+//   EXT_mesh_gpu_instancing (TRANSLATION, ROTATION, SCALE per instance; listed as required). glTF has no
+//   per-instance colour, so the kernels are binned into 16 value classes, one node + material each.
+// Each ellipsoid is the kernel's iso-surface at options->iso_level (default 0.25: the fitted ellipsoid),
+// c + R diag(s a, s b, s c) u for unit-sphere points u with s = sqrt(ln level / ln 0.25). egk's (x, y, z) is
+// written as glTF's (x, z, -y) (glTF is +Y up; importers map it back, so the mesh lines up with the vdb).
+// Twins are written once; the thinning options (every, value range, region) apply.
+// Blender 3.4 (Debian 12): import with import_shading='SMOOTH' or 'FLAT'; its default 'NORMALS' fails on
+// the numpy Debian ships.
 #include <tiny_gltf.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <string>
 #include <vector>
 
 #include "atomic_file.hpp"
@@ -47,128 +56,232 @@ Sphere uv_sphere(int rings, int segments) {
   return s;
 }
 
-template <class T>
-std::size_t append(std::vector<unsigned char>& buffer, const std::vector<T>& data) {
-  while (buffer.size() % 4) buffer.push_back(0);
-  const std::size_t offset = buffer.size();
-  const auto* bytes = reinterpret_cast<const unsigned char*>(data.data());
-  buffer.insert(buffer.end(), bytes, bytes + data.size() * sizeof(T));
-  return offset;
+// egk (x, y, z) -> glTF (x, z, -y): a proper rotation (det +1).
+void to_gltf(const double p[3], double g[3]) {
+  g[0] = p[0], g[1] = p[2], g[2] = -p[1];
 }
 
-egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  (void)options;
-  std::vector<egk_kernel> kernels;
-  double lo = 0.0, hi = 0.0;
-  const egk_status status = egk_exporters::data_kernels(ensemble, kernels, &lo, &hi);
-  if (status != EGK_OK) return status;
-  if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "glb: no kernels");
-  const Sphere sphere = uv_sphere(6, 8);
+// The glTF document under construction: one buffer, views and accessors appended in order.
+class Document {
+ public:
+  Document() { model_.buffers.emplace_back(); }
+
+  template <class T>
+  int accessor(const std::vector<T>& data, int component, int type, std::size_t count, int target,
+               bool normalized = false) {
+    std::vector<unsigned char>& buffer = model_.buffers[0].data;
+    while (buffer.size() % 4) buffer.push_back(0);
+    tinygltf::BufferView view;
+    view.buffer = 0, view.byteOffset = buffer.size(), view.byteLength = data.size() * sizeof(T);
+    view.target = target;
+    const auto* bytes = reinterpret_cast<const unsigned char*>(data.data());
+    buffer.insert(buffer.end(), bytes, bytes + data.size() * sizeof(T));
+    model_.bufferViews.push_back(view);
+    tinygltf::Accessor a;
+    a.bufferView = int(model_.bufferViews.size() - 1), a.componentType = component, a.count = count;
+    a.type = type, a.normalized = normalized;
+    model_.accessors.push_back(a);
+    return int(model_.accessors.size() - 1);
+  }
+
+  // POSITION needs its bounds.
+  int positions(const std::vector<float>& xyz) {
+    const int index = accessor(xyz, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, xyz.size() / 3,
+                               TINYGLTF_TARGET_ARRAY_BUFFER);
+    std::vector<double> lo(3, HUGE_VAL), hi(3, -HUGE_VAL);
+    for (std::size_t i = 0; i < xyz.size(); ++i)
+      lo[i % 3] = std::min(lo[i % 3], double(xyz[i])), hi[i % 3] = std::max(hi[i % 3], double(xyz[i]));
+    model_.accessors[index].minValues = lo, model_.accessors[index].maxValues = hi;
+    return index;
+  }
+
+  int material(const std::string& name, const double linear_rgb[3], bool vertex_colours) {
+    tinygltf::Material m;
+    m.name = name;
+    m.pbrMetallicRoughness.baseColorFactor = {vertex_colours ? 1.0 : linear_rgb[0],
+                                              vertex_colours ? 1.0 : linear_rgb[1],
+                                              vertex_colours ? 1.0 : linear_rgb[2], 1.0};
+    m.pbrMetallicRoughness.metallicFactor = 0.0;
+    m.pbrMetallicRoughness.roughnessFactor = 0.8;
+    model_.materials.push_back(m);
+    return int(model_.materials.size() - 1);
+  }
+
+  int mesh(const std::string& name, const std::map<std::string, int>& attributes, int indices, int material) {
+    tinygltf::Primitive primitive;
+    primitive.attributes = attributes;
+    primitive.indices = indices, primitive.material = material, primitive.mode = TINYGLTF_MODE_TRIANGLES;
+    tinygltf::Mesh m;
+    m.name = name;
+    m.primitives.push_back(primitive);
+    model_.meshes.push_back(m);
+    return int(model_.meshes.size() - 1);
+  }
+
+  int node(const std::string& name, int mesh) {
+    tinygltf::Node n;
+    n.name = name, n.mesh = mesh;
+    model_.nodes.push_back(n);
+    return int(model_.nodes.size() - 1);
+  }
+
+  tinygltf::Model& model() { return model_; }
+
+  egk_status write(const char* path) {
+    tinygltf::Scene scene;
+    scene.nodes.push_back(0);
+    model_.scenes.push_back(scene);
+    model_.defaultScene = 0;
+    model_.asset.version = "2.0";
+    model_.asset.generator = std::string("egk ") + egk_version_string();
+    return egk_exporters::write_atomically_by_name(path, [&](const std::string& temporary) {
+      tinygltf::TinyGLTF writer;
+      if (!writer.WriteGltfSceneToFile(&model_, temporary, true, true, false, true))
+        return egk_plugin_error(EGK_ERROR_IO, "glb: writing %s failed", path);
+      return EGK_OK;
+    });
+  }
+
+ private:
+  tinygltf::Model model_;
+};
+
+// Viridis of the normalised value, as linear RGB (glTF colours are linear).
+void linear_colour(double t, double rgb[3]) {
+  egk_exporters::viridis(t, rgb);
+  for (int c = 0; c < 3; ++c) rgb[c] = std::pow(rgb[c], 2.2);
+}
+
+// The merged layout: every ellipsoid's vertices transformed into one mesh.
+egk_status write_merged(const std::vector<egk_kernel>& kernels, double lo, double span, double scale,
+                        const Sphere& sphere, const char* path) {
   const std::size_t per = sphere.points.size() / 3;
-  std::vector<float> positions, normals, colors;
+  std::vector<float> positions, normals;
+  std::vector<std::uint8_t> colours;
   std::vector<std::uint32_t> indices;
   positions.reserve(kernels.size() * per * 3);
   normals.reserve(kernels.size() * per * 3);
-  colors.reserve(kernels.size() * per * 4);
+  colours.reserve(kernels.size() * per * 4);
   indices.reserve(kernels.size() * sphere.triangles.size());
-  float min[3] = {HUGE_VALF, HUGE_VALF, HUGE_VALF}, max[3] = {-HUGE_VALF, -HUGE_VALF, -HUGE_VALF};
-  const double span = hi > lo ? hi - lo : 1.0;
   for (std::size_t n = 0; n < kernels.size(); ++n) {
     const egk_kernel& k = kernels[n];
-    double srgb[3];
-    egk_exporters::viridis((k.value - lo) / span, srgb);
-    float rgba[4] = {0, 0, 0, 1};
-    for (int c = 0; c < 3; ++c) rgba[c] = float(std::pow(srgb[c], 2.2));  // COLOR_0 is linear
+    double rgb[3];
+    linear_colour((k.value - lo) / span, rgb);
+    const std::uint8_t rgba[4] = {std::uint8_t(std::lround(255.0 * rgb[0])),
+                                  std::uint8_t(std::lround(255.0 * rgb[1])),
+                                  std::uint8_t(std::lround(255.0 * rgb[2])), 255};
     for (std::size_t v = 0; v < per; ++v) {
       const float* u = &sphere.points[3 * v];
-      double p[3], nrm[3];
+      double p[3], nrm[3], g[3], gn[3];
       for (int r = 0; r < 3; ++r) {
         p[r] = k.center[r], nrm[r] = 0.0;
         for (int a = 0; a < 3; ++a) {
-          p[r] += k.rotation[3 * r + a] * k.axes[a] * u[a];
+          p[r] += k.rotation[3 * r + a] * scale * k.axes[a] * u[a];
           nrm[r] += k.rotation[3 * r + a] * u[a] / k.axes[a];  // normal of the ellipsoid: R diag(1/a) u
         }
       }
-      // glTF is +Y up: egk's (x, y, z) is written as (x, z, -y), which Blender's importer maps back to
-      // (x, y, z), so the ellipsoids line up with the OpenVDB export.
-      const double gp[3] = {p[0], p[2], -p[1]}, gn[3] = {nrm[0], nrm[2], -nrm[1]};
-      for (int r = 0; r < 3; ++r) {
-        positions.push_back(float(gp[r]));
-        normals.push_back(float(gn[r]));
-        min[r] = std::min(min[r], float(gp[r])), max[r] = std::max(max[r], float(gp[r]));
-      }
-      float* unit = &normals[normals.size() - 3];
-      const float length = std::sqrt(unit[0] * unit[0] + unit[1] * unit[1] + unit[2] * unit[2]);
-      for (int r = 0; r < 3; ++r) unit[r] /= length;
-      colors.insert(colors.end(), rgba, rgba + 4);
+      to_gltf(p, g), to_gltf(nrm, gn);
+      const double length = std::sqrt(gn[0] * gn[0] + gn[1] * gn[1] + gn[2] * gn[2]);
+      for (int r = 0; r < 3; ++r) positions.push_back(float(g[r])), normals.push_back(float(gn[r] / length));
+      colours.insert(colours.end(), rgba, rgba + 4);
     }
     for (std::uint32_t index : sphere.triangles) indices.push_back(std::uint32_t(n * per) + index);
   }
-
-  tinygltf::Model model;
-  tinygltf::Buffer buffer;
-  const std::size_t position_offset = append(buffer.data, positions),
-                    normal_offset = append(buffer.data, normals), color_offset = append(buffer.data, colors),
-                    index_offset = append(buffer.data, indices);
-  model.buffers.push_back(buffer);
-  auto view = [&](std::size_t offset, std::size_t bytes, int target) {
-    tinygltf::BufferView v;
-    v.buffer = 0, v.byteOffset = offset, v.byteLength = bytes, v.target = target;
-    model.bufferViews.push_back(v);
-    return int(model.bufferViews.size() - 1);
-  };
-  auto accessor = [&](int buffer_view, int component, std::size_t elements, int type) {
-    tinygltf::Accessor a;
-    a.bufferView = buffer_view, a.componentType = component, a.count = elements, a.type = type;
-    model.accessors.push_back(a);
-    return int(model.accessors.size() - 1);
-  };
+  Document doc;
   const std::size_t vertices = positions.size() / 3;
-  const int position = accessor(view(position_offset, positions.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                                TINYGLTF_COMPONENT_TYPE_FLOAT, vertices, TINYGLTF_TYPE_VEC3);
-  model.accessors[position].minValues = {min[0], min[1], min[2]};
-  model.accessors[position].maxValues = {max[0], max[1], max[2]};
-  const int normal = accessor(view(normal_offset, normals.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                              TINYGLTF_COMPONENT_TYPE_FLOAT, vertices, TINYGLTF_TYPE_VEC3);
-  const int color = accessor(view(color_offset, colors.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                             TINYGLTF_COMPONENT_TYPE_FLOAT, vertices, TINYGLTF_TYPE_VEC4);
-  const int index = accessor(view(index_offset, indices.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
-                             TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, indices.size(), TINYGLTF_TYPE_SCALAR);
-  tinygltf::Material material;
-  material.name = "egk kernels";
-  material.pbrMetallicRoughness.metallicFactor = 0.0;
-  material.pbrMetallicRoughness.roughnessFactor = 0.8;
-  model.materials.push_back(material);
-  tinygltf::Primitive primitive;
-  primitive.attributes = {{"POSITION", position}, {"NORMAL", normal}, {"COLOR_0", color}};
-  primitive.indices = index;
-  primitive.material = 0;
-  primitive.mode = TINYGLTF_MODE_TRIANGLES;
-  tinygltf::Mesh mesh;
-  mesh.name = "kernels";
-  mesh.primitives.push_back(primitive);
-  model.meshes.push_back(mesh);
-  tinygltf::Node node;
-  node.mesh = 0;
-  node.name = "egk kernels";
-  model.nodes.push_back(node);
-  tinygltf::Scene scene;
-  scene.nodes.push_back(0);
-  model.scenes.push_back(scene);
-  model.defaultScene = 0;
-  model.asset.version = "2.0";
-  model.asset.generator = std::string("egk ") + egk_version_string();
+  const int position = doc.positions(positions);
+  const int normal = doc.accessor(normals, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, vertices,
+                                  TINYGLTF_TARGET_ARRAY_BUFFER);
+  const int colour = doc.accessor(colours, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_VEC4,
+                                  vertices, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+  const int index = doc.accessor(indices, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
+                                 indices.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+  const double white[3] = {1, 1, 1};
+  const int material = doc.material("egk kernels", white, true);
+  const int mesh =
+      doc.mesh("kernels", {{"POSITION", position}, {"NORMAL", normal}, {"COLOR_0", colour}}, index, material);
+  doc.node("egk kernels", mesh);
+  return doc.write(path);
+}
 
-  return egk_exporters::write_atomically_by_name(path, [&](const std::string& temporary) {
-    tinygltf::TinyGLTF writer;
-    if (!writer.WriteGltfSceneToFile(&model, temporary, true, true, false, true))
-      return egk_plugin_error(EGK_ERROR_IO, "glb: writing %s failed", path);
-    return EGK_OK;
-  });
+// The instancing layout: one unit sphere, EXT_mesh_gpu_instancing, one node per value class.
+constexpr int kValueClasses = 16;
+
+egk_status write_instanced(const std::vector<egk_kernel>& kernels, double lo, double span, double scale,
+                           const Sphere& sphere, const char* path) {
+  Document doc;
+  std::vector<std::uint32_t> triangles(sphere.triangles.begin(), sphere.triangles.end());
+  const std::size_t vertices = sphere.points.size() / 3;
+  const int position = doc.positions(sphere.points);
+  const int normal = doc.accessor(sphere.points, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, vertices,
+                                  TINYGLTF_TARGET_ARRAY_BUFFER);  // a unit sphere's normal is its point
+  const int index = doc.accessor(triangles, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR,
+                                 triangles.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+  std::vector<std::vector<const egk_kernel*>> classes(kValueClasses);
+  for (const egk_kernel& k : kernels)
+    classes[std::clamp(int((k.value - lo) / span * kValueClasses), 0, kValueClasses - 1)].push_back(&k);
+  const int root = doc.node("egk kernels", -1);
+  for (int c = 0; c < kValueClasses; ++c) {
+    if (classes[c].empty()) continue;
+    std::vector<float> translation, rotation, scales;
+    for (const egk_kernel* k : classes[c]) {
+      // Instance transform: glTF point = M c + (M R) diag(s a) u, with M the axis change of to_gltf.
+      double g[3], mr[9];
+      to_gltf(k->center, g);
+      for (int col = 0; col < 3; ++col) {
+        const double column[3] = {k->rotation[col], k->rotation[3 + col], k->rotation[6 + col]};
+        double mapped[3];
+        to_gltf(column, mapped);
+        for (int r = 0; r < 3; ++r) mr[3 * r + col] = mapped[r];
+      }
+      double q[4];  // w, x, y, z
+      egk_exporters::kernel_quaternion(mr, q);
+      translation.insert(translation.end(), {float(g[0]), float(g[1]), float(g[2])});
+      rotation.insert(rotation.end(), {float(q[1]), float(q[2]), float(q[3]), float(q[0])});  // glTF: x y z w
+      scales.insert(scales.end(),
+                    {float(scale * k->axes[0]), float(scale * k->axes[1]), float(scale * k->axes[2])});
+    }
+    const std::size_t n = classes[c].size();
+    tinygltf::Value::Object attributes;
+    attributes["TRANSLATION"] =
+        tinygltf::Value(doc.accessor(translation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, 0));
+    attributes["ROTATION"] =
+        tinygltf::Value(doc.accessor(rotation, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, 0));
+    attributes["SCALE"] =
+        tinygltf::Value(doc.accessor(scales, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, 0));
+    double rgb[3];
+    linear_colour((c + 0.5) / kValueClasses, rgb);
+    const std::string name =
+        "egk kernels, value class " + std::to_string(c + 1) + "/" + std::to_string(kValueClasses);
+    const int material = doc.material(name, rgb, false);
+    const int mesh = doc.mesh(name, {{"POSITION", position}, {"NORMAL", normal}}, index, material);
+    const int node = doc.node(name, mesh);
+    tinygltf::Value::Object extension;
+    extension["attributes"] = tinygltf::Value(attributes);
+    doc.model().nodes[node].extensions["EXT_mesh_gpu_instancing"] = tinygltf::Value(extension);
+    doc.model().nodes[root].children.push_back(node);
+  }
+  doc.model().extensionsUsed.push_back("EXT_mesh_gpu_instancing");
+  doc.model().extensionsRequired.push_back("EXT_mesh_gpu_instancing");
+  return doc.write(path);
+}
+
+egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
+  std::vector<egk_kernel> kernels;
+  double lo = 0.0, hi = 0.0;
+  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, &lo, &hi);
+  if (status != EGK_OK) return status;
+  if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "glb: no kernels left to write");
+  const Sphere sphere = uv_sphere(options->sphere_rings, options->sphere_segments);
+  const double span = hi > lo ? hi - lo : 1.0;
+  const double scale = std::sqrt(std::log(options->iso_level) / std::log(0.25));
+  return options->gltf_instancing ? write_instanced(kernels, lo, span, scale, sphere, path)
+                                  : write_merged(kernels, lo, span, scale, sphere, path);
 }
 
 const egk_exporter_desc kExporters[] = {
-    {"glb", "glb", "glTF 2.0 binary: one merged mesh of low-poly kernel ellipsoids coloured by value",
+    {"glb", "glb",
+     "glTF 2.0 binary: kernel ellipsoids coloured by value (one merged mesh, or EXT_mesh_gpu_instancing)",
      write_glb}};
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "gltf", 0, nullptr, 1, kExporters};
 

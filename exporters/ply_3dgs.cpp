@@ -6,7 +6,7 @@
 // f_dc = (rgb - 0.5) / 0.28209479177387814 (the degree-0 spherical-harmonic constant) with rgb from the
 // viridis colour map of the value over the ensemble's value range, f_rest = 0, and opacity = logit(alpha),
 // alpha = amplitude * (0.05 + 0.9 t) clamped to [1e-4, 0.9999], t the normalised value. Twins (duplicate
-// points) are written once.
+// points) are written once; egk_export_options' thinning (every, value range, region) applies.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -20,26 +20,6 @@
 
 namespace {
 
-// Unit quaternion (w, x, y, z) of a rotation matrix (row-major), by the largest-diagonal branch.
-void quaternion(const double* r, double q[4]) {
-  const double trace = r[0] + r[4] + r[8];
-  if (trace > 0.0) {
-    const double s = 2.0 * std::sqrt(1.0 + trace);
-    q[0] = 0.25 * s, q[1] = (r[7] - r[5]) / s, q[2] = (r[2] - r[6]) / s, q[3] = (r[3] - r[1]) / s;
-  } else if (r[0] > r[4] && r[0] > r[8]) {
-    const double s = 2.0 * std::sqrt(1.0 + r[0] - r[4] - r[8]);
-    q[0] = (r[7] - r[5]) / s, q[1] = 0.25 * s, q[2] = (r[1] + r[3]) / s, q[3] = (r[2] + r[6]) / s;
-  } else if (r[4] > r[8]) {
-    const double s = 2.0 * std::sqrt(1.0 + r[4] - r[0] - r[8]);
-    q[0] = (r[2] - r[6]) / s, q[1] = (r[1] + r[3]) / s, q[2] = 0.25 * s, q[3] = (r[5] + r[7]) / s;
-  } else {
-    const double s = 2.0 * std::sqrt(1.0 + r[8] - r[0] - r[4]);
-    q[0] = (r[3] - r[1]) / s, q[1] = (r[2] + r[6]) / s, q[2] = (r[5] + r[7]) / s, q[3] = 0.25 * s;
-  }
-  const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-  for (int k = 0; k < 4; ++k) q[k] /= n;
-}
-
 void put_float(std::vector<unsigned char>& out, double value) {
   const float f = float(value);
   unsigned char bytes[4];
@@ -48,10 +28,9 @@ void put_float(std::vector<unsigned char>& out, double value) {
 }
 
 egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  (void)options;
   std::vector<egk_kernel> kernels;
   double lo = 0.0, hi = 0.0;
-  const egk_status status = egk_exporters::data_kernels(ensemble, kernels, &lo, &hi);
+  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, &lo, &hi);
   if (status != EGK_OK) return status;
   const double span = hi > lo ? hi - lo : 1.0;
   const double sigma_factor = 1.0 / std::sqrt(2.0 * std::log(4.0));
@@ -70,7 +49,7 @@ egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_o
     put_float(body, std::log(alpha / (1.0 - alpha)));
     for (int a = 0; a < 3; ++a) put_float(body, std::log(k.axes[a] * sigma_factor));
     double q[4];
-    quaternion(k.rotation, q);
+    egk_exporters::kernel_quaternion(k.rotation, q);
     for (int c = 0; c < 4; ++c) put_float(body, q[c]);
   }
   return egk_exporters::write_atomically(path, "wb", [&](std::FILE* file) {

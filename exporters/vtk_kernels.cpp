@@ -1,5 +1,6 @@
 // Exporter plugin: the kernels as a legacy VTK file (and, as "vtu", the same as VTK XML) (ASCII, version 4.2)
-// for ParaView: POLYDATA with one vertex per kernel (twins once) and POINT_DATA
+// for ParaView: POLYDATA with one vertex per kernel (twins once; egk_export_options' thinning applies) and
+// POINT_DATA
 //   SCALARS value, SCALARS amplitude, TENSORS kernel = R diag(a, b, c) R^T
 // The tensor's eigenvalues are the semi-axes, so ParaView's Tensor Glyph filter (sphere glyph, "extract
 // eigenvalues" on, scale factor 1) draws each fitted (0.25 iso-value) ellipsoid.
@@ -25,9 +26,8 @@ Tensor kernel_tensor(const egk_kernel& k) {
 }
 
 egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  (void)options;
   std::vector<egk_kernel> kernels;
-  const egk_status status = egk_exporters::data_kernels(ensemble, kernels);
+  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
   if (status != EGK_OK) return status;
   return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();
@@ -53,9 +53,8 @@ egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_o
 
 // The same content as VTK XML (.vtu, ASCII): an UnstructuredGrid of VTK_VERTEX cells.
 egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  (void)options;
   std::vector<egk_kernel> kernels;
-  const egk_status status = egk_exporters::data_kernels(ensemble, kernels);
+  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
   if (status != EGK_OK) return status;
   return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();

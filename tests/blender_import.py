@@ -28,6 +28,14 @@ for axis in range(3):
     assert want_lo[axis] - reach - tolerance <= got_lo[axis] <= want_lo[axis] + tolerance, ("lo", axis, got_lo, want_lo)
     assert want_hi[axis] - tolerance <= got_hi[axis] <= want_hi[axis] + reach + tolerance, ("hi", axis, got_hi, want_hi)
 
+# COLOR_0 (normalised unsigned bytes) arrives as a colour attribute spanning the colour map: viridis' dark
+# blue end (linear green < 0.01) and its yellow end (linear red > 0.9) are both present.
+colours = mesh.data.color_attributes
+assert len(colours) >= 1, "no colour attribute imported"
+values = [tuple(c.color) for c in colours[0].data]
+assert min(v[1] for v in values) < 0.01 and max(v[0] for v in values) > 0.9, (min(values), max(values))
+print("blender: colour attribute", colours[0].name, colours[0].domain, len(values), "entries")
+
 bpy.ops.object.volume_import(filepath=vdb)
 volumes = [o for o in bpy.context.scene.objects if o.type == "VOLUME"]
 assert len(volumes) == 1, f"expected one volume object, got {len(volumes)}"

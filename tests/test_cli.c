@@ -1,5 +1,6 @@
 /* The egk program: `egk fit` on both datasets and both topologies with --json and a CSV output,
- * `egk demo`, `egk plugins`, and its usage errors. Dataset runs exit 77 (skipped, printed) where
+ * `egk demo`, `egk plugins`, the export flags (--format per -o, thinning), and its usage errors. Dataset runs
+ * exit 77 (skipped, printed) where
  * ../shared/data is absent; the demo and error checks always run. */
 #include <stdarg.h>
 #include <stddef.h>
@@ -123,6 +124,81 @@ static void test_usage_errors(void** state) {
   assert_non_null(strstr(out, "cannot open"));
 }
 
+/* A small CSV of points on a jittered 7 x 7 x 7 lattice with value = index / 343. */
+static void write_small_csv(const char* path) {
+  FILE* f = fopen(path, "w");
+  assert_non_null(f);
+  fprintf(f, "x,y,z,value\n");
+  for (int i = 0; i < 343; ++i)
+    fprintf(f, "%.17g,%.17g,%.17g,%.17g\n", i % 7 + 0.1 * ((i * 7919) % 13) / 13.0, (i / 7) % 7 + 0.0,
+            i / 49 + 0.05 * ((i * 104729) % 11) / 11.0, i / 343.0);
+  fclose(f);
+}
+
+static size_t header_count(const char* path, const char* prefix) {
+  FILE* f = fopen(path, "r");
+  if (!f) return 0;
+  char line[512];
+  size_t n = 0;
+  const size_t len = strlen(prefix);
+  while (fgets(line, sizeof line, f))
+    if (strncmp(line, prefix, len) == 0) {
+      n = (size_t)strtoull(line + len, NULL, 10);
+      break;
+    }
+  fclose(f);
+  return n;
+}
+
+/* --format names the next -o only; export flags reach every exporter; csv is never thinned. */
+static void test_export_flags(void** state) {
+  (void)state;
+  char command[4096], out[8192], input[1100], header[512];
+  snprintf(input, sizeof input, "%s/cli_small.csv", tmp);
+  write_small_csv(input);
+  /* Brute force: every 2nd of 343 kernels (0, 2, ..., 342) with value = i/343 in [0, 0.5]: i <= 171. */
+  size_t expected = 0;
+  for (int i = 0; i < 343; i += 2) expected += i / 343.0 <= 0.5;
+  snprintf(command, sizeof command,
+           "cd '%s' && '%s' fit '%s' --every 2 --value-range 0:0.5 --format csv -o cli_k.txt "
+           "--format ply -o cli_k.dat -o cli_k.vtk --json",
+           tmp, cli, input);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  char path[1200];
+  snprintf(path, sizeof path, "%s/cli_k.txt", tmp);
+  assert_int_equal(count_lines(path, header, sizeof header), 344);
+  assert_string_equal(header, kHeader);
+  snprintf(path, sizeof path, "%s/cli_k.dat", tmp);
+  assert_int_equal(header_count(path, "element vertex "), expected);
+  snprintf(path, sizeof path, "%s/cli_k.vtk", tmp);
+  assert_int_equal(header_count(path, "POINTS "), expected);
+  /* eval -o: the ensemble as evaluated */
+  snprintf(command, sizeof command, "cd '%s' && '%s' eval '%s' --grid 8 -o cli_eval.csv", tmp, cli, input);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  assert_non_null(strstr(out, "wrote cli_eval.csv"));
+  snprintf(path, sizeof path, "%s/cli_eval.csv", tmp);
+  assert_int_equal(count_lines(path, header, sizeof header), 344);
+  /* usage errors (exit 2) and a refused exporter name (exit 1, nothing written) */
+  const char* bad[] = {"--format csv",
+                       "--format csv --format ply -o a.x",
+                       "--sphere 1x8 -o a.glb",
+                       "--value-range 2:1 -o a.ply",
+                       "--region 0,0:1,1 -o a.ply",
+                       "--iso 0 -o a.glb",
+                       "--every 0 -o a.ply"};
+  for (size_t k = 0; k < sizeof bad / sizeof *bad; ++k) {
+    snprintf(command, sizeof command, "cd '%s' && '%s' fit '%s' %s 2>/dev/null", tmp, cli, input, bad[k]);
+    if (run(command, out, sizeof out) != 2) fail_msg("not a usage error: %s", bad[k]);
+  }
+  snprintf(command, sizeof command,
+           "cd '%s' && rm -f cli_none.glb && '%s' fit '%s' --format nope -o cli_none.glb 2>&1", tmp, cli,
+           input);
+  assert_int_equal(run(command, out, sizeof out), 1);
+  assert_non_null(strstr(out, "no exporter named 'nope'"));
+  snprintf(path, sizeof path, "%s/cli_none.glb", tmp);
+  assert_int_equal(access(path, F_OK), -1);
+}
+
 int main(void) {
   cli = getenv("EGK_CLI");
   if (!cli) {
@@ -136,9 +212,8 @@ int main(void) {
   if (!have_data())
     printf("NOTE: the paper's datasets are not at %s: the dataset runs are skipped\n", data_dir);
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_demo_and_plugins),
-      cmocka_unit_test(test_usage_errors),
-      cmocka_unit_test(test_fit_blunt_fin),
+      cmocka_unit_test(test_demo_and_plugins), cmocka_unit_test(test_usage_errors),
+      cmocka_unit_test(test_export_flags),     cmocka_unit_test(test_fit_blunt_fin),
       cmocka_unit_test(test_fit_combustion),
   };
   const int failures = cmocka_run_group_tests(tests, NULL, NULL);

@@ -10,10 +10,13 @@ typedef struct cli_args {
   const char* command;
   const char* input;
   const char* q_path;
-  const char* format;
+  const char* input_format; /* --input-format: the reader */
   const char* variable;
   const char* outputs[MAX_OUTPUTS];
+  const char* output_formats[MAX_OUTPUTS]; /* the --format just before each -o (NULL: by extension) */
+  const char* format;                      /* a --format waiting for its -o */
   int output_count;
+  egk_export_options export_options; /* --voxel-size, --every, --gltf-instancing, ... */
   int json;
   egk_fit_options fit;
   /* eval */
@@ -50,11 +53,14 @@ int progress_callback(void* user, egk_phase phase, double fraction);
 const char* method_name(egk_method m);
 const char* topology_name(egk_topology t);
 
-/* Reads args->input (and --q, --format, --variable) into a new context; 0 or an exit code. */
+/* Reads args->input (and --q, --input-format, --variable) into a new context; 0 or an exit code. */
 int open_input(cli_args* args, egk_context* out_context, double* seconds);
 
 /* open_input, then the --kernels CSV if given (*out_kernels NULL otherwise); 0 or an exit code. */
 int open_input_and_kernels(cli_args* args, egk_context* out_context, egk_kernel** out_kernels, size_t* count);
+
+/* Writes the ensemble to every -o output with its --format and the export options; 0 or an exit code. */
+int export_outputs(egk_ensemble ensemble, const cli_args* args);
 
 /* egk eval (eval.c) */
 int command_eval(cli_args* args);

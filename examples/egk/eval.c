@@ -321,6 +321,7 @@ int command_eval(cli_args* args) {
     }
   }
   if (result == 0 && args->has_slice) result = write_slices(&main_eval, args, slice_range);
+  if (result == 0) result = export_outputs(main_eval.ensemble, args); /* the ensemble as evaluated */
   if (result == 0) {
     const egk_eval_stats* s = &main_eval.stats;
     egk_fit_stats fit;
@@ -371,6 +372,7 @@ int command_eval(cli_args* args) {
       if (args->field)
         printf("field %s, RMS error: ensemble %.4g, linear %.4g, isotropic %.4g, pca %.4g\n", args->field,
                errors[0].rms, errors[1].rms, errors[2].rms, errors[3].rms);
+      for (int k = 0; k < args->output_count; ++k) printf("wrote %s\n", args->outputs[k]);
     }
   }
   release_evaluation(&main_eval);

@@ -1,12 +1,5 @@
-/* egk — command-line program over the public C API.
- *
- *   egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca|isotropic]
- *                 [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]
- *                 [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]
- *   egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]
- *   egk plugins
- *   egk --version | --help
- */
+/* egk — command-line program over the public C API: fit, eval, render, demo, plugins (see kUsage and
+ * docs/cli.md). */
 #define _POSIX_C_SOURCE 200809L
 #include <egk/egk.h>
 #include <math.h>
@@ -21,19 +14,23 @@
 
 static const char* const kUsage =
     "usage:\n"
-    "  egk fit INPUT [--q QFILE] [--format NAME] [--variable V] [--method lm|praxis|pca|isotropic]\n"
+    "  egk fit INPUT [--q QFILE] [--input-format NAME] [--variable V] [--method lm|praxis|pca|isotropic]\n"
     "                [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]\n"
-    "                [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [-o OUT] [--json]\n"
+    "                [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [--ghosts]\n"
+    "                [[--format NAME] -o OUT]... [export options] [--json]\n"
     "  egk eval INPUT [fit options | --kernels K.csv] [--ghosts] [--refine [--outside-weight W]] [--grid N]\n"
-    "                [--cutoff C]\n"
-    "                [--field wave|ramp] [--slice x|y|z=F --png-weight W.png --png-density D.png] [--json]\n"
+    "                [--cutoff C] [--field wave|ramp]\n"
+    "                [--slice x|y|z=F --png-weight W.png --png-density D.png] [-o OUT]... [--json]\n"
     "  egk render INPUT [fit options | --kernels K.csv] [--refine] [--ghosts] [--mode xray|composite]\n"
-    "                [--size WxH] [--azimuth A] [--elevation E] [--zoom Z] [--channel "
-    "value|weight|normalised]\n"
-    "                [--tf viridis|grey|step:V|FILE] [--sheets N] -o IMAGE.png [--json]\n"
-    "  egk demo [-o OUT] [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
+    "                [--size WxH] [--azimuth A] [--elevation E] [--zoom Z]\n"
+    "                [--channel value|weight|normalised] [--tf viridis|grey|step:V|FILE] [--sheets N]\n"
+    "                -o IMAGE.png [--json]\n"
+    "  egk demo [-o OUT]... [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
     "  egk plugins\n"
     "  egk --version | --help\n"
+    "export options: --voxel-size H --vdb-threshold T --inside-only (vdb); --gltf-instancing --sphere RxS\n"
+    "                --iso L (glb); --every K --value-range LO:HI --region X0,Y0,Z0:X1,Y1,Z1 (glb ply vtk "
+    "vtu)\n"
     "See docs/cli.md.\n";
 
 int usage_error(const char* message, const char* detail) {
@@ -81,12 +78,31 @@ static int parse_number(const char* value, double* out) {
   return end != value && *end == '\0';
 }
 
+/* "A:B" (n = 1) or "A0,A1,A2:B0,B1,B2" (n = 3): numbers with lo[i] <= hi[i]. */
+static int parse_range(const char* text, int n, double* lo, double* hi) {
+  const char* p = text;
+  for (int side = 0; side < 2; ++side)
+    for (int i = 0; i < n; ++i) {
+      char* end = NULL;
+      const double v = strtod(p, &end);
+      const char expected = i + 1 < n ? ',' : side == 0 ? ':' : '\0';
+      if (end == p || *end != expected || isnan(v)) return 0;
+      (side == 0 ? lo : hi)[i] = v;
+      p = end + (expected != '\0');
+    }
+  for (int i = 0; i < n; ++i)
+    if (lo[i] > hi[i]) return 0;
+  return 1;
+}
+
 static int parse_args(int argc, char** argv, cli_args* args) {
   static const char* const methods[] = {"lm", "praxis", "pca", "isotropic"};
   static const char* const energies[] = {"default", "paper"};
   static const char* const topologies[] = {"auto", "delaunay", "cells"};
   memset(args, 0, sizeof *args);
   egk_fit_options_default(&args->fit);
+  egk_export_options* ex = &args->export_options;
+  egk_export_options_default(ex);
   args->grid = 64;
   args->cutoff = 1e-3;
   args->azimuth = args->elevation = NAN;
@@ -105,13 +121,55 @@ static int parse_args(int argc, char** argv, cli_args* args) {
     } else if (strcmp(flag, "-o") == 0 || strcmp(flag, "--output") == 0) {
       NEED_VALUE();
       if (args->output_count == MAX_OUTPUTS) return usage_error("too many outputs", NULL);
+      args->output_formats[args->output_count] = args->format;
+      args->format = NULL; /* --format names the next -o only */
       args->outputs[args->output_count++] = value;
     } else if (strcmp(flag, "--q") == 0) {
       NEED_VALUE();
       args->q_path = value;
     } else if (strcmp(flag, "--format") == 0) {
       NEED_VALUE();
+      if (args->format) return usage_error("two --format before one -o:", value);
       args->format = value;
+    } else if (strcmp(flag, "--input-format") == 0) {
+      NEED_VALUE();
+      args->input_format = value;
+    } else if (strcmp(flag, "--voxel-size") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &ex->voxel_size) || !(ex->voxel_size > 0))
+        return usage_error("--voxel-size needs a number > 0, got", value);
+    } else if (strcmp(flag, "--vdb-threshold") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &ex->threshold) || !(ex->threshold >= 0))
+        return usage_error("--vdb-threshold needs a number >= 0, got", value);
+    } else if (strcmp(flag, "--inside-only") == 0) {
+      ex->inside_only = 1;
+    } else if (strcmp(flag, "--gltf-instancing") == 0) {
+      ex->gltf_instancing = 1;
+    } else if (strcmp(flag, "--sphere") == 0) {
+      NEED_VALUE();
+      char tail = 0;
+      if (sscanf(value, "%dx%d%c", &ex->sphere_rings, &ex->sphere_segments, &tail) != 2 ||
+          ex->sphere_rings < 2 || ex->sphere_rings > 64 || ex->sphere_segments < 3 ||
+          ex->sphere_segments > 128)
+        return usage_error("--sphere needs RINGSxSEGMENTS (2..64 x 3..128), got", value);
+    } else if (strcmp(flag, "--iso") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &ex->iso_level) || !(ex->iso_level > 0 && ex->iso_level < 1))
+        return usage_error("--iso needs a level in (0, 1), got", value);
+    } else if (strcmp(flag, "--every") == 0) {
+      NEED_VALUE();
+      if (!parse_number(value, &number) || number < 1 || number > 1e15 || number != (double)(size_t)number)
+        return usage_error("--every needs a whole number >= 1, got", value);
+      ex->every = (size_t)number;
+    } else if (strcmp(flag, "--value-range") == 0) {
+      NEED_VALUE();
+      if (!parse_range(value, 1, &ex->value_min, &ex->value_max))
+        return usage_error("--value-range needs LO:HI with LO <= HI, got", value);
+    } else if (strcmp(flag, "--region") == 0) {
+      NEED_VALUE();
+      if (!parse_range(value, 3, ex->region_min, ex->region_max))
+        return usage_error("--region needs X0,Y0,Z0:X1,Y1,Z1 with each low <= high, got", value);
     } else if (strcmp(flag, "--variable") == 0) {
       NEED_VALUE();
       args->variable = value;
@@ -230,6 +288,8 @@ static int parse_args(int argc, char** argv, cli_args* args) {
     }
 #undef NEED_VALUE
   }
+  if (args->format)
+    return usage_error("--format names the exporter of the next -o, but none follows:", args->format);
   return 0;
 }
 
@@ -291,6 +351,22 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
   }
 }
 
+int export_outputs(egk_ensemble ensemble, const cli_args* args) {
+  for (int k = 0; k < args->output_count; ++k) {
+    egk_export_options options = args->export_options;
+    options.format = args->output_formats[k];
+    options.cutoff = args->cutoff;
+    options.threads = args->fit.threads;
+    const egk_status status = egk_export_file(ensemble, args->outputs[k], &options);
+    if (status != EGK_OK) {
+      fprintf(stderr, "egk: export to %s failed: %s (%s)\n", args->outputs[k], egk_last_error_message(),
+              egk_status_string(status));
+      return 1;
+    }
+  }
+  return 0;
+}
+
 static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
   progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)),
                              0};
@@ -301,14 +377,10 @@ static int fit_and_export(egk_context context, cli_args* args, const char* input
   if (progress.shown) fputc('\n', stderr);
   if (status != EGK_OK) return report_failure("fit", status);
   const double export_start = now_seconds();
-  for (int k = 0; k < args->output_count; ++k) {
-    egk_export_options options;
-    egk_export_options_default(&options);
-    status = egk_export_file(ensemble, args->outputs[k], &options);
-    if (status != EGK_OK) {
-      egk_ensemble_release(ensemble);
-      return report_failure("export", status);
-    }
+  const int exported = export_outputs(ensemble, args);
+  if (exported != 0) {
+    egk_ensemble_release(ensemble);
+    return exported;
   }
   print_summary(ensemble, args, input_name, seconds_read, now_seconds() - export_start);
   egk_ensemble_release(ensemble);
@@ -321,7 +393,7 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   if (status != EGK_OK) return report_failure("context", status);
   egk_read_options read;
   egk_read_options_default(&read);
-  read.format = args->format;
+  read.format = args->input_format;
   read.aux_path = args->q_path;
   read.variable = args->variable;
   const double start = now_seconds();

@@ -408,6 +408,21 @@ typedef struct egk_export_options {
   int inside_only;    /* 1: only voxels inside the mesh are active; default 0 */
   double cutoff;      /* kernel truncation, as egk_eval_options.cutoff; default 1e-3 */
   unsigned threads;   /* 0 = all hardware threads */
+  /* Thinning, for the kernel exporters glb, ply, vtk and vtu (csv always writes one row per input point
+   * and vdb always splats every kernel). A kernel is written if it passes all three tests; colours keep
+   * the whole ensemble's value range, so thinned files colour like the full one. */
+  size_t every;        /* keep kernels 0, k, 2k, ... (input order, twins dropped first); 0 or 1 = all */
+  double value_min;    /* keep kernels with value_min <= value <= value_max; default -HUGE_VAL .. */
+  double value_max;    /* .. HUGE_VAL */
+  double region_min[3]; /* keep kernels whose center lies in the box [region_min, region_max]; */
+  double region_max[3]; /* default -HUGE_VAL .. HUGE_VAL (everywhere) */
+  /* glTF (glb): */
+  int gltf_instancing; /* 0: one merged mesh (default, for Blender 3.x); 1: one unit sphere drawn per
+                        * kernel through EXT_mesh_gpu_instancing (listed as required) */
+  int sphere_rings;    /* UV sphere: rings 2..64, default 6; */
+  int sphere_segments; /* segments 3..128, default 8 (42 vertices, 80 triangles) */
+  double iso_level;    /* the ellipsoid drawn is the kernel's iso-surface at this level in (0, 1): the
+                        * semi-axes scale by sqrt(ln level / ln 0.25); default 0.25 = the fitted axes */
 } egk_export_options;
 EGK_API egk_status egk_export_options_default(egk_export_options* options);
 
