@@ -21,7 +21,7 @@ using egk::capi::fenced;
 static_assert(EGK_KERNEL_DUPLICATE == egk::kFlagDuplicate &&
               EGK_KERNEL_PCA_FALLBACK == egk::kFlagPcaFallback && EGK_KERNEL_BOUNDED == egk::kFlagBounded &&
               EGK_KERNEL_DEGENERATE == egk::kFlagDegenerate && EGK_KERNEL_BOUNDARY == egk::kFlagBoundary &&
-              EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide);
+              EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide && EGK_KERNEL_GHOST_POINT == egk::kFlagGhostPoint);
 
 namespace {
 
@@ -96,14 +96,20 @@ egk::FitInput gather_input(const egk_context_t& context) {
   input.nx = context.nx;
   input.ny = context.ny;
   input.nz = context.nz;
+  if (context.ghost_flags) {
+    input.ghost_points.resize(context.count);
+    for (std::size_t i = 0; i < context.count; ++i)
+      input.ghost_points[i] = context.ghost_flags[i * context.ghost_stride] != 0;
+  }
   return input;
 }
 
-// Twins (later copies of a duplicated point) count once in evaluation, rendering and export.
+// Twins (later copies of a duplicated point) count once in evaluation, rendering and export; ghost
+// points not at all.
 std::vector<char> twin_mask(const egk::FitResult& result) {
   std::vector<char> twins(result.kernels.size());
   for (std::size_t i = 0; i < twins.size(); ++i)
-    twins[i] = (result.kernels[i].flags & egk::kFlagDuplicate) != 0;
+    twins[i] = (result.kernels[i].flags & (egk::kFlagDuplicate | egk::kFlagGhostPoint)) != 0;
   return twins;
 }
 
@@ -192,6 +198,8 @@ egk_status egk_context_set_points(egk_context context, const double* x, const do
     context->count = count;
     context->values = nullptr;
     context->owned_values.clear();
+    context->ghost_flags = nullptr;
+    context->owned_ghost_flags.clear();
     clear_cells(*context);
     return EGK_OK;
   });
@@ -221,6 +229,33 @@ egk_status egk_context_set_values(egk_context context, const double* values, siz
       context->owned_values.clear();
       context->values = values;
       context->value_stride = stride;
+    }
+    return EGK_OK;
+  });
+}
+
+egk_status egk_context_set_ghost_points(egk_context context, const unsigned char* flags, size_t count,
+                                        size_t stride_bytes, egk_array_mode mode) {
+  return fenced([&] {
+    EGK_TRY(check_handle(context, "context"));
+    if (count != context->count)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "ghost flags: count " + std::to_string(count) +
+                                                  " differs from the point count " +
+                                                  std::to_string(context->count));
+    if (count > 0 && !flags) return fail(EGK_ERROR_NULL_POINTER, "flags is NULL");
+    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+    const std::size_t stride = stride_bytes ? stride_bytes : 1;
+    if (mode == EGK_ARRAY_COPY) {
+      std::vector<unsigned char> owned(count);
+      for (std::size_t i = 0; i < count; ++i) owned[i] = flags[i * stride] != 0;
+      context->owned_ghost_flags.swap(owned);
+      context->ghost_flags = context->owned_ghost_flags.data();
+      context->ghost_stride = 1;
+    } else {
+      context->owned_ghost_flags.clear();
+      context->ghost_flags = flags;
+      context->ghost_stride = stride;
     }
     return EGK_OK;
   });
@@ -320,6 +355,10 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
     if (options->ghosts != 0 && options->ghosts != 1)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.ghosts must be 0 or 1");
     settings.ghosts = options->ghosts == 1;
+    if (options->warm_start) {
+      EGK_TRY(check_handle(options->warm_start, "options.warm_start"));
+      settings.warm_start = &options->warm_start->result.kernels;
+    }
     if (options->progress) {
       const egk_progress_callback callback = options->progress;
       void* user = options->progress_user_data;
@@ -374,6 +413,7 @@ egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kern
     out->paper_energy = k.paper_energy;
     out->guide_radius = k.guide_radius;
     out->guide_count = k.guide_count;
+    out->iterations = k.iterations;
     out->flags = k.flags;
     out->amplitude = k.amplitude;
     return EGK_OK;
@@ -406,6 +446,8 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
     out->boundary = s.boundary;
     out->far_guides = s.far_guides;
     out->ghosts = s.ghosts;
+    out->ghost_points = s.ghost_points;
+    out->iterations = s.iterations;
     out->refined = ensemble->refined;
     return EGK_OK;
   });
@@ -440,6 +482,7 @@ egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options*
       g.guide_radius = k.guide_radius;
       g.guide_count = k.guide_count;
       g.flags = k.flags;
+      g.iterations = k.iterations;
       refined = refined || k.amplitude != 1.0;
     }
     egk::FitSettings settings;

@@ -25,6 +25,10 @@ struct egk_context_t {
   std::vector<std::int64_t> owned_tets;
 
   std::size_t nx = 0, ny = 0, nz = 0;
+
+  const unsigned char* ghost_flags = nullptr;  // borrowed or owned_ghost_flags.data(); NULL = none
+  std::size_t ghost_stride = 1;
+  std::vector<unsigned char> owned_ghost_flags;
 };
 
 struct egk_ensemble_t {
@@ -41,8 +45,8 @@ struct egk_volume_t {
 };
 
 struct egk_image_t {
-  egk::XrayImage image;            // X-ray channels (composite: weight only)
-  egk::CompositeImage composite;   // composite mode
+  egk::XrayImage image;           // X-ray channels (composite: weight only)
+  egk::CompositeImage composite;  // composite mode
   bool is_composite = false;
   double background[3] = {0, 0, 0};
   egk::Camera camera;

@@ -8,7 +8,7 @@
 
 namespace egk_exporters {
 
-// The kernels without twins (duplicate points are exported once), and their value range.
+// The kernels without twins (duplicate points are exported once) and ghost points, and their value range.
 inline egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& kernels, double* lo = nullptr,
                                double* hi = nullptr) {
   size_t count = 0;
@@ -17,7 +17,7 @@ inline egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& k
   for (size_t i = 0; status == EGK_OK && i < count; ++i) {
     egk_kernel k;
     k.struct_size = sizeof k;
-    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK || (k.flags & EGK_KERNEL_DUPLICATE))
+    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK || (k.flags & (EGK_KERNEL_DUPLICATE | EGK_KERNEL_GHOST_POINT)))
       continue;
     low = std::min(low, k.value), high = std::max(high, k.value);
     kernels.push_back(k);

@@ -18,20 +18,25 @@ Vec3 clamp_log_axes(const Objective& objective, const Vec3& s) {
 }  // namespace
 
 Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
-                    int max_iterations) {
+                    int max_iterations, double initial_damping) {
   Minimum current{clamp_log_axes(objective, log_axes), rotation, {}, 0};
   Mat6 jtj;
   Vec6 jtr;
   current.value = energy_normal_equations(objective, current.log_axes, current.rotation, jtj, jtr);
-  double damping = 1e-3;
+  double damping = initial_damping;
   const double scale =
       objective.guides->weight_sum * objective.guides->max_radius * objective.guides->max_radius;
   while (current.iterations < max_iterations && current.value.total > 1e-28 * scale) {
-    ++current.iterations;
     Mat6 system = jtj;
     for (int j = 0; j < 6; ++j) system(j, j) += damping * jtj(j, j) + 1e-15 * scale;
     const Vec6 step = system.ldlt().solve(-jtr);
     if (!step.allFinite()) break;
+    // Gauss-Newton model of the energy: E(s) ~ E + 2 s.J^T r + s.J^T J s. When the step it proposes
+    // promises less than the tolerance, the point is converged: stop here rather than let rounding-level
+    // failed trials raise the damping to its limit (which took ~20 extra iterations per point).
+    const double predicted = -2.0 * step.dot(jtr) - step.dot(jtj * step);
+    if (predicted <= tolerance * current.value.total) break;
+    ++current.iterations;  // counts the trials: one energy and normal-equations evaluation each
     const Vec3 trial_axes = clamp_log_axes(objective, current.log_axes + step.head<3>());
     const Mat3 trial_rotation = current.rotation * rotation_exp(step.tail<3>());
     Mat6 trial_jtj;

@@ -8,14 +8,18 @@ struct Minimum {
   Vec3 log_axes;
   Mat3 rotation;
   EnergyValue value;
-  int iterations = 0;  // LM: accepted + rejected steps; PRAXIS: objective evaluations
+  int iterations = 0;  // LM: trial steps evaluated (accepted or rejected); PRAXIS: objective evaluations
 };
 
 // Levenberg-Marquardt on the residuals of energy_normal_equations, with the log-axes projected onto
 // [log_lower, log_upper] after each step and the rotation updated multiplicatively (always orthonormal).
-// Never returns a worse energy than the start.
+// Never returns a worse energy than the start. Stops when an accepted step lowers E by at most
+// tolerance * E or the Gauss-Newton model promises no more than that. initial_damping: the Marquardt
+// factor to start with (smaller = trust the Gauss-Newton step more, for starts near the minimum).
+constexpr double kLmDamping = 1e-3;      // from a PCA guess or a restart
+constexpr double kLmWarmDamping = 1e-4;  // from a warm start (the previous time step's kernel)
 Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
-                    int max_iterations);
+                    int max_iterations, double initial_damping = kLmDamping);
 
 // NLopt LN_PRAXIS (Brent's modification of Powell's method) on (s, omega) with R = R0 exp([omega]x);
 // s is clamped to the bounds inside the objective. seed fixes NLopt's (thread-local) random numbers so

@@ -55,6 +55,13 @@ void validate(const FitInput& input, const FitSettings& settings) {
   if (settings.max_iterations < 1) throw Error(ErrorCode::InvalidArgument, "max_iterations must be >= 1");
   if (settings.restarts < 0 || settings.restarts > 6)
     throw Error(ErrorCode::InvalidArgument, "restarts must be in [0, 6]");
+  if (!input.ghost_points.empty() && input.ghost_points.size() != n)
+    throw Error(ErrorCode::InvalidArgument, "ghost flags: expected " + std::to_string(n) + ", got " +
+                                                std::to_string(input.ghost_points.size()));
+  if (settings.warm_start && settings.warm_start->size() != n)
+    throw Error(ErrorCode::InvalidArgument, "warm start: its ensemble has " +
+                                                std::to_string(settings.warm_start->size()) +
+                                                " kernels, the input " + std::to_string(n) + " points");
 }
 
 // W rbar^2 = sum_i w_i |u_i|^2: the scale of the energy.
@@ -129,25 +136,38 @@ Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, c
   Minimum best = minimize_lm(objective, log_axes, rotation, settings.tolerance, settings.max_iterations);
   const double scale = objective.guides->weight_sum > 0.0 ? mean_square_radius(*objective.guides) : 0.0;
   if (!(best.value.total > kRestartThreshold * scale)) return best;
+  int iterations = best.iterations;  // every run counts, kept or not
   // Each restart gets kRestartBudget iterations; only one that has gone below the best is polished.
   for (int k = 0; k < settings.restarts; ++k) {
     Vec3 axis = Vec3::Zero();
     axis[k % 3] = (k / 3) % 2 == 0 ? kRestartAngle : -kRestartAngle;
     Minimum other = minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
                                 settings.tolerance, std::min(kRestartBudget, settings.max_iterations));
+    iterations += other.iterations;
     if (!(other.value.total < best.value.total)) continue;
     other =
         minimize_lm(objective, other.log_axes, other.rotation, settings.tolerance, settings.max_iterations);
-    other.iterations += best.iterations;
+    iterations += other.iterations;
     best = other;
   }
+  best.iterations = iterations;
   return best;
 }
 
 }  // namespace
 
+// The warm start's axes (clamped to the bounds) and rotation (made proper), if it is usable.
+bool warm_guess(const Kernel* warm, const Objective& objective, Vec3& log_axes, Mat3& rotation) {
+  if (!warm || !(warm->axes.minCoeff() > 0.0) || !warm->axes.allFinite() || !warm->rotation.allFinite())
+    return false;
+  log_axes = warm->axes.array().log().cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
+  rotation = warm->rotation;
+  if (rotation.determinant() < 0.0) rotation.col(2) = -rotation.col(2);
+  return true;
+}
+
 Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
-                  unsigned long seed) {
+                  unsigned long seed, const Kernel* warm) {
   Kernel kernel;
   kernel.guide_count = std::uint32_t(guides.offsets.size());
   kernel.guide_radius = guides.max_radius;
@@ -182,12 +202,22 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
     objective.penalty_weight = settings.penalty * mean_square_radius(guides);  // mu * W * rbar^2
   const Vec3 start_axes = objective.reference_log_axes;
   const EnergyValue initial = energy(objective, start_axes, guess.rotation);
+  // The minimiser starts from the warm kernel if there is one, else from the PCA guess.
+  Vec3 from_axes = start_axes;
+  Mat3 from_rotation = guess.rotation;
+
+  const bool warm_started = warm_guess(warm, objective, from_axes, from_rotation);
 
   Minimum minimum{start_axes, guess.rotation, initial, 0};
-  if (settings.method == Method::Lm)
-    minimum = minimize_lm_restarts(objective, start_axes, guess.rotation, settings);
+  if (settings.method == Method::Lm && warm_started) {
+    // No restarts: the warm kernel already is the best of its own fit's restarts (restarting where the
+    // energy doubled was measured: no lower mean energy on Blunt Fin, 5 % more iterations).
+    minimum = minimize_lm(objective, from_axes, from_rotation, settings.tolerance, settings.max_iterations,
+                          kLmWarmDamping);
+  } else if (settings.method == Method::Lm)
+    minimum = minimize_lm_restarts(objective, from_axes, from_rotation, settings);
   else if (settings.method == Method::Praxis)
-    minimum = minimize_praxis(objective, start_axes, guess.rotation, settings.tolerance,
+    minimum = minimize_praxis(objective, from_axes, from_rotation, settings.tolerance,
                               100 * settings.max_iterations, seed);
   if (!(minimum.value.total <= initial.total) || !minimum.log_axes.allFinite() ||
       !minimum.rotation.allFinite()) {
@@ -199,6 +229,7 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
   kernel.energy = minimum.value.total;
   kernel.paper_energy = minimum.value.paper;
   kernel.initial_energy = initial.total;
+  kernel.iterations = std::uint32_t(std::max(0, minimum.iterations));
   const double margin = 1e-9;
   if ((minimum.log_axes.array() >= objective.log_upper - margin).any() ||
       (minimum.log_axes.array() <= objective.log_lower + margin).any())
@@ -271,11 +302,17 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
       throw Error(ErrorCode::InvalidArgument, "kernel " + std::to_string(i) + " is not centred on point " +
                                                   std::to_string(i) + " of the input");
   }
+  // As in fit(): ghost points flagged; DUPLICATE = an earlier non-ghost point has the same position.
+  std::vector<char> drawn(kernels.size(), 0);
   for (std::size_t i = 0; i < kernels.size(); ++i) {
     kernels[i].center = input.points[i];
     const Index r = result.representative[i];
-    kernels[i].flags = r != Index(i) ? (kernels[i].flags | kFlagDuplicate)
-                                     : (kernels[i].flags & ~std::uint32_t(kFlagDuplicate));
+    const bool ghost = !input.ghost_points.empty() && input.ghost_points[i] != 0;
+    std::uint32_t flags = kernels[i].flags & ~std::uint32_t(kFlagDuplicate | kFlagGhostPoint);
+    if (ghost) flags |= kFlagGhostPoint;
+    if (!ghost && drawn[r]) flags |= kFlagDuplicate;
+    if (!ghost) drawn[r] = 1;
+    kernels[i].flags = flags;
   }
   result.kernels = std::move(kernels);
   return result;
@@ -312,10 +349,16 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
   const std::vector<Vec3>& mesh_points = settings.ghosts ? guide_points : input.points;
   const std::vector<Tet>& mesh_tets = settings.ghosts ? guide_tets : result.tets;
   const Incidence incidence = build_incidence(mesh_points.size(), mesh_tets);
+  // A distinct position is fitted if one of its points is not a ghost.
+  const bool any_ghosts = !input.ghost_points.empty();
+  auto is_ghost = [&](std::size_t i) { return any_ghosts && input.ghost_points[i] != 0; };
+  std::vector<char> needed(input.points.size(), 0);
+  for (std::size_t i = 0; i < input.points.size(); ++i)
+    if (!is_ghost(i)) needed[result.representative[i]] = 1;
   std::vector<Index> work;
   work.reserve(stats.unique_points);
   for (std::size_t i = 0; i < input.points.size(); ++i)
-    if (result.representative[i] == Index(i)) work.push_back(Index(i));
+    if (result.representative[i] == Index(i) && needed[i]) work.push_back(Index(i));
   if (!report(Phase::Guides, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   stats.seconds_guides = seconds_since(guides_start);
 
@@ -331,7 +374,8 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
         for (std::size_t w = begin; w < end; ++w) {
           const Index i = work[w];
           gather_guides(i, mesh_points, mesh_tets, incidence, settings.far_factor, guides);
-          result.kernels[i] = fit_kernel(guides, settings, fallback_radius, 1000003ul + std::size_t(i));
+          const Kernel* warm = settings.warm_start ? &(*settings.warm_start)[i] : nullptr;
+          result.kernels[i] = fit_kernel(guides, settings, fallback_radius, 1000003ul + std::size_t(i), warm);
           far_counts[i] = guides.far_replaced;
           if (settings.ghosts)
             result.kernels[i].flags = (result.kernels[i].flags & ~std::uint32_t(kFlagBoundary)) |
@@ -340,12 +384,26 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
       },
       [&](double fraction) { return report(Phase::Fit, fraction); });
 
-  // Twins share their representative's kernel; every kernel gets its own center and value.
+  // Twins share their representative's kernel; every kernel gets its own center and value. A ghost
+  // point's kernel is a placeholder sphere of the fallback radius, flagged; DUPLICATE marks a non-ghost
+  // point whose position an earlier non-ghost point already has, so each position is drawn once.
+  // Two passes: the non-ghost points copy their representative's fitted kernel before any ghost
+  // placeholder overwrites it.
+  std::vector<char> drawn(input.points.size(), 0);
   for (std::size_t i = 0; i < input.points.size(); ++i) {
+    if (is_ghost(i)) continue;
     const Index r = result.representative[i];
-    if (r != Index(i)) {
-      result.kernels[i] = result.kernels[r];
-      result.kernels[i].flags |= kFlagDuplicate;
+    if (r != Index(i)) result.kernels[i] = result.kernels[r];
+    result.kernels[i].flags &= ~std::uint32_t(kFlagDuplicate);
+    if (drawn[r]) result.kernels[i].flags |= kFlagDuplicate;
+    drawn[r] = 1;
+  }
+  for (std::size_t i = 0; i < input.points.size(); ++i) {
+    if (is_ghost(i)) {
+      result.kernels[i] = Kernel{};
+      result.kernels[i].axes = Vec3::Constant(fallback_radius);
+      result.kernels[i].flags = kFlagGhostPoint;
+      ++stats.ghost_points;
     }
     result.kernels[i].center = input.points[i];
     result.kernels[i].value = input.values.empty() ? 0.0 : input.values[i];
@@ -364,7 +422,10 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
     stats.bounded += (k.flags & kFlagBounded) ? 1 : 0;
     stats.boundary += (k.flags & kFlagBoundary) ? 1 : 0;
     stats.far_guides += std::size_t(far_counts[i]);
+    stats.iterations += k.iterations;
   }
+  if (energies.empty())
+    throw Error(ErrorCode::InvalidArgument, "every point is a ghost point: nothing to fit");
   stats.energy_mean = std::accumulate(energies.begin(), energies.end(), 0.0) / double(energies.size());
   std::nth_element(energies.begin(), energies.begin() + energies.size() / 2, energies.end());
   stats.energy_median = energies[energies.size() / 2];

@@ -18,6 +18,7 @@ struct FitInput {
   std::vector<double> values;          // empty or one per point
   std::vector<Tet> cells;              // caller's tetrahedra (may be empty)
   std::size_t nx = 0, ny = 0, nz = 0;  // structured grid dimensions (0 = none)
+  std::vector<char> ghost_points;      // empty or one per point: 1 = ghost (halo) point, no kernel
   bool has_cells() const { return !cells.empty() || nx > 0; }
 };
 
@@ -29,10 +30,13 @@ struct FitSettings {
   double far_factor = 2.0;
   double axis_bound = 3.0;
   double penalty = 0.05;
-  double tolerance = 1e-10;
+  double tolerance = 1e-6;
   int max_iterations = 100;
   int restarts = 4;     // extra LM runs from rotated starts where the fit stays poor (LM only)
   bool ghosts = false;  // mirror tetrahedra across the boundary to close boundary cells (ghosts.hpp)
+  // Warm start: one kernel per input point (a previous fit of the same points, maybe moved); the
+  // minimiser starts from its axes and rotation instead of the PCA guess. The energy is unchanged.
+  const std::vector<Kernel>* warm_start = nullptr;
   // Returns false to cancel. Called on the calling thread.
   std::function<bool(Phase, double)> progress;
 };
@@ -48,6 +52,8 @@ struct FitStats {
   double energy_mean = 0, energy_median = 0;
   double paper_energy_mean = 0, initial_energy_mean = 0;  // eq. 6 at the result; objective at the PCA guess
   std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0, ghosts = 0;
+  std::size_t ghost_points = 0;  // input points flagged ghost (no kernel fitted)
+  std::size_t iterations = 0;    // minimiser iterations summed over the fitted points
 };
 
 struct FitResult {
@@ -65,7 +71,8 @@ FitResult fit(const FitInput& input, const FitSettings& settings);
 FitResult with_kernels(const FitInput& input, const FitSettings& settings, std::vector<Kernel> kernels);
 
 // Fits the kernel of one point from its guide set (exposed for tests).
+// warm: the kernel to start from instead of the PCA guess (may be null).
 Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
-                  unsigned long seed);
+                  unsigned long seed, const Kernel* warm = nullptr);
 
 }  // namespace egk

@@ -18,6 +18,7 @@ enum KernelFlag : std::uint32_t {
   kFlagDegenerate = 8u,
   kFlagBoundary = 16u,
   kFlagFarGuide = 32u,
+  kFlagGhostPoint = 64u,  // a caller's ghost (halo) point: shapes the mesh and guides, gets no kernel
 };
 
 // One fitted kernel (DESIGN.md conventions: world = center + R * local, axes of the 0.25 iso-surface).
@@ -33,6 +34,7 @@ struct Kernel {
   double guide_radius = 0.0;    // largest guide distance
   std::uint32_t guide_count = 0;
   std::uint32_t flags = 0;
+  std::uint32_t iterations = 0;  // minimiser iterations (LM steps incl. restarts; PRAXIS evaluations)
 };
 
 // Q = R diag(1/a^2, 1/b^2, 1/c^2) R^T (paper eq. 4).

@@ -74,3 +74,7 @@ if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender_check.sh $<TARGET_FILE:egk_cli> ${EGK_TEST_DATA_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR})
 endif()
+
+# Embedding: value updates, warm starts, ghost (halo) points.
+egk_add_test(test_embedding test_embedding.c)
+target_link_libraries(test_embedding PRIVATE egk m)

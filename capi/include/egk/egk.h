@@ -85,7 +85,7 @@ typedef enum egk_array_mode {
 
 /* Points: count points, coordinates x[i*stride], y[i*stride], z[i*stride] where stride is in BYTES
  * (sizeof(double) for three separate arrays, 3*sizeof(double) for interleaved xyz; 0 means
- * sizeof(double)). Replacing the points clears values and cells. */
+ * sizeof(double)). Replacing the points clears values, ghost flags and cells. */
 EGK_API egk_status egk_context_set_points(egk_context context, const double* x, const double* y,
                                           const double* z, size_t count, size_t stride_bytes,
                                           egk_array_mode mode);
@@ -95,7 +95,15 @@ EGK_API egk_status egk_context_set_points(egk_context context, const double* x, 
 EGK_API egk_status egk_context_set_values(egk_context context, const double* values, size_t count,
                                           size_t stride_bytes, egk_array_mode mode);
 
-/* Optional cells: tet_count tetrahedra, 4 point indices each (0-based). Used with
+/* Optional ghost (halo) points, for domain decomposition (docs/embedding.md): flags[i * stride_bytes]
+ * non-zero marks point i a ghost: it takes part in the triangulation and the guide points of its
+ * neighbours but gets no fitted kernel. Its kernel in the ensemble is a placeholder flagged
+ * EGK_KERNEL_GHOST_POINT, which evaluation, rendering, refinement and every exporter skip. stride 0 = 1
+ * byte. Not to be confused with egk_fit_options.ghosts (mirrored "ghost splat" tetrahedra). */
+EGK_API egk_status egk_context_set_ghost_points(egk_context context, const unsigned char* flags, size_t count,
+                                                size_t stride_bytes, egk_array_mode mode);
+
+/* Optional cells: tetrahedra tet_count tetrahedra, 4 point indices each (0-based). Used with
  * EGK_TOPOLOGY_CELLS. */
 EGK_API egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indices, size_t tet_count,
                                               egk_array_mode mode);
@@ -147,16 +155,21 @@ typedef struct egk_fit_options {
   double axis_bound;              /* semi-axes are kept within [1e-3, axis_bound] times the point's largest
                                      guide distance; default 3.0; must be >= 1 */
   double penalty;                 /* mu of the default energy's penalty; default 0.05; ignored for PAPER */
-  double tolerance;               /* relative energy change that ends the minimisation; default 1e-10 */
+  double tolerance;               /* relative energy change that ends the minimisation; default 1e-6 */
   int max_iterations;             /* LM iterations (PRAXIS: evaluations / 100); default 100 */
   int restarts;                   /* LM only: up to this many extra LM runs from the result rotated by 0.8 rad
                                      about its axes, where the normalised energy stays above 3e-3 (local
                                      minima); default 4, 0 = off, at most 6 */
   egk_progress_callback progress; /* may be NULL */
   void* progress_user_data;
-  int ghosts; /* 1: ghost splats, mirrored tetrahedra across the mesh boundary close the
-                 boundary points' cells (guide points only; no ghost kernel is made);
-                 default 0 */
+  int ghosts;              /* 1: ghost splats, mirrored tetrahedra across the mesh boundary close the
+                              boundary points' cells (guide points only; no ghost kernel is made);
+                              default 0 */
+  egk_ensemble warm_start; /* NULL (default), or an ensemble of the same number of points (e.g. the
+                              previous time step's, before the points moved): each minimisation starts
+                              from that kernel instead of the PCA guess. The energy is the same, so the
+                              result differs only where the energy has several minima; iterations in
+                              egk_fit_stats tell the saving. */
 } egk_fit_options;
 
 /* Fills *options with the defaults above (and struct_size). */
@@ -176,6 +189,8 @@ EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options, 
 #define EGK_KERNEL_DEGENERATE 8u   /* too few/flat guide points: isotropic kernel of guide radius */
 #define EGK_KERNEL_BOUNDARY 16u    /* the point's tetrahedra do not surround it (mesh boundary) */
 #define EGK_KERNEL_FAR_GUIDE 32u   /* at least one far circumcenter was replaced (paper 3.1) */
+#define EGK_KERNEL_GHOST_POINT 64u /* a ghost point (egk_context_set_ghost_points): placeholder, no kernel \
+                                    */
 
 typedef struct egk_kernel {
   size_t struct_size; /* = sizeof(egk_kernel): set it before calling egk_ensemble_get_kernel */
@@ -191,6 +206,7 @@ typedef struct egk_kernel {
   uint32_t guide_count;  /* number of guide points used */
   uint32_t flags;        /* EGK_KERNEL_* bits */
   double amplitude;      /* the kernel is amplitude * g(x); 1 unless egk_ensemble_refine changed it */
+  uint32_t iterations;   /* minimiser iterations (LM steps incl. restarts; PRAXIS evaluations) */
 } egk_kernel;
 
 typedef struct egk_fit_stats {
@@ -213,6 +229,8 @@ typedef struct egk_fit_stats {
   size_t far_guides;                 /* replaced circumcenters, summed over all points */
   size_t ghosts;                     /* ghost points added (options.ghosts) */
   int refined;                       /* 1 after egk_ensemble_refine */
+  size_t ghost_points;               /* points flagged ghost (egk_context_set_ghost_points) */
+  size_t iterations;                 /* minimiser iterations summed over the fitted points */
 } egk_fit_stats;
 
 EGK_API void egk_ensemble_release(egk_ensemble ensemble); /* NULL is a no-op */
@@ -403,17 +421,17 @@ typedef struct egk_export_options {
   size_t struct_size; /* = sizeof(egk_export_options) */
   const char* format; /* exporter name; NULL = by file extension */
   /* volume exporters (OpenVDB): */
-  double voxel_size;  /* 0 = the longest side of the kernel centers' bounding box / 256 */
-  double threshold;   /* voxels are active where the weight exceeds this; default 1e-3 */
-  int inside_only;    /* 1: only voxels inside the mesh are active; default 0 */
-  double cutoff;      /* kernel truncation, as egk_eval_options.cutoff; default 1e-3 */
-  unsigned threads;   /* 0 = all hardware threads */
+  double voxel_size; /* 0 = the longest side of the kernel centers' bounding box / 256 */
+  double threshold;  /* voxels are active where the weight exceeds this; default 1e-3 */
+  int inside_only;   /* 1: only voxels inside the mesh are active; default 0 */
+  double cutoff;     /* kernel truncation, as egk_eval_options.cutoff; default 1e-3 */
+  unsigned threads;  /* 0 = all hardware threads */
   /* Thinning, for the kernel exporters glb, ply, vtk and vtu (csv always writes one row per input point
    * and vdb always splats every kernel). A kernel is written if it passes all three tests; colours keep
    * the whole ensemble's value range, so thinned files colour like the full one. */
-  size_t every;        /* keep kernels 0, k, 2k, ... (input order, twins dropped first); 0 or 1 = all */
-  double value_min;    /* keep kernels with value_min <= value <= value_max; default -HUGE_VAL .. */
-  double value_max;    /* .. HUGE_VAL */
+  size_t every;         /* keep kernels 0, k, 2k, ... (input order, twins dropped first); 0 or 1 = all */
+  double value_min;     /* keep kernels with value_min <= value <= value_max; default -HUGE_VAL .. */
+  double value_max;     /* .. HUGE_VAL */
   double region_min[3]; /* keep kernels whose center lies in the box [region_min, region_max]; */
   double region_max[3]; /* default -HUGE_VAL .. HUGE_VAL (everywhere) */
   /* glTF (glb): */
