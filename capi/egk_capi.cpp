@@ -943,4 +943,28 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
   });
 }
 
+egk_status egk_merge_files(const char* const* inputs, size_t input_count, const char* path,
+                           const egk_export_options* options) {
+  return fenced([&] {
+    if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
+    if (input_count == 0) return fail(EGK_ERROR_INVALID_ARGUMENT, "no input files to merge");
+    if (!inputs) return fail(EGK_ERROR_NULL_POINTER, "inputs is NULL");
+    for (std::size_t i = 0; i < input_count; ++i)
+      if (!inputs[i]) return fail(EGK_ERROR_NULL_POINTER, "inputs[" + std::to_string(i) + "] is NULL");
+    egk_export_options defaults;
+    EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
+    EGK_TRY(check_export_options(*options));
+    const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
+    if (!entry)
+      return fail(EGK_ERROR_NOT_FOUND,
+                  egk::plugins::not_found_message(EGK_PLUGIN_EXPORTER, options->format, path));
+    if (!entry->merge)
+      return fail(EGK_ERROR_NOT_FOUND, std::string("exporter '") + entry->name + "' cannot merge files");
+    const egk_status status = entry->merge(inputs, input_count, path, options);
+    if (status != EGK_OK && egk_last_error_message()[0] == '\0')
+      fail(status, std::string("merging with exporter '") + entry->name + "' failed");
+    return status;
+  });
+}
+
 }  // extern "C"

@@ -47,7 +47,7 @@ egk_status write_csv(egk_ensemble ensemble, const char* path, const egk_export_o
 }
 
 const egk_exporter_desc kExporters[] = {
-    {"csv", "csv", "kernels as CSV: id,x,y,z,value,a,b,c,R row-major,energy,flags", write_csv}};
+    {"csv", "csv", "kernels as CSV: id,x,y,z,value,a,b,c,R row-major,energy,flags", write_csv, nullptr}};
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "csv_kernels", 0, nullptr, 1, kExporters};
 
 }  // namespace

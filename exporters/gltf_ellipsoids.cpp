@@ -282,7 +282,7 @@ egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_o
 const egk_exporter_desc kExporters[] = {
     {"glb", "glb",
      "glTF 2.0 binary: kernel ellipsoids coloured by value (one merged mesh, or EXT_mesh_gpu_instancing)",
-     write_glb}};
+     write_glb, nullptr}};
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "gltf", 0, nullptr, 1, kExporters};
 
 }  // namespace

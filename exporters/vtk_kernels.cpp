@@ -94,9 +94,9 @@ egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_o
 
 const egk_exporter_desc kExporters[] = {
     {"vtu", "vtu", "VTK XML UnstructuredGrid of vertices: value, amplitude, kernel tensor (ParaView)",
-     write_vtu},
+     write_vtu, nullptr},
     {"vtk", "vtk", "legacy VTK POLYDATA: value, amplitude and a kernel tensor for ParaView's Tensor Glyph",
-     write_vtk}};
+     write_vtk, nullptr}};
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_kernels", 0, nullptr, 2, kExporters};
 
 }  // namespace

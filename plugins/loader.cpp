@@ -104,7 +104,7 @@ void load_one(Registry& registry, const std::string& file) {
       continue;
     }
     registry.entries.push_back({EGK_PLUGIN_EXPORTER, x.name, x.extensions ? x.extensions : "",
-                                x.description ? x.description : "", file, nullptr, x.write});
+                                x.description ? x.description : "", file, nullptr, x.write, x.merge});
     trace("exporter " + std::string(x.name) + " from " + file);
   }
 }

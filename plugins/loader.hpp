@@ -15,6 +15,7 @@ struct Entry {
   std::string path;  // the shared object
   egk_reader_fn read = nullptr;
   egk_exporter_fn write = nullptr;
+  egk_merge_fn merge = nullptr;
 };
 
 struct Registry {

@@ -3,6 +3,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <vector>
@@ -19,6 +20,16 @@ extern "C" {
 namespace {
 
 #define CHECK_OK(call) assert_int_equal((call), EGK_OK)
+
+openvdb::FloatGrid::Ptr read_grid(const std::string& path, const char* name) {
+  openvdb::initialize();
+  openvdb::io::File file(path);
+  file.open();
+  openvdb::FloatGrid::Ptr grid = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(name));
+  file.close();
+  assert_non_null(grid.get());
+  return grid;
+}
 
 void test_vdb_round_trip(void**) {
   const std::size_t count = 400;
@@ -71,16 +82,21 @@ void test_vdb_round_trip(void**) {
   assert_non_null(weight.get());
   assert_non_null(value.get());
 
-  // The core resampler on the grid whose point (i, j, k) is the centre of voxel (i, j, k).
-  const openvdb::Vec3d origin = weight->transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  // egk's index space: voxel (i, j, k) is centred at world (i h, j h, k h).
+  const openvdb::Vec3d zero = weight->transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  assert_true(zero.length() < 1e-12);
+  const openvdb::Vec3d one = weight->transform().indexToWorld(openvdb::Coord(1, 2, 3));
+  assert_true(std::abs(one[0] - 0.02) < 1e-12 && std::abs(one[1] - 0.04) < 1e-12 &&
+              std::abs(one[2] - 0.06) < 1e-12);
+  // The core resampler on the grid whose point (i, j, k) is the centre of voxel box.min + (i, j, k).
   const openvdb::CoordBBox box = weight->evalActiveVoxelBoundingBox();
-  assert_true(box.min().x() >= 0 && box.min().y() >= 0 && box.min().z() >= 0);
+  const openvdb::Vec3d origin = weight->transform().indexToWorld(box.min());
   egk_eval_options eval;
   egk_eval_options_default(&eval);
   for (int a = 0; a < 3; ++a) {
     eval.origin[a] = origin[a];
     eval.spacing[a] = 0.02;
-    eval.dims[a] = std::size_t(box.max()[a]) + 1;
+    eval.dims[a] = std::size_t(box.max()[a] - box.min()[a]) + 1;
   }
   egk_volume volume = nullptr;
   CHECK_OK(egk_evaluate(ensemble, &eval, &volume));
@@ -93,12 +109,14 @@ void test_vdb_round_trip(void**) {
   double worst = 0.0;
   auto density_access = density->getConstAccessor();
   auto value_access = value->getConstAccessor();
+  // density and value are read at the voxel's own coordinate
   for (auto voxel = weight->cbeginValueOn(); voxel; ++voxel) {
-    const openvdb::Coord c = voxel.getCoord();
+    const openvdb::Coord c = voxel.getCoord() - box.min();
     const std::size_t n =
         std::size_t(c.x()) + eval.dims[0] * (std::size_t(c.y()) + eval.dims[1] * std::size_t(c.z()));
-    const double pairs[3][2] = {
-        {*voxel, w[n]}, {density_access.getValue(c), d[n]}, {value_access.getValue(c), v[n]}};
+    const double pairs[3][2] = {{*voxel, w[n]},
+                                {density_access.getValue(voxel.getCoord()), d[n]},
+                                {value_access.getValue(voxel.getCoord()), v[n]}};
     for (const auto& pair : pairs)
       worst = std::max(worst, std::abs(pair[0] - pair[1]) / std::max(std::abs(pair[1]), 1e-30));
     assert_true(w[n] > options.threshold);
@@ -111,14 +129,139 @@ void test_vdb_round_trip(void**) {
   std::size_t below = 0;
   for (std::size_t n = 0; n < total; ++n) below += w[n] <= options.threshold;
   assert_int_equal(weight->activeVoxelCount() + below, total);
+
+  // inside_only: exactly the voxels above the threshold that the core's inside test (rasterised
+  // tetrahedra) marks inside.
+  options.inside_only = 1;
+  const std::string inside_path = std::string(tmp ? tmp : ".") + "/kernels_inside.vdb";
+  CHECK_OK(egk_export_file(ensemble, inside_path.c_str(), &options));
+  openvdb::FloatGrid::Ptr inside_weight = read_grid(inside_path, "weight");
+  std::vector<double> inside(total);
+  CHECK_OK(egk_volume_copy_field(volume, EGK_FIELD_INSIDE, inside.data(), total));
+  std::size_t expected_inside = 0;
+  for (std::size_t n = 0; n < total; ++n) expected_inside += w[n] > options.threshold && inside[n] != 0.0;
+  for (auto voxel = inside_weight->cbeginValueOn(); voxel; ++voxel) {
+    const openvdb::Coord c = voxel.getCoord() - box.min();
+    assert_true(inside[std::size_t(c.x()) +
+                       eval.dims[0] * (std::size_t(c.y()) + eval.dims[1] * std::size_t(c.z()))] != 0.0);
+  }
+  print_message("VDB inside_only: %zu active voxels (%zu expected)\n",
+                std::size_t(inside_weight->activeVoxelCount()), expected_inside);
+  assert_int_equal(inside_weight->activeVoxelCount(), expected_inside);
+  assert_true(expected_inside > 100 && expected_inside < compared);
   egk_volume_release(volume);
   egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
+// Two parts of one point set (each owning half, the rest ghost points) written with threshold 0 and
+// merged equal the whole ensemble's file: the same active voxels (but for ones within 1e-5 of the
+// threshold) with weight, value and density within 1e-6 relative (to the weight for the value sum, whose
+// parts may cancel, and to max |f| = 1 for the density).
+void test_vdb_merge(void**) {
+  const std::size_t count = 500;
+  std::vector<double> xyz(3 * count), values(count);
+  unsigned long long seed = 11;
+  auto random = [&] {
+    seed ^= seed >> 12, seed ^= seed << 25, seed ^= seed >> 27;
+    return double((seed * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
+  };
+  for (double& v : xyz) v = random();
+  for (std::size_t i = 0; i < count; ++i) values[i] = std::cos(3.0 * xyz[3 * i + 1]);
+  egk_context context = nullptr;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, &xyz[0], &xyz[1], &xyz[2], count, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values.data(), count, 0, EGK_ARRAY_BORROW));
+  egk_fit_options fit;
+  egk_fit_options_default(&fit);
+  egk_ensemble whole = nullptr;
+  CHECK_OK(egk_fit(context, &fit, &whole));
+  const char* tmp = std::getenv("EGK_TEST_TMP");
+  const std::string dir = tmp ? tmp : ".";
+  egk_export_options options;
+  egk_export_options_default(&options);
+  options.voxel_size = 0.025;
+  CHECK_OK(egk_export_file(whole, (dir + "/whole.vdb").c_str(), &options));
+  std::vector<std::string> parts;
+  egk_export_options part_options = options;
+  part_options.threshold = 0.0;
+  for (int part = 0; part < 2; ++part) {
+    std::vector<unsigned char> ghost(count);
+    for (std::size_t i = 0; i < count; ++i) ghost[i] = (xyz[3 * i] < 0.5) != (part == 0);
+    CHECK_OK(egk_context_set_ghost_points(context, ghost.data(), count, 0, EGK_ARRAY_BORROW));
+    egk_ensemble half = nullptr;
+    CHECK_OK(egk_fit(context, &fit, &half));
+    parts.push_back(dir + "/part" + std::to_string(part) + ".vdb");
+    CHECK_OK(egk_export_file(half, parts.back().c_str(), &part_options));
+    egk_ensemble_release(half);
+  }
+  const char* inputs[2] = {parts[0].c_str(), parts[1].c_str()};
+  const std::string merged_path = dir + "/merged.vdb";
+  CHECK_OK(egk_merge_files(inputs, 2, merged_path.c_str(), &options));
+
+  const char* names[3] = {"weight", "value", "density"};
+  for (const char* name : names) {
+    openvdb::FloatGrid::Ptr a = read_grid(dir + "/whole.vdb", name), b = read_grid(merged_path, name);
+    openvdb::FloatGrid::Ptr w = read_grid(dir + "/whole.vdb", "weight"),
+                            wb = read_grid(merged_path, "weight");
+    auto b_access = b->getConstAccessor();
+    auto w_access = w->getConstAccessor(), wb_access = wb->getConstAccessor();
+    double worst = 0.0;
+    std::size_t borderline = 0, compared = 0;
+    for (auto voxel = a->cbeginValueOn(); voxel; ++voxel) {
+      if (!b_access.isValueOn(voxel.getCoord())) {
+        assert_true(std::abs(w_access.getValue(voxel.getCoord()) - options.threshold) <
+                    1e-5 * options.threshold + 1e-9);
+        ++borderline;
+        continue;
+      }
+      // Relative to the voxel's scale: weight for weight, weight x max|f| (= weight, |f| <= 1) for the
+      // value sum (whose parts may cancel), max|f| = 1 for the density.
+      const double x = *voxel, y = b_access.getValue(voxel.getCoord());
+      const double scale = name[0] == 'd' ? 1.0 : w_access.getValue(voxel.getCoord());
+      worst = std::max(worst, std::abs(x - y) / std::max(std::abs(x), scale));
+      ++compared;
+    }
+    for (auto voxel = b->cbeginValueOn(); voxel; ++voxel)
+      if (!a->getConstAccessor().isValueOn(voxel.getCoord())) {
+        assert_true(std::abs(wb_access.getValue(voxel.getCoord()) - options.threshold) <
+                    1e-5 * options.threshold + 1e-9);
+        ++borderline;
+      }
+    print_message(
+        "VDB merge, %s: %zu voxels compared, %zu at the threshold, largest relative difference %.3g\n", name,
+        compared, borderline, worst);
+    assert_true(compared > 10000);
+    assert_true(worst <= 1e-6);
+  }
+  // Bad merges leave the target untouched.
+  std::FILE* keep = std::fopen((dir + "/kept.vdb").c_str(), "w");
+  std::fputs("keep me", keep);
+  std::fclose(keep);
+  egk_export_options other = options;
+  other.voxel_size = 0.03;
+  CHECK_OK(egk_export_file(whole, (dir + "/coarse.vdb").c_str(), &other));
+  const char* mixed[2] = {parts[0].c_str(), (dir + "/coarse.vdb").c_str()};
+  const std::string coarse = dir + "/coarse.vdb";
+  mixed[1] = coarse.c_str();
+  assert_int_equal(egk_merge_files(mixed, 2, (dir + "/kept.vdb").c_str(), &options), EGK_ERROR_FORMAT);
+  print_message("refused: %s\n", egk_last_error_message());
+  const std::string missing = dir + "/no-such-file.vdb";
+  const char* absent[1] = {missing.c_str()};
+  assert_int_equal(egk_merge_files(absent, 1, (dir + "/kept.vdb").c_str(), &options), EGK_ERROR_IO);
+  assert_int_equal(egk_merge_files(inputs, 2, (dir + "/kept.csv").c_str(), &options), EGK_ERROR_NOT_FOUND);
+  char text[16] = {0};
+  keep = std::fopen((dir + "/kept.vdb").c_str(), "r");
+  assert_non_null(std::fgets(text, sizeof text, keep));
+  std::fclose(keep);
+  assert_string_equal(text, "keep me");
+  egk_ensemble_release(whole);
   egk_context_release(context);
 }
 
 }  // namespace
 
 int main() {
-  const struct CMUnitTest tests[] = {cmocka_unit_test(test_vdb_round_trip)};
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_vdb_round_trip), cmocka_unit_test(test_vdb_merge)};
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }

@@ -5,10 +5,13 @@
 #include <stddef.h>
 
 #define MAX_OUTPUTS 8
+#define MAX_INPUTS 4096 /* egk merge */
 
 typedef struct cli_args {
   const char* command;
   const char* input;
+  const char* inputs[MAX_INPUTS]; /* every positional argument (egk merge takes many) */
+  int input_count;
   const char* q_path;
   const char* input_format; /* --input-format: the reader */
   const char* variable;

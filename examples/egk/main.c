@@ -26,6 +26,7 @@ static const char* const kUsage =
     "                [--channel value|weight|normalised] [--tf viridis|grey|step:V|FILE] [--sheets N]\n"
     "                -o IMAGE.png [--json]\n"
     "  egk demo [-o OUT]... [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
+    "  egk merge PART.vdb... -o OUT.vdb [--vdb-threshold T] [--json]\n"
     "  egk plugins\n"
     "  egk --version | --help\n"
     "export options: --voxel-size H --vdb-threshold T --inside-only (vdb); --gltf-instancing --sphere RxS\n"
@@ -281,8 +282,9 @@ static int parse_args(int argc, char** argv, cli_args* args) {
         return usage_error("--penalty needs a number, got", value);
     } else if (flag[0] == '-' && flag[1] != '\0') {
       return usage_error("unknown option", flag);
-    } else if (!args->input) {
-      args->input = flag;
+    } else if (args->input_count < MAX_INPUTS && (!args->input || strcmp(args->command, "merge") == 0)) {
+      if (!args->input) args->input = flag;
+      args->inputs[args->input_count++] = flag;
     } else {
       return usage_error("unexpected argument", flag);
     }
@@ -469,6 +471,24 @@ static int command_plugins(void) {
   return 0;
 }
 
+/* egk merge: sums the per-part files (e.g. one per MPI rank) into one. */
+static int command_merge(const cli_args* args) {
+  if (args->input_count < 1) return usage_error("merge needs input files", NULL);
+  if (args->output_count != 1) return usage_error("merge needs exactly one -o OUT", NULL);
+  egk_export_options options = args->export_options;
+  options.format = args->output_formats[0];
+  const double start = now_seconds();
+  const egk_status status =
+      egk_merge_files(args->inputs, (size_t)args->input_count, args->outputs[0], &options);
+  if (status != EGK_OK) return report_failure("merge", status);
+  if (args->json)
+    printf("{\"inputs\": %d, \"output\": \"%s\", \"seconds\": %.6f}\n", args->input_count, args->outputs[0],
+           now_seconds() - start);
+  else
+    printf("merged %d files into %s\n", args->input_count, args->outputs[0]);
+  return 0;
+}
+
 int main(int argc, char** argv) {
   if (argc < 2) return usage_error("no command", NULL);
   if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "help") == 0) {
@@ -487,5 +507,6 @@ int main(int argc, char** argv) {
   if (strcmp(args.command, "plugins") == 0) return command_plugins();
   if (strcmp(args.command, "eval") == 0) return command_eval(&args);
   if (strcmp(args.command, "render") == 0) return command_render(&args);
+  if (strcmp(args.command, "merge") == 0) return command_merge(&args);
   return usage_error("unknown command", args.command);
 }

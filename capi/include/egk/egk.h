@@ -189,8 +189,9 @@ EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options, 
 #define EGK_KERNEL_DEGENERATE 8u   /* too few/flat guide points: isotropic kernel of guide radius */
 #define EGK_KERNEL_BOUNDARY 16u    /* the point's tetrahedra do not surround it (mesh boundary) */
 #define EGK_KERNEL_FAR_GUIDE 32u   /* at least one far circumcenter was replaced (paper 3.1) */
-#define EGK_KERNEL_GHOST_POINT 64u /* a ghost point (egk_context_set_ghost_points): placeholder, no kernel \
-                                    */
+#define EGK_KERNEL_GHOST_POINT                                                \
+  64u /* a ghost point (egk_context_set_ghost_points): placeholder, no kernel \
+       */
 
 typedef struct egk_kernel {
   size_t struct_size; /* = sizeof(egk_kernel): set it before calling egk_ensemble_get_kernel */
@@ -445,6 +446,15 @@ typedef struct egk_export_options {
 EGK_API egk_status egk_export_options_default(egk_export_options* options);
 
 EGK_API egk_status egk_export_file(egk_ensemble ensemble, const char* path,
+                                   const egk_export_options* options);
+
+/* Combines files written by one exporter (e.g. one per MPI rank, each with the same voxel_size) into
+ * path, as if one ensemble of all their kernels had been exported: for vdb the weight and value grids
+ * are summed voxel by voxel and density = value / weight where the summed weight exceeds
+ * options->threshold. The exporter is options->format or the one of path's extension; it must support
+ * merging (vdb does), else EGK_ERROR_NOT_FOUND. Inputs that differ in voxel size or lack a grid are
+ * EGK_ERROR_FORMAT. On failure path is untouched. */
+EGK_API egk_status egk_merge_files(const char* const* inputs, size_t input_count, const char* path,
                                    const egk_export_options* options);
 
 #ifdef __cplusplus

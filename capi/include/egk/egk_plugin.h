@@ -15,7 +15,8 @@
 extern "C" {
 #endif
 
-#define EGK_PLUGIN_ABI_VERSION 1u
+/* 2: egk_exporter_desc gained `merge` (egk 0.2). Plugins of another version are refused. */
+#define EGK_PLUGIN_ABI_VERSION 2u
 #define EGK_PLUGIN_ENTRY_SYMBOL "egk_plugin_entry"
 
 #if defined(__GNUC__)
@@ -39,11 +40,17 @@ typedef struct egk_reader_desc {
   egk_reader_fn read;
 } egk_reader_desc;
 
+/* Optional: combines files this exporter wrote (e.g. one per MPI rank) into path, as if one ensemble of
+ * all their kernels had been written (see egk_merge_files). Report errors with egk_plugin_error. */
+typedef egk_status (*egk_merge_fn)(const char* const* inputs, size_t input_count, const char* path,
+                                   const egk_export_options* options);
+
 typedef struct egk_exporter_desc {
   const char* name;
   const char* extensions;
   const char* description;
   egk_exporter_fn write;
+  egk_merge_fn merge; /* NULL if the format cannot be merged */
 } egk_exporter_desc;
 
 typedef struct egk_plugin_desc {
