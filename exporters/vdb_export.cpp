@@ -218,13 +218,19 @@ egk_status inside_mask_of(egk_ensemble ensemble, const std::vector<egk_kernel>& 
   egk_status status = make_splats(kernels, voxel, options.cutoff, splats);
   if (status != EGK_OK) return status;
   std::vector<LeafKey> keys;
-  int lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {INT32_MIN, INT32_MIN, INT32_MIN};
+  // The mesh lies in the convex hull of the points, so inside voxels lie in the index box of the kernel
+  // centres: the dense inside test needs no more.
+  double lo_world[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi_world[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
   for (const Splat& s : splats) {
     for (int x = leaf_of(s.lo[0]); x <= leaf_of(s.hi[0]); ++x)
       for (int y = leaf_of(s.lo[1]); y <= leaf_of(s.hi[1]); ++y)
         for (int z = leaf_of(s.lo[2]); z <= leaf_of(s.hi[2]); ++z) keys.push_back(LeafKey{x, y, z});
-    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], s.lo[a]), hi[a] = std::max(hi[a], s.hi[a]);
+    for (int a = 0; a < 3; ++a)
+      lo_world[a] = std::min(lo_world[a], s.center[a]), hi_world[a] = std::max(hi_world[a], s.center[a]);
   }
+  int lo[3], hi[3];
+  for (int a = 0; a < 3; ++a)
+    lo[a] = int(std::ceil(lo_world[a] / voxel)), hi[a] = std::max(lo[a], int(std::floor(hi_world[a] / voxel)));
   std::sort(keys.begin(), keys.end());
   keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
   egk_eval_options eval;

@@ -54,7 +54,7 @@ void test_vdb_round_trip(void**) {
   const std::string path = std::string(tmp ? tmp : ".") + "/kernels.vdb";
   egk_export_options options;
   egk_export_options_default(&options);
-  options.voxel_size = 0.02;
+  options.voxel_size = 0.04;
   CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
 
   openvdb::initialize();
@@ -69,8 +69,8 @@ void test_vdb_round_trip(void**) {
   openvdb::FloatGrid::Ptr density, weight, value;
   for (const auto& base : *grids) {
     assert_true(base->getGridClass() == openvdb::GRID_FOG_VOLUME);
-    assert_true(std::abs(base->voxelSize()[0] - 0.02) < 1e-12 &&
-                std::abs(base->voxelSize()[2] - 0.02) < 1e-12);
+    assert_true(std::abs(base->voxelSize()[0] - 0.04) < 1e-12 &&
+                std::abs(base->voxelSize()[2] - 0.04) < 1e-12);
     auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
     assert_non_null(grid.get());
     assert_true(grid->background() == 0.0f);
@@ -86,8 +86,8 @@ void test_vdb_round_trip(void**) {
   const openvdb::Vec3d zero = weight->transform().indexToWorld(openvdb::Coord(0, 0, 0));
   assert_true(zero.length() < 1e-12);
   const openvdb::Vec3d one = weight->transform().indexToWorld(openvdb::Coord(1, 2, 3));
-  assert_true(std::abs(one[0] - 0.02) < 1e-12 && std::abs(one[1] - 0.04) < 1e-12 &&
-              std::abs(one[2] - 0.06) < 1e-12);
+  assert_true(std::abs(one[0] - 0.04) < 1e-12 && std::abs(one[1] - 0.08) < 1e-12 &&
+              std::abs(one[2] - 0.12) < 1e-12);
   // The core resampler on the grid whose point (i, j, k) is the centre of voxel box.min + (i, j, k).
   const openvdb::CoordBBox box = weight->evalActiveVoxelBoundingBox();
   const openvdb::Vec3d origin = weight->transform().indexToWorld(box.min());
@@ -95,7 +95,7 @@ void test_vdb_round_trip(void**) {
   egk_eval_options_default(&eval);
   for (int a = 0; a < 3; ++a) {
     eval.origin[a] = origin[a];
-    eval.spacing[a] = 0.02;
+    eval.spacing[a] = 0.04;
     eval.dims[a] = std::size_t(box.max()[a] - box.min()[a]) + 1;
   }
   egk_volume volume = nullptr;
@@ -180,7 +180,7 @@ void test_vdb_merge(void**) {
   const std::string dir = tmp ? tmp : ".";
   egk_export_options options;
   egk_export_options_default(&options);
-  options.voxel_size = 0.025;
+  options.voxel_size = 0.05;
   CHECK_OK(egk_export_file(whole, (dir + "/whole.vdb").c_str(), &options));
   std::vector<std::string> parts;
   egk_export_options part_options = options;
