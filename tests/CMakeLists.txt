@@ -78,3 +78,14 @@ endif()
 # Embedding: value updates, warm starts, ghost (halo) points.
 egk_add_test(test_embedding test_embedding.c)
 target_link_libraries(test_embedding PRIVATE egk m)
+
+# MPI: the examples/mpi run on 1, 2 and 3 ranks against each other (setup.sh installs OpenMPI).
+if(TARGET egk_mpi_example AND TARGET egk_plugin_vdb)
+  add_executable(mpi_compare mpi_compare.cpp)
+  target_link_libraries(mpi_compare PRIVATE OpenVDB::openvdb)
+  set_target_properties(mpi_compare PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
+  add_test(NAME test_mpi
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_check.sh $<TARGET_FILE:egk_cli> $<TARGET_FILE:egk_mpi_example>
+                   $<TARGET_FILE:mpi_compare> ${CMAKE_CURRENT_BINARY_DIR}/mpi)
+  set_tests_properties(test_mpi PROPERTIES TIMEOUT 600)
+endif()
