@@ -9,7 +9,7 @@ install(TARGETS egk_cli RUNTIME DESTINATION bin)
 
 # The fit-time benchmark (docs/benchmarks.md); not a test.
 add_executable(egk_bench bench/bench.c)
-target_link_libraries(egk_bench PRIVATE egk)
+target_link_libraries(egk_bench PRIVATE egk m)
 set_target_properties(egk_bench PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
 # MPI domain decomposition (Debian: libopenmpi-dev openmpi-bin); MPI stays out of egk.h and libegk.
@@ -22,3 +22,9 @@ if(MPI_C_FOUND)
 else()
   message(WARNING "MPI not found: examples/mpi is not built (run ./setup.sh)")
 endif()
+
+# In situ: value updates, warm refits, a numbered VDB sequence.
+add_executable(egk_insitu_example insitu/egk_insitu_example.c)
+target_link_libraries(egk_insitu_example PRIVATE egk m)
+target_compile_options(egk_insitu_example PRIVATE -Wall -Wextra)
+set_target_properties(egk_insitu_example PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -89,3 +89,9 @@ if(TARGET egk_mpi_example AND TARGET egk_plugin_vdb)
                    $<TARGET_FILE:mpi_compare> ${CMAKE_CURRENT_BINARY_DIR}/mpi)
   set_tests_properties(test_mpi PROPERTIES TIMEOUT 600)
 endif()
+
+# In situ: examples/insitu writes a VDB sequence that Blender imports as one (setup.sh installs Blender).
+if(TARGET egk_plugin_vdb)
+  add_test(NAME test_insitu COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/insitu_check.sh $<TARGET_FILE:egk_insitu_example>
+                                    ${CMAKE_CURRENT_BINARY_DIR}/insitu)
+endif()

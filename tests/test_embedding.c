@@ -15,6 +15,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "../examples/common/curvilinear.h"
+
 #define CHECK_OK(call)                                                          \
   do {                                                                          \
     const egk_status status_ = (call);                                          \
@@ -97,8 +99,7 @@ static void test_set_values(void** state) {
   egk_ensemble_release(e);
 }
 
-/* Moves every point of an nx*ny*nz grid (the kernel centres of `e`) by 0.05 x its spacing h_i (distance
- * to its nearest grid neighbour) times a smooth field of length <= 1. */
+/* Moves the kernel centres of e (an nx*ny*nz grid) smoothly by <= 5 % of the spacing. */
 static void move_smoothly(egk_ensemble e, size_t nx, size_t ny, size_t nz, double* moved) {
   const size_t n = nx * ny * nz;
   double* p = malloc(3 * n * sizeof(double));
@@ -107,23 +108,7 @@ static void move_smoothly(egk_ensemble e, size_t nx, size_t ny, size_t nz, doubl
     const egk_kernel k = kernel_at(e, i);
     for (int a = 0; a < 3; ++a) p[3 * i + a] = k.center[a];
   }
-  const size_t step[3] = {1, nx, nx * ny}, dims[3] = {nx, ny, nz};
-  for (size_t v = 0; v < n; ++v) {
-    const size_t index[3] = {v % nx, (v / nx) % ny, v / (nx * ny)};
-    double h = HUGE_VAL;
-    for (int a = 0; a < 3; ++a)
-      for (int side = -1; side <= 1; side += 2) {
-        if ((side < 0 && index[a] == 0) || (side > 0 && index[a] + 1 == dims[a])) continue;
-        const size_t w = side < 0 ? v - step[a] : v + step[a];
-        const double d = sqrt(pow(p[3 * w] - p[3 * v], 2) + pow(p[3 * w + 1] - p[3 * v + 1], 2) +
-                              pow(p[3 * w + 2] - p[3 * v + 2], 2));
-        if (d > 0.0) h = fmin(h, d);
-      }
-    const double* x = &p[3 * v];
-    const double field[3] = {sin(0.7 * x[1] + 0.3 * x[2]), cos(0.5 * x[0] - 0.4 * x[2]),
-                             sin(0.6 * x[0] + 0.8 * x[1])};
-    for (int a = 0; a < 3; ++a) moved[3 * v + a] = x[a] + 0.05 * h * field[a] / sqrt(3.0);
-  }
+  example_move_smoothly(p, nx, ny, nz, moved);
   free(p);
 }
 

@@ -2,18 +2,24 @@
  *
  *   egk_bench [--data DIR] [--repeats N] [--methods lm,praxis] [--topologies cells,delaunay]
  *             [--threads 1,2]
+ *   egk_bench --mode insitu [--data DIR] [--repeats N]
  *
  * For each dataset (Blunt Fin, Combustion), topology, method and thread count it fits --repeats
  * times and prints one Markdown row: the median, min and max wall time of egk_fit (triangulation +
  * guide points + fit; reading the file is excluded), the mean energy, and two ratios: against the
  * paper's Table 1 fitting time, and against the 1-thread run of the same configuration in this run.
+ * --mode insitu: on Blunt Fin, the median time of a cold fit, of egk_ensemble_set_values (new values,
+ * no refit) and of a warm refit after every point moved by 5 % of its spacing, with the ratios.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <egk/egk.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+
+#include "../common/curvilinear.h"
 
 typedef struct dataset {
   const char* name;
@@ -43,14 +49,114 @@ static int listed(const char* list, const char* word) {
   return 0;
 }
 
+static double median_of(double* seconds, int n) {
+  qsort(seconds, (size_t)n, sizeof *seconds, compare);
+  return n % 2 ? seconds[n / 2] : 0.5 * (seconds[n / 2 - 1] + seconds[n / 2]);
+}
+
+/* In-situ costs on Blunt Fin (see the file comment). */
+static int bench_insitu(const char* data, int repeats) {
+  char xyz[2048], q[2048];
+  snprintf(xyz, sizeof xyz, "%s/bluntfinxyz.bin", data);
+  snprintf(q, sizeof q, "%s/bluntfinq.bin", data);
+  egk_context context = NULL;
+  egk_read_options read;
+  egk_read_options_default(&read);
+  read.aux_path = q;
+  if (egk_context_create(&context) != EGK_OK || egk_read_file(context, xyz, &read) != EGK_OK) {
+    fprintf(stderr, "egk_bench: %s: %s\n", xyz, egk_last_error_message());
+    return 1;
+  }
+  size_t n = 0;
+  egk_context_get_info(context, &n, NULL, NULL);
+  egk_fit_options options;
+  egk_fit_options_default(&options);
+  double fit_seconds[99], set_seconds[999], warm_seconds[99];
+  egk_ensemble first = NULL;
+  for (int r = 0; r < repeats; ++r) {
+    egk_ensemble e = NULL;
+    const double start = now();
+    if (egk_fit(context, &options, &e) != EGK_OK)
+      return fprintf(stderr, "fit: %s\n", egk_last_error_message()), 1;
+    fit_seconds[r] = now() - start;
+    if (first)
+      egk_ensemble_release(e);
+    else
+      first = e;
+  }
+  double* values = malloc(n * sizeof(double));
+  double* moved = malloc(3 * n * sizeof(double));
+  if (!values || !moved) return 1;
+  const int set_repeats = 101;
+  for (int r = 0; r < set_repeats; ++r) {
+    for (size_t i = 0; i < n; ++i) values[i] = (double)(i % 97) + r;
+    const double start = now();
+    if (egk_ensemble_set_values(first, values, n, 0) != EGK_OK) return 1;
+    set_seconds[r] = now() - start;
+  }
+  /* every point moves by <= 5 % of its spacing along a smooth field (examples/common/curvilinear.h) */
+  for (size_t i = 0; i < n; ++i) {
+    egk_kernel k;
+    k.struct_size = sizeof k;
+    egk_ensemble_get_kernel(first, i, &k);
+    for (int a = 0; a < 3; ++a) moved[3 * i + a] = k.center[a];
+  }
+  double* centres = malloc(3 * n * sizeof(double));
+  if (!centres) return 1;
+  memcpy(centres, moved, 3 * n * sizeof(double));
+  example_move_smoothly(centres, 40, 32, 32, moved);
+  free(centres);
+  egk_context moved_context = NULL;
+  egk_context_create(&moved_context);
+  egk_context_set_points(moved_context, moved, moved + 1, moved + 2, n, 24, EGK_ARRAY_BORROW);
+  egk_context_set_structured(moved_context, 40, 32, 32);
+  size_t cold_iterations = 0, warm_iterations = 0;
+  egk_ensemble cold = NULL;
+  egk_fit(moved_context, &options, &cold);
+  egk_fit_stats stats;
+  stats.struct_size = sizeof stats;
+  egk_ensemble_get_stats(cold, &stats);
+  cold_iterations = stats.iterations;
+  egk_ensemble_release(cold);
+  options.warm_start = first;
+  for (int r = 0; r < repeats; ++r) {
+    egk_ensemble e = NULL;
+    const double start = now();
+    if (egk_fit(moved_context, &options, &e) != EGK_OK) return 1;
+    warm_seconds[r] = now() - start;
+    egk_ensemble_get_stats(e, &stats);
+    warm_iterations = stats.iterations;
+    egk_ensemble_release(e);
+  }
+  const double fit = median_of(fit_seconds, repeats), set = median_of(set_seconds, set_repeats),
+               warm = median_of(warm_seconds, repeats);
+  printf("| Blunt Fin, %zu points (cells, lm) | median s | vs cold fit |\n|---|---|---|\n", n);
+  printf("| cold fit (egk_fit) | %.4f | 1 |\n", fit);
+  printf("| new values, no refit (egk_ensemble_set_values, %d runs) | %.6f | %.0fx cheaper |\n", set_repeats,
+         set, fit / set);
+  printf(
+      "| warm refit after a 5 %% move (warm_start; iterations %zu vs cold %zu: %.1f %%) | %.4f | %.2fx "
+      "cheaper |\n",
+      warm_iterations, cold_iterations, 100.0 * (double)warm_iterations / (double)cold_iterations, warm,
+      fit / warm);
+  egk_ensemble_release(first);
+  egk_context_release(moved_context);
+  egk_context_release(context);
+  free(values), free(moved);
+  return 0;
+}
+
 int main(int argc, char** argv) {
   const char* data = "../shared/data";
   const char* methods = "lm,praxis";
   const char* topologies = "cells,delaunay";
   const char* thread_list = "1,2";
   int repeats = 3;
+  const char* mode = "fit";
   for (int k = 1; k + 1 < argc; k += 2) {
-    if (strcmp(argv[k], "--data") == 0)
+    if (strcmp(argv[k], "--mode") == 0)
+      mode = argv[k + 1];
+    else if (strcmp(argv[k], "--data") == 0)
       data = argv[k + 1];
     else if (strcmp(argv[k], "--repeats") == 0)
       repeats = atoi(argv[k + 1]);
@@ -66,6 +172,8 @@ int main(int argc, char** argv) {
     }
   }
   if (repeats < 1 || repeats > 99) repeats = 3;
+  if (strcmp(mode, "insitu") == 0) return bench_insitu(data, repeats);
+  if (strcmp(mode, "fit") != 0) return fprintf(stderr, "egk_bench: unknown --mode %s\n", mode), 2;
   static const char* const method_names[] = {"lm", "praxis", "pca"};
   static const char* const topology_names[] = {"auto", "delaunay", "cells"};
   printf(

@@ -27,4 +27,26 @@ static inline void example_grid(size_t nx, size_t ny, size_t k0, size_t k1, doub
         if (values) values[n] = example_field(&xyz[3 * n], t);
       }
 }
+/* Moves every point p of an nx*ny*nz grid by 0.05 x its spacing h (distance to its nearest grid
+ * neighbour) times a smooth field of length <= 1, as a deforming simulation grid moves: |move| <= 5 % h. */
+static inline void example_move_smoothly(const double* p, size_t nx, size_t ny, size_t nz, double* moved) {
+  const size_t n = nx * ny * nz, step[3] = {1, nx, nx * ny}, dims[3] = {nx, ny, nz};
+  for (size_t v = 0; v < n; ++v) {
+    const size_t index[3] = {v % nx, (v / nx) % ny, v / (nx * ny)};
+    double h = HUGE_VAL;
+    for (int a = 0; a < 3; ++a)
+      for (int side = -1; side <= 1; side += 2) {
+        if ((side < 0 && index[a] == 0) || (side > 0 && index[a] + 1 == dims[a])) continue;
+        const size_t w = side < 0 ? v - step[a] : v + step[a];
+        const double d = sqrt(pow(p[3 * w] - p[3 * v], 2) + pow(p[3 * w + 1] - p[3 * v + 1], 2) +
+                              pow(p[3 * w + 2] - p[3 * v + 2], 2));
+        if (d > 0.0 && d < h) h = d;
+      }
+    if (!(h < HUGE_VAL)) h = 0.0;
+    const double* x = &p[3 * v];
+    const double field[3] = {sin(0.7 * x[1] + 0.3 * x[2]), cos(0.5 * x[0] - 0.4 * x[2]),
+                             sin(0.6 * x[0] + 0.8 * x[1])};
+    for (int a = 0; a < 3; ++a) moved[3 * v + a] = x[a] + 0.05 * h * field[a] / sqrt(3.0);
+  }
+}
 #endif
