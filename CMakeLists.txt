@@ -1,5 +1,13 @@
 cmake_minimum_required(VERSION 3.20)
-project(egk VERSION 0.1.0 LANGUAGES C CXX)
+project(egk VERSION 0.2.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
+# egk.h carries the same version (EGK_VERSION_MAJOR/MINOR/PATCH): refuse to build if they drift apart.
+file(STRINGS capi/include/egk/egk.h egk_version_lines REGEX "^#define EGK_VERSION_(MAJOR|MINOR|PATCH) ")
+string(REGEX REPLACE "[^;]*MAJOR ([0-9]+);[^;]*MINOR ([0-9]+);[^;]*PATCH ([0-9]+)" "\\1.\\2.\\3" egk_header_version
+       "${egk_version_lines}")
+if(NOT egk_header_version STREQUAL PROJECT_VERSION)
+  message(FATAL_ERROR "egk.h says version ${egk_header_version}, CMakeLists.txt ${PROJECT_VERSION}")
+endif()
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -50,7 +58,7 @@ function(egk_add_plugin name)
   set_target_properties(egk_plugin_${name} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${EGK_PLUGIN_OUTPUT_DIRECTORY})
   target_link_libraries(egk_plugin_${name} PRIVATE egk)
   target_compile_options(egk_plugin_${name} PRIVATE -Wall -Wextra)
-  install(TARGETS egk_plugin_${name} LIBRARY DESTINATION lib/egk/plugins)
+  install(TARGETS egk_plugin_${name} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/egk/plugins)
 endfunction()
 egk_add_plugin(plot3d plugins/plot3d.cpp)
 egk_add_plugin(csv_reader plugins/csv_reader.cpp)
@@ -85,8 +93,48 @@ else()
   message(WARNING "tinygltf not found: the glb exporter is not built (run ./setup.sh)")
 endif()
 
-install(TARGETS egk LIBRARY DESTINATION lib)
-install(DIRECTORY capi/include/egk DESTINATION include)
+# --- capi/fortran/: module egk (bind(C) interfaces) in libegk_fortran, when gfortran is there --------
+include(CheckLanguage)
+check_language(Fortran)
+if(CMAKE_Fortran_COMPILER)
+  enable_language(Fortran)
+  add_library(egk_fortran SHARED capi/fortran/egk.f90)
+  set_target_properties(egk_fortran PROPERTIES
+    Fortran_MODULE_DIRECTORY ${CMAKE_BINARY_DIR}/include/egk/fortran
+    VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+  target_include_directories(egk_fortran PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/include/egk/fortran>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/egk/fortran>)
+  target_link_libraries(egk_fortran PUBLIC egk)
+  install(TARGETS egk_fortran EXPORT egkTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(FILES ${CMAKE_BINARY_DIR}/include/egk/fortran/egk.mod DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/egk/fortran)
+else()
+  message(WARNING "no Fortran compiler: the Fortran module is not built (run ./setup.sh)")
+endif()
+
+# --- the installed package: headers, libegk.so.MAJOR, plugins, egk::egk (CMake), egk.pc ------------
+install(TARGETS egk EXPORT egkTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY capi/include/egk DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT egkTargets NAMESPACE egk:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/egk)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/egkConfig.cmake.in ${CMAKE_BINARY_DIR}/egkConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/egk)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/egkConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/egkConfig.cmake ${CMAKE_BINARY_DIR}/egkConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/egk)
+# The .pc files are relocatable: prefix is found from the file's own folder (<prefix>/<libdir>/pkgconfig),
+# so `cmake --install --prefix P` works without reconfiguring.
+set(EGK_PC_PREFIX "\${pcfiledir}/..")
+string(REPLACE "/" ";" egk_libdir_parts "${CMAKE_INSTALL_LIBDIR}")
+foreach(part IN LISTS egk_libdir_parts)
+  string(APPEND EGK_PC_PREFIX "/..")
+endforeach()
+configure_file(cmake/egk.pc.in ${CMAKE_BINARY_DIR}/egk.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/egk.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+if(TARGET egk_fortran)
+  configure_file(cmake/egk-fortran.pc.in ${CMAKE_BINARY_DIR}/egk-fortran.pc @ONLY)
+  install(FILES ${CMAKE_BINARY_DIR}/egk-fortran.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+endif()
 
 if(EGK_BUILD_EXAMPLES)
   add_subdirectory(examples)

@@ -331,7 +331,8 @@ egk_status egk_fit_options_default(egk_fit_options* options) {
 egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble) {
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
-    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_fit_options), "options"));
+    egk_fit_options defaults;
+    EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
     if (unsigned(options->method) > EGK_METHOD_ISOTROPIC)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.method is not an egk_method");

@@ -4,7 +4,8 @@ add_executable(egk_cli egk/main.c egk/demo_data.c egk/eval.c egk/render.c egk/pn
 set_target_properties(egk_cli PROPERTIES OUTPUT_NAME egk)
 target_link_libraries(egk_cli PRIVATE egk PNG::PNG m)
 target_compile_options(egk_cli PRIVATE -Wall -Wextra)
-set_target_properties(egk_cli PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib" INSTALL_RPATH "$ORIGIN/../lib")
+set_target_properties(egk_cli PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib"
+                                         INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS egk_cli RUNTIME DESTINATION bin)
 
 # The fit-time benchmark (docs/benchmarks.md); not a test.
@@ -28,3 +29,10 @@ add_executable(egk_insitu_example insitu/egk_insitu_example.c)
 target_link_libraries(egk_insitu_example PRIVATE egk m)
 target_compile_options(egk_insitu_example PRIVATE -Wall -Wextra)
 set_target_properties(egk_insitu_example PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# Fortran: module egk (capi/fortran/egk.f90).
+if(TARGET egk_fortran)
+  add_executable(egk_fortran_example fortran/fit_grid.f90)
+  target_link_libraries(egk_fortran_example PRIVATE egk_fortran)
+  set_target_properties(egk_fortran_example PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+endif()

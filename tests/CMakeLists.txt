@@ -95,3 +95,26 @@ if(TARGET egk_plugin_vdb)
   add_test(NAME test_insitu COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/insitu_check.sh $<TARGET_FILE:egk_insitu_example>
                                     ${CMAKE_CURRENT_BINARY_DIR}/insitu)
 endif()
+
+# Fortran: the module's example against the C API for the same input.
+if(TARGET egk_fortran_example)
+  add_executable(fortran_compare fortran_compare.c)
+  target_link_libraries(fortran_compare PRIVATE egk m)
+  add_test(NAME test_fortran COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fortran_check.sh
+                                     $<TARGET_FILE:egk_fortran_example> $<TARGET_FILE:fortran_compare>
+                                     ${CMAKE_CURRENT_BINARY_DIR}/fortran)
+endif()
+
+# The ABI lock: pinned enum values and struct sizes (compile time), the exported-symbol list, the SONAME.
+egk_add_test(test_abi_layout test_abi_layout.c)
+target_link_libraries(test_abi_layout PRIVATE egk)
+add_test(NAME test_abi_symbols COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/abi_check.sh $<TARGET_FILE:egk>
+                                       ${CMAKE_CURRENT_SOURCE_DIR}/abi/egk.symbols ${CMAKE_SOURCE_DIR}/capi/include/egk
+                                       ${PROJECT_VERSION_MAJOR})
+
+# The installed package: cmake --install to a temporary prefix, then C (find_package) and Fortran
+# (pkg-config) consumers outside the tree.
+if(TARGET egk_fortran)
+  add_test(NAME test_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_check.sh ${CMAKE_BINARY_DIR}
+                                     ${CMAKE_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install)
+endif()

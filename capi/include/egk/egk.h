@@ -29,7 +29,7 @@ extern "C" {
 #endif
 
 #define EGK_VERSION_MAJOR 0
-#define EGK_VERSION_MINOR 1
+#define EGK_VERSION_MINOR 2
 #define EGK_VERSION_PATCH 0
 #define EGK_VERSION_NUMBER (EGK_VERSION_MAJOR * 10000 + EGK_VERSION_MINOR * 100 + EGK_VERSION_PATCH)
 
@@ -63,7 +63,7 @@ EGK_API const char* egk_last_error_message(void);
 typedef void (*egk_error_callback)(void* user_data, egk_status status, const char* message);
 EGK_API egk_status egk_set_error_callback(egk_error_callback callback, void* user_data);
 
-/* Run-time version: EGK_VERSION_NUMBER of the library actually loaded, and as "0.1.0". */
+/* Run-time version: EGK_VERSION_NUMBER of the library actually loaded, and as "0.2.0". */
 EGK_API unsigned egk_version(void);
 EGK_API const char* egk_version_string(void);
 
@@ -175,8 +175,9 @@ typedef struct egk_fit_options {
 /* Fills *options with the defaults above (and struct_size). */
 EGK_API egk_status egk_fit_options_default(egk_fit_options* options);
 
-/* Fits one kernel per point. On success *out_ensemble is a new ensemble (release it). The context
- * may be changed or released afterwards: the ensemble owns copies of what it needs. */
+/* Fits one kernel per point (options NULL = the defaults). On success *out_ensemble is a new ensemble
+ * (release it). The context may be changed or released afterwards: the ensemble owns copies of what it
+ * needs. */
 EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble);
 
 /* ---------------------------------------------------------------------------------------------- */

@@ -1,0 +1,111 @@
+/* The C ABI lock, at compile time: enum values, flag bits and struct sizes (x86_64 / aarch64 LP64) are
+ * pinned here. A change that breaks this file changes the ABI: it needs a new struct_size-checked struct
+ * version, a SONAME bump, and this file and tests/abi/egk.symbols updated in the same commit. At run time
+ * it also checks that every *_default() sets struct_size to the size the caller compiled with. */
+#include <egk/egk_plugin.h>
+#include <stddef.h>
+#include <stdio.h>
+
+#define PIN(expr) _Static_assert(expr, #expr)
+
+PIN(EGK_OK == 0);
+PIN(EGK_ERROR_INVALID_ARGUMENT == 1);
+PIN(EGK_ERROR_NULL_POINTER == 2);
+PIN(EGK_ERROR_STRUCT_SIZE == 3);
+PIN(EGK_ERROR_TOO_FEW_POINTS == 4);
+PIN(EGK_ERROR_DEGENERATE == 5);
+PIN(EGK_ERROR_NONFINITE == 6);
+PIN(EGK_ERROR_CANCELLED == 7);
+PIN(EGK_ERROR_OUT_OF_MEMORY == 8);
+PIN(EGK_ERROR_IO == 9);
+PIN(EGK_ERROR_FORMAT == 10);
+PIN(EGK_ERROR_PLUGIN == 11);
+PIN(EGK_ERROR_NOT_FOUND == 12);
+PIN(EGK_ERROR_OUT_OF_RANGE == 13);
+PIN(EGK_ERROR_INTERNAL == 14);
+PIN(EGK_ARRAY_BORROW == 0);
+PIN(EGK_ARRAY_COPY == 1);
+PIN(EGK_METHOD_LM == 0);
+PIN(EGK_METHOD_PRAXIS == 1);
+PIN(EGK_METHOD_PCA == 2);
+PIN(EGK_METHOD_ISOTROPIC == 3);
+PIN(EGK_ENERGY_DEFAULT == 0);
+PIN(EGK_ENERGY_PAPER == 1);
+PIN(EGK_TOPOLOGY_AUTO == 0);
+PIN(EGK_TOPOLOGY_DELAUNAY == 1);
+PIN(EGK_TOPOLOGY_CELLS == 2);
+PIN(EGK_PHASE_TRIANGULATE == 0);
+PIN(EGK_PHASE_GUIDES == 1);
+PIN(EGK_PHASE_FIT == 2);
+PIN(EGK_FIELD_WEIGHT == 0);
+PIN(EGK_FIELD_VALUE_SUM == 1);
+PIN(EGK_FIELD_DENSITY == 2);
+PIN(EGK_FIELD_INSIDE == 3);
+PIN(EGK_FIELD_LINEAR == 4);
+PIN(EGK_RENDER_XRAY == 0);
+PIN(EGK_RENDER_COMPOSITE == 1);
+PIN(EGK_IMAGE_WEIGHT == 0);
+PIN(EGK_IMAGE_VALUE == 1);
+PIN(EGK_IMAGE_NORMALISED == 2);
+PIN(EGK_PLUGIN_READER == 0);
+PIN(EGK_PLUGIN_EXPORTER == 1);
+PIN(EGK_KERNEL_DUPLICATE == 1u);
+PIN(EGK_KERNEL_PCA_FALLBACK == 2u);
+PIN(EGK_KERNEL_BOUNDED == 4u);
+PIN(EGK_KERNEL_DEGENERATE == 8u);
+PIN(EGK_KERNEL_BOUNDARY == 16u);
+PIN(EGK_KERNEL_FAR_GUIDE == 32u);
+PIN(EGK_PLUGIN_ABI_VERSION == 2u);
+PIN(EGK_VERSION_MAJOR == 0);
+PIN(sizeof(egk_array_mode) == 4);
+PIN(sizeof(egk_energy) == 4);
+PIN(sizeof(egk_eval_options) == 104);
+PIN(sizeof(egk_eval_stats) == 136);
+PIN(sizeof(egk_export_options) == 152);
+PIN(sizeof(egk_exporter_desc) == 40);
+PIN(sizeof(egk_fit_options) == 96);
+PIN(sizeof(egk_fit_stats) == 184);
+PIN(sizeof(egk_image_channel) == 4);
+PIN(sizeof(egk_image_info) == 128);
+PIN(sizeof(egk_kernel) == 264);
+PIN(sizeof(egk_method) == 4);
+PIN(sizeof(egk_plugin_desc) == 48);
+PIN(sizeof(egk_plugin_info) == 48);
+PIN(sizeof(egk_read_options) == 32);
+PIN(sizeof(egk_reader_desc) == 32);
+PIN(sizeof(egk_refine_options) == 32);
+PIN(sizeof(egk_refine_stats) == 56);
+PIN(sizeof(egk_render_mode) == 4);
+PIN(sizeof(egk_render_options) == 160);
+PIN(sizeof(egk_status) == 4);
+PIN(sizeof(egk_topology) == 4);
+PIN(sizeof(egk_volume_field) == 4);
+PIN(offsetof(egk_kernel, amplitude) == 248);
+PIN(offsetof(egk_fit_options, warm_start) == 88);
+PIN(offsetof(egk_export_options, iso_level) == 144);
+PIN(offsetof(egk_plugin_desc, abi_version) == 0);
+
+int main(void) {
+  int failures = 0;
+#define DEFAULT_SIZE(type, fn)                                                                   \
+  do {                                                                                           \
+    type options;                                                                                \
+    options.struct_size = 0;                                                                     \
+    if (fn(&options) != EGK_OK || options.struct_size != sizeof(type)) {                         \
+      printf("%s sets struct_size %zu, expected %zu\n", #fn, options.struct_size, sizeof(type)); \
+      ++failures;                                                                                \
+    }                                                                                            \
+  } while (0)
+  DEFAULT_SIZE(egk_fit_options, egk_fit_options_default);
+  DEFAULT_SIZE(egk_eval_options, egk_eval_options_default);
+  DEFAULT_SIZE(egk_refine_options, egk_refine_options_default);
+  DEFAULT_SIZE(egk_render_options, egk_render_options_default);
+  DEFAULT_SIZE(egk_read_options, egk_read_options_default);
+  DEFAULT_SIZE(egk_export_options, egk_export_options_default);
+  if (egk_version() != EGK_VERSION_NUMBER)
+    printf("egk_version() %u, header %d\n", egk_version(), EGK_VERSION_NUMBER), ++failures;
+  printf(
+      "ABI layout: %d enum values and flags, %d struct sizes pinned at compile time; %d run-time failures\n",
+      48, 23, failures);
+  return failures ? 1 : 0;
+}
