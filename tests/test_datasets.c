@@ -1,10 +1,15 @@
 /* The paper's datasets (../shared/data) through the C ABI: PLOT3D read, both topologies, default
- * energy: the kernels stay compact (largest semi-axis <= 2 x largest guide distance for >= 99.9 %).
+ * energy: the kernels stay compact (largest semi-axis <= 2 x largest guide distance for >= 99.9 %), and
+ * the fast path (default tolerance 1e-6, LM stopping on the Gauss-Newton model's promise) matches the
+ * reference path (tolerance 1e-12, the same 100-iteration cap): per-point energies within 1 % for >= 99 %
+ * of the points, mean energies within 1 %. (Raising the reference's cap to 400 changes which points
+ * reach it: Combustion/Delaunay then matches for 98.6 % only, for every tolerance down to 1e-11.)
  * Exits 77 (ctest: skipped, and says so) where the data folder is absent. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
 #include <cmocka.h>
+#include <math.h>
 #include <unistd.h>
 
 #include "test_util.h"
@@ -63,6 +68,30 @@ static void check_dataset(const dataset* d) {
         100.0 * (double)compact / (double)kernels, s.bounded, density_min, density_max);
     assert_true((double)compact >= 0.999 * (double)kernels);
     assert_true(density_min > 0.0 && density_max < 10.0); /* density (q array 0), not momentum */
+
+    egk_fit_options reference_options = options;
+    reference_options.tolerance = 1e-12; /* same iteration cap: the stopping rule is what is compared */
+    egk_ensemble reference = NULL;
+    CHECK_OK(egk_fit(context, &reference_options, &reference));
+    const egk_fit_stats r = test_stats(reference);
+    size_t close = 0, compared = 0;
+    for (size_t i = 0; i < s.points; ++i) {
+      const egk_kernel fast = test_kernel(ensemble, i), slow = test_kernel(reference, i);
+      if (fast.flags & EGK_KERNEL_DUPLICATE) continue;
+      ++compared;
+      close += fabs(fast.energy - slow.energy) <= 0.01 * fabs(slow.energy) + 1e-300;
+    }
+    const double mean_change = fabs(s.energy_mean - r.energy_mean) / r.energy_mean;
+    print_message(
+        "%s %s: fast vs reference path: %.3f %% of per-point energies within 1 %%, mean energy %.6g vs "
+        "%.6g (%.4f %%), %.2f vs %.2f trials per point, fit %.3f vs %.3f s\n",
+        d->xyz, topology == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay",
+        100.0 * (double)close / (double)compared, s.energy_mean, r.energy_mean, 100.0 * mean_change,
+        (double)s.iterations / (double)compared, (double)r.iterations / (double)compared, s.seconds_fit,
+        r.seconds_fit);
+    assert_true((double)close >= 0.99 * (double)compared);
+    assert_true(mean_change <= 0.01);
+    egk_ensemble_release(reference);
     egk_ensemble_release(ensemble);
   }
   egk_context_release(context);
