@@ -4,6 +4,7 @@
 #include <cmath>
 #include <memory>
 #include <thread>
+#include <limits>
 #include <mutex>
 #include <unordered_set>
 
@@ -607,9 +608,17 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
       grid = egk::grid_over_bounds(centers, options->grid);
     }
     const unsigned threads = worker_threads(options->threads);
+    if (options->density_only != 0 && options->density_only != 1)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.density_only must be 0 or 1");
     egk::splat_kernels(result.kernels, twin_mask(result), options->cutoff, threads, volume->volume);
-    egk::mark_inside(centers, values, result.tets, threads, volume->volume);
-    volume->stats = egk::volume_stats(volume->volume);
+    volume->density_only = options->density_only == 1;
+    if (volume->density_only) {
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      volume->stats = egk::VolumeStats{0, nan, nan, nan, nan, nan};
+    } else {
+      egk::mark_inside(centers, values, result.tets, threads, volume->volume);
+      volume->stats = egk::volume_stats(volume->volume);
+    }
     volume->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     register_handle(volume.get());
     *out_volume = volume.release();
@@ -648,6 +657,9 @@ egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, doub
           EGK_ERROR_INVALID_ARGUMENT,
           "count " + std::to_string(count) + " differs from the grid size " + std::to_string(v.grid.size()));
     if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
+    if (volume->density_only && (field == EGK_FIELD_INSIDE || field == EGK_FIELD_LINEAR))
+      return fail(EGK_ERROR_INVALID_ARGUMENT,
+                  "this volume was evaluated with density_only: no INSIDE or LINEAR field");
     for (std::size_t i = 0; i < count; ++i) {
       switch (field) {
         case EGK_FIELD_WEIGHT:

@@ -40,6 +40,7 @@ struct egk_ensemble_t {
 
 struct egk_volume_t {
   egk::Volume volume;
+  bool density_only = false;  // inside and linear were not computed
   egk::VolumeStats stats;
   double seconds = 0.0;
 };

@@ -87,14 +87,36 @@ void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& 
           const double q0 = row_start.dot(Q * row_start);
           const double linear = 2.0 * Q.row(0).dot(row_start) * grid.spacing[0];
           const double quadratic = Q(0, 0) * grid.spacing[0] * grid.spacing[0];
-          std::size_t v = grid.index(lo[0], y, z);
-          for (std::size_t x = lo[0]; x < hi[0]; ++x, ++v) {
-            const double t = double(x - lo[0]);
-            const double q = q0 + t * (linear + t * quadratic);
-            if (q > q_max) continue;
-            const double g = kernel.amplitude * std::exp(-ln4 * q);
+          // The row's part inside q <= q_max, from the quadratic's roots (t in grid steps from lo[0]).
+          const double discriminant = linear * linear - 4.0 * quadratic * (q0 - q_max);
+          if (!(discriminant >= 0.0) || !(quadratic > 0.0)) continue;
+          const double root = std::sqrt(discriminant);
+          const double t_first = std::ceil((-linear - root) / (2.0 * quadratic));
+          const double t_last = std::floor((-linear + root) / (2.0 * quadratic));
+          const std::size_t first = lo[0] + std::size_t(std::max(0.0, t_first));
+          const std::size_t end = std::min(hi[0], lo[0] + std::size_t(std::max(-1.0, t_last) + 1.0));
+          if (first >= end) continue;
+          std::size_t v = grid.index(first, y, z);
+          const double t0 = double(first - lo[0]);
+          if (quadratic > 20.0) {  // steps wider than the kernel: the recurrence's ratio could overflow
+            for (std::size_t x = first; x < end; ++x, ++v) {
+              const double t = double(x - lo[0]);
+              const double g = kernel.amplitude * std::exp(-ln4 * (q0 + t * (linear + t * quadratic)));
+              volume.weight[v] += g;
+              volume.value_sum[v] += g * kernel.value;
+            }
+            continue;
+          }
+          // g = amp 4^-q(t) with q quadratic: g(t+1) = g(t) ratio(t), ratio(t+1) = ratio(t) 4^(-2 quadratic):
+          // two multiplications per grid point instead of an exp.
+          double g = kernel.amplitude * std::exp(-ln4 * (q0 + t0 * (linear + t0 * quadratic)));
+          double ratio = std::exp(-ln4 * (linear + (2.0 * t0 + 1.0) * quadratic));
+          const double step_factor = std::exp(-2.0 * ln4 * quadratic);
+          for (std::size_t x = first; x < end; ++x, ++v) {
             volume.weight[v] += g;
             volume.value_sum[v] += g * kernel.value;
+            g *= ratio;
+            ratio *= step_factor;
           }
         }
     }

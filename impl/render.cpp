@@ -116,17 +116,41 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
         const int y1 = std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)));
         const int x0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
         const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
+        // Along a row m2 is quadratic in the column offset, so g = peak exp(-m2/2) follows a recurrence:
+        // g(i+1) = g(i) * ratio(i), ratio(i+1) = ratio(i) * exp(-i00). Two multiplications per pixel
+        // instead of an exp; the row is clipped to m2 <= m2_max by the quadratic's roots.
+        const double step_factor = std::exp(-f.i00);
         for (int j = y0; j <= y1; ++j) {
           if (!owns_row(j, t, threads)) continue;
           const double dr = (j + 0.5) - f.row;
-          for (int i = x0; i <= x1; ++i) {
-            const double dc = (i + 0.5) - f.column;
-            const double m2 = f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr;
-            if (m2 > m2_max) continue;
-            const double g = f.peak * std::exp(-0.5 * m2);
-            const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-            image.weight[v] += g;
-            image.value_sum[v] += g * f.value;
+          const double half_b = f.i01 * dr, c = f.i11 * dr * dr - m2_max;  // i00 dc^2 + 2 half_b dc + c <= 0
+          const double discriminant = half_b * half_b - f.i00 * c;
+          if (!(discriminant >= 0.0)) continue;
+          const double root = std::sqrt(discriminant);
+          const int first = std::max(x0, int(std::ceil((-half_b - root) / f.i00 + f.column - 0.5)));
+          const int last = std::min(x1, int(std::floor((-half_b + root) / f.i00 + f.column - 0.5)));
+          if (first > last) continue;
+          const double dc0 = (first + 0.5) - f.column;
+          const double m2 = f.i00 * dc0 * dc0 + 2.0 * f.i01 * dc0 * dr + f.i11 * dr * dr;
+          double g = f.peak * std::exp(-0.5 * m2);
+          double ratio = std::exp(-0.5 * (2.0 * f.i00 * dc0 + f.i00 + 2.0 * f.i01 * dr));
+          double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
+          double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
+          if (f.i00 > 50.0) {  // a footprint narrower than a pixel: the ratio could overflow, use exp
+            for (int i = first; i <= last; ++i) {
+              const double dc = (i + 0.5) - f.column;
+              const double e =
+                  f.peak * std::exp(-0.5 * (f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr));
+              weight[i] += e;
+              value_sum[i] += e * f.value;
+            }
+            continue;
+          }
+          for (int i = first; i <= last; ++i) {
+            weight[i] += g;
+            value_sum[i] += g * f.value;
+            g *= ratio;
+            ratio *= step_factor;
           }
         }
       }

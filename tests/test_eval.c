@@ -152,6 +152,49 @@ static void test_statistics_against_brute_force(void** state) {
   free(xyz);
 }
 
+/* density_only gives the same kernel sums, bit for bit, without the inside test: its INSIDE and LINEAR
+ * fields are refused and its eq. 10 statistics are NaN. */
+static void test_density_only(void** state) {
+  (void)state;
+  const size_t count = 300;
+  double* xyz = malloc(sizeof(double) * 3 * count);
+  unsigned long long seed = 23;
+  for (size_t i = 0; i < 3 * count; ++i) xyz[i] = test_random(&seed);
+  egk_ensemble ensemble = fit_grid(xyz, count, 1, 0, EGK_TOPOLOGY_DELAUNAY);
+  egk_eval_options options;
+  egk_eval_options_default(&options);
+  options.grid = 24;
+  egk_volume full = NULL, fast = NULL;
+  CHECK_OK(egk_evaluate(ensemble, &options, &full));
+  options.density_only = 1;
+  CHECK_OK(egk_evaluate(ensemble, &options, &fast));
+  const egk_volume_field fields[3] = {EGK_FIELD_WEIGHT, EGK_FIELD_VALUE_SUM, EGK_FIELD_DENSITY};
+  for (int f = 0; f < 3; ++f) {
+    size_t n = 0, m = 0;
+    double* a = copy_field(full, fields[f], &n);
+    double* b = copy_field(fast, fields[f], &m);
+    assert_int_equal(n, m);
+    assert_memory_equal(a, b, n * sizeof(double));
+    free(a), free(b);
+  }
+  double scratch[24 * 24 * 24];
+  assert_int_equal(egk_volume_copy_field(fast, EGK_FIELD_INSIDE, scratch, 24 * 24 * 24),
+                   EGK_ERROR_INVALID_ARGUMENT);
+  assert_int_equal(egk_volume_copy_field(fast, EGK_FIELD_LINEAR, scratch, 24 * 24 * 24),
+                   EGK_ERROR_INVALID_ARGUMENT);
+  egk_eval_stats s;
+  s.struct_size = sizeof s;
+  CHECK_OK(egk_volume_get_stats(fast, &s));
+  assert_true(isnan(s.S) && s.inside_points == 0);
+  options.density_only = 2;
+  egk_volume none = NULL;
+  assert_int_equal(egk_evaluate(ensemble, &options, &none), EGK_ERROR_INVALID_ARGUMENT);
+  assert_null(none);
+  egk_volume_release(full), egk_volume_release(fast);
+  egk_ensemble_release(ensemble);
+  free(xyz);
+}
+
 /* 3. Inside test: a box mesh on a grid that extends past it, and a curved non-convex shell against a
  * brute-force barycentric test over every tetrahedron. */
 static void test_inside_box(void** state) {
@@ -408,6 +451,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_lattice_sum_closed_form),
       cmocka_unit_test(test_statistics_against_brute_force),
+      cmocka_unit_test(test_density_only),
       cmocka_unit_test(test_inside_box),
       cmocka_unit_test(test_inside_curved_shell),
       cmocka_unit_test(test_set_values_and_refine),

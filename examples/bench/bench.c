@@ -15,7 +15,8 @@
  * --mode peers: egk's side of examples/bench/peers.sh: Blunt Fin's points with the analytic "wave" field,
  * fitted and resampled to N^3 (default 128) over the points' box; writes OUT/points.bin (x y z f per
  * point, float64), OUT/egk_density.bin and OUT/inside.bin (N^3 float64, i fastest) and prints one JSON
- * line with the grid and the median seconds of the fit and of the resampling.
+ * line with the grid and the median seconds of the fit and of the resampling (density_only: the kernel
+ * sums, which is what the peers compute; the inside mask for scoring comes from an untimed evaluation).
  * --mode scattered: N random points in the unit cube (uniform, or clustered: 20 Gaussian blobs of
  * sigma 0.03 around random centres) with Delaunay topology; prints one JSON line with the median fit
  * seconds and the phases (run it under /usr/bin/time -v for the peak RSS: examples/bench/scattered.sh).
@@ -207,15 +208,21 @@ static int bench_peers(const char* data, int repeats, const char* out, size_t gr
   egk_ensemble_release(ensemble);
   if (egk_context_set_values(context, values, n, 0, EGK_ARRAY_BORROW) != EGK_OK) return 1;
   double fit_seconds[99], eval_seconds[99];
+  unsigned threads_used = 0;
   egk_volume volume = NULL;
   egk_eval_options eval;
   egk_eval_options_default(&eval);
   eval.grid = grid;
+  eval.density_only = 1; /* the peers compute the interpolated field only */
   for (int r = 0; r < repeats; ++r) {
     double start = now();
     if (egk_fit(context, &fit, &ensemble) != EGK_OK)
       return fprintf(stderr, "fit: %s\n", egk_last_error_message()), 1;
     fit_seconds[r] = now() - start;
+    egk_fit_stats fit_stats;
+    fit_stats.struct_size = sizeof fit_stats;
+    egk_ensemble_get_stats(ensemble, &fit_stats);
+    threads_used = fit_stats.threads;
     egk_volume_release(volume);
     start = now();
     if (egk_evaluate(ensemble, &eval, &volume) != EGK_OK)
@@ -232,6 +239,13 @@ static int bench_peers(const char* data, int repeats, const char* out, size_t gr
   int failed = write_doubles(out, "points.bin", points, 4 * n);
   failed |= egk_volume_copy_field(volume, EGK_FIELD_DENSITY, field, total) != EGK_OK ||
             write_doubles(out, "egk_density.bin", field, total);
+  /* the inside mask for scoring, untimed */
+  egk_volume_release(volume);
+  volume = NULL;
+  eval.density_only = 0;
+  egk_fit(context, &fit, &ensemble);
+  failed |= egk_evaluate(ensemble, &eval, &volume) != EGK_OK;
+  egk_ensemble_release(ensemble);
   failed |= egk_volume_copy_field(volume, EGK_FIELD_INSIDE, field, total) != EGK_OK ||
             write_doubles(out, "inside.bin", field, total);
   printf(
@@ -240,7 +254,7 @@ static int bench_peers(const char* data, int repeats, const char* out, size_t gr
       "%.6f, \"seconds_resample\": %.6f, \"threads\": %u}\n",
       n, stats.dims[0], stats.dims[1], stats.dims[2], stats.origin[0], stats.origin[1], stats.origin[2],
       stats.spacing[0], stats.spacing[1], stats.spacing[2], lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
-      median_of(fit_seconds, repeats), median_of(eval_seconds, repeats), fit.threads);
+      median_of(fit_seconds, repeats), median_of(eval_seconds, repeats), threads_used);
   egk_volume_release(volume);
   egk_context_release(context);
   free(points), free(values), free(field);

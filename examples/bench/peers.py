@@ -45,11 +45,14 @@ def score(values):
 
 
 def timed(run):
+    """Median of `repeats` runs; a method slower than 60 s is run once."""
     seconds, result = [], None
     for _ in range(repeats):
         start = time.perf_counter()
         result = run()
         seconds.append(time.perf_counter() - start)
+        if seconds[-1] > 60.0:
+            break
     return statistics.median(seconds), result
 
 
@@ -121,7 +124,9 @@ ellipsoidal.UseScalarsOff()
 
 def sph():
     interpolator = vtk.vtkSPHInterpolator()
-    interpolator.SetSpatialStep(2.0 * h)
+    kernel = vtk.vtkSPHQuinticKernel()
+    kernel.SetSpatialStep(h)
+    interpolator.SetKernel(kernel)
     interpolator.SetNullPointsStrategyToNullValue()
     interpolator.SetNullValue(float("nan"))
     return interpolator
@@ -130,20 +135,25 @@ def sph():
 for name, run in [
     ("VTK vtkPointInterpolator + vtkGaussianKernel (8 closest, sharpness 2)", vtk_run(point_interpolator(gaussian))),
     ("VTK vtkPointInterpolator + vtkEllipsoidalGaussianKernel (8 closest)", vtk_run(point_interpolator(ellipsoidal))),
-    ("VTK vtkSPHInterpolator (quintic, spatial step 2h)", vtk_run(sph)),
+    ("VTK vtkSPHInterpolator (quintic kernel, spatial step h)", vtk_run(sph)),
 ]:
     seconds, values = timed(run)
     rows.append((name, seconds, *score(values)))
+    print(f"{name}: {seconds:.3f} s, RMS {rows[-1][2]:.4f}", file=sys.stderr)
 
 from scipy.interpolate import LinearNDInterpolator  # noqa: E402
 
 
 def scipy_run():
-    return LinearNDInterpolator(xyz, f)(grid)
+    # Queried at the inside grid points only: on all grid points (most outside the convex hull) SciPy 1.10
+    # did not finish in 10 minutes here.
+    values = np.full(total, np.nan)
+    values[inside] = LinearNDInterpolator(xyz, f)(grid[inside])
+    return values
 
 
 seconds, values = timed(scipy_run)
-rows.append(("SciPy LinearNDInterpolator (Delaunay, linear)", seconds, *score(values)))
+rows.append(("SciPy LinearNDInterpolator (Delaunay, linear; inside points only)", seconds, *score(values)))
 
 print(f"Blunt Fin, {len(xyz)} points, wave field, {dims[0]}x{dims[1]}x{dims[2]} grid, {int(inside.sum())} grid "
       f"points inside the mesh; typical spacing h = {h:.4g}; median of {repeats} runs")

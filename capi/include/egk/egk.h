@@ -294,6 +294,8 @@ typedef struct egk_eval_options {
   double spacing[3];
   double cutoff;    /* kernels truncated where g < cutoff * amplitude; default 1e-3 */
   unsigned threads; /* 0 = all hardware threads */
+  int density_only; /* 1: only the kernel sums (WEIGHT, VALUE_SUM, DENSITY): no inside test, no LINEAR
+                       field, the eq. 10 statistics NaN (inside_points 0); default 0 */
 } egk_eval_options;
 
 typedef struct egk_eval_stats {
