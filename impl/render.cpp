@@ -195,6 +195,33 @@ double normal_cdf(double x) {
   return 0.5 * std::erfc(-x / std::sqrt(2.0));
 }
 
+// The standard normal CDF from a table: cubic Hermite interpolation of Phi and its derivative phi on
+// [-9, 9] in steps of 1/128 (error below 2e-11, against ~25 ns for erfc). Outside, 0 or 1 (Phi(-9) = 1e-19).
+class NormalCdfTable {
+ public:
+  NormalCdfTable() {
+    for (int k = 0; k <= kSteps; ++k) {
+      const double x = -kRange + k / kPerUnit;
+      cdf_[k] = normal_cdf(x);
+      pdf_[k] = std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI) / kPerUnit;  // per table step
+    }
+  }
+  double operator()(double x) const {
+    const double t = (x + kRange) * kPerUnit;
+    if (!(t > 0.0)) return 0.0;
+    if (!(t < kSteps)) return 1.0;
+    const int k = int(t);
+    const double u = t - k, u2 = u * u, u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * cdf_[k] + (u3 - 2 * u2 + u) * pdf_[k] + (-2 * u3 + 3 * u2) * cdf_[k + 1] +
+           (u3 - u2) * pdf_[k + 1];
+  }
+
+ private:
+  static constexpr double kRange = 9.0, kPerUnit = 128.0;
+  static constexpr int kSteps = int(2 * kRange * kPerUnit);
+  double cdf_[kSteps + 1], pdf_[kSteps + 1];
+};
+
 }  // namespace
 
 CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
@@ -226,6 +253,9 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   const double thickness = (depth_hi - depth_lo) / sheets;
   image.sheet_thickness = thickness;
 
+  // The chunk's buffers hold a pixel's sheets next to each other (slot v * chunk + sheet): a kernel
+  // writes a few consecutive sheets of each pixel, so this keeps its writes in one cache line (a
+  // sheet-major layout left the splat waiting on memory: Blunt Fin 512² took 1.99 s, now 1.85 s).
   // Sheets are filled a chunk at a time, kernel-major: every kernel computes its footprint and depth
   // mean once per pixel and then only the CDF differences of the sheets within s * sqrt(m2_max) of the
   // mean (its conditional depth spread), which is far fewer than the sheets its whole extent crosses.
@@ -237,6 +267,7 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   std::vector<double> color(3 * pixels, 0.0), alpha(pixels, 0.0);
   const unsigned threads = std::max(1u, std::min<unsigned>(settings.threads, unsigned(camera.height)));
   const double exponent = thickness / transfer.opacity_length;
+  static const NormalCdfTable cdf;  // built once, thread-safe (C++11 static initialisation)
   for (int first = 0; first < sheets; first += int(chunk)) {
     const int count = std::min(int(chunk), sheets - first);
     const double c0 = depth_lo + first * thickness, c1 = c0 + count * thickness;
@@ -252,27 +283,45 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
           const int y1 = std::min(camera.height - 1, int(std::floor(k.row + k.half_row - 0.5)));
           const int x0 = std::max(0, int(std::ceil(k.column - k.half_column - 0.5)));
           const int x1 = std::min(camera.width - 1, int(std::floor(k.column + k.half_column - 0.5)));
+          const double step_factor = std::exp(-k.i00);
           for (int j = y0; j <= y1; ++j) {
             if (!owns_row(j, t, threads)) continue;
             const double dr = (j + 0.5) - k.row;
-            for (int i = x0; i <= x1; ++i) {
+            // The row's pixels with m2 <= m2_max (roots of the quadratic in the column offset), and the
+            // footprint peak exp(-m2/2) along them by the recurrence of render_xray.
+            const double half_b = k.i01 * dr, c = k.i11 * dr * dr - m2_max;
+            const double discriminant = half_b * half_b - k.i00 * c;
+            if (!(discriminant >= 0.0)) continue;
+            const double root = std::sqrt(discriminant);
+            const int first_i = std::max(x0, int(std::ceil((-half_b - root) / k.i00 + k.column - 0.5)));
+            const int last_i = std::min(x1, int(std::floor((-half_b + root) / k.i00 + k.column - 0.5)));
+            if (first_i > last_i) continue;
+            const double dc0 = (first_i + 0.5) - k.column;
+            double peak =
+                k.peak * std::exp(-0.5 * (k.i00 * dc0 * dc0 + 2.0 * k.i01 * dc0 * dr + k.i11 * dr * dr));
+            double ratio = std::exp(-0.5 * (2.0 * k.i00 * dc0 + k.i00 + 2.0 * k.i01 * dr));
+            const bool direct = k.i00 > 50.0;  // narrower than a pixel: the ratio could overflow
+            for (int i = first_i; i <= last_i; ++i) {
               const double dc = (i + 0.5) - k.column;
-              const double m2 = k.i00 * dc * dc + 2.0 * k.i01 * dc * dr + k.i11 * dr * dr;
-              if (m2 > m2_max) continue;
+              const double footprint =
+                  direct
+                      ? k.peak * std::exp(-0.5 * (k.i00 * dc * dc + 2.0 * k.i01 * dc * dr + k.i11 * dr * dr))
+                      : peak;
+              peak *= ratio;
+              ratio *= step_factor;
               const double mu = k.depth + k.drift_column * dc + k.drift_row * dr;
               const int s_lo =
                   std::max(first, int(std::floor((mu - reach * k.depth_sigma - depth_lo) / thickness)));
               const int s_hi = std::min(first + count - 1,
                                         int(std::floor((mu + reach * k.depth_sigma - depth_lo) / thickness)));
               if (s_lo > s_hi) continue;
-              const double footprint = k.peak * std::exp(-0.5 * m2);
               const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-              double below = normal_cdf((depth_lo + s_lo * thickness - mu) / k.depth_sigma);
+              double below = cdf((depth_lo + s_lo * thickness - mu) / k.depth_sigma);
               for (int sheet = s_lo; sheet <= s_hi; ++sheet) {
-                const double above = normal_cdf((depth_lo + (sheet + 1) * thickness - mu) / k.depth_sigma);
+                const double above = cdf((depth_lo + (sheet + 1) * thickness - mu) / k.depth_sigma);
                 const double g = footprint * (above - below);
                 below = above;
-                const std::size_t slot = std::size_t(sheet - first) * pixels + v;
+                const std::size_t slot = v * chunk + std::size_t(sheet - first);
                 weight[slot] += g;
                 value[slot] += g * k.value;
               }
@@ -285,7 +334,7 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
     // Normalise, classify, shade and composite the chunk's sheets front to back, a band of rows per
     // worker (neighbouring rows are read from the chunk's buffers, so bands are independent).
     const auto normalised_at = [&](int sheet, std::size_t v) {
-      const std::size_t slot = std::size_t(sheet) * pixels + v;
+      const std::size_t slot = v * chunk + std::size_t(sheet);
       return value[slot] / std::max(weight[slot], thickness);
     };
     std::vector<std::thread> compositors;
@@ -297,7 +346,7 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
           for (int j = row_begin; j < row_end; ++j)
             for (int i = 0; i < camera.width; ++i) {
               const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-              image.weight_sum[v] += weight[std::size_t(sheet) * pixels + v];
+              image.weight_sum[v] += weight[v * chunk + std::size_t(sheet)];
               if (alpha[v] > 0.999) continue;  // early ray termination
               const double here = normalised_at(sheet, v);
               double rgba[4];
