@@ -9,7 +9,7 @@ echo "| points | kind | tetrahedra | median s | µs per point | triangulate s | 
 echo "|---|---|---|---|---|---|---|---|---|---|"
 for n in 10000 100000 1000000; do
   for kind in uniform clustered; do
-    r=$repeats; [ "$n" -ge 1000000 ] && r=$(( repeats < 3 ? repeats : 3 ))
+    r=$repeats; [ "$n" -ge 1000000 ] && r=1  # one run of a million points
     line=$(/usr/bin/time -v "$root/build/bin/egk_bench" --mode scattered --kind $kind --n $n --repeats $r 2> /tmp/egk_scattered_time.txt)
     rss=$(sed -n 's/.*Maximum resident set size (kbytes): //p' /tmp/egk_scattered_time.txt)
     /usr/bin/python3 - "$line" "$rss" <<'PY'
