@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 namespace egk {
 namespace {
@@ -14,7 +15,7 @@ constexpr int kMaxDim = 3;
 // descending. The root lies in [k_last, |k|]. Newton's method runs on psi(u) = (F(u) + 1)^(-1/2) - 1,
 // which is exactly linear for a sphere and nearly linear otherwise (F itself has a pole at u = 0 that
 // makes plain Newton crawl), and is safeguarded by bisection inside the shrinking bracket.
-double largest_root(int n, const double* e, const double* y) {
+double largest_root(int n, const double* e, const double* y, double u_guess) {
   const double e_last2 = e[n - 1] * e[n - 1];
   std::array<double, kMaxDim> shift{}, k{};
   double norm2 = 0.0;
@@ -25,7 +26,7 @@ double largest_root(int n, const double* e, const double* y) {
   }
   double lo = k[n - 1], hi = std::sqrt(norm2);
   if (!(hi > lo)) return lo;
-  double u = lo;
+  double u = u_guess > lo && u_guess < hi ? u_guess : lo;
   for (int iteration = 0; iteration < 100; ++iteration) {
     double sum = 0.0, slope = 0.0;  // S = sum (k/(u+d))^2, and sum k^2/(u+d)^3 = -S'/2
     for (int i = 0; i < n; ++i) {
@@ -47,7 +48,7 @@ double largest_root(int n, const double* e, const double* y) {
 }
 
 // Closest point for sorted axes e (descending) and a query with y >= 0; writes x >= 0, returns |x-y|.
-double closest_sorted(int n, const double* e, const double* y, double* x) {
+double closest_sorted(int n, const double* e, const double* y, double* x, double* t_hint) {
   if (y[n - 1] > 0.0) {
     // Components with y_i = 0 (i < last) have x_i = 0: the root is > -e_last^2 > -e_i^2.
     std::array<double, kMaxDim> sub_e{}, sub_y{};
@@ -62,12 +63,15 @@ double closest_sorted(int n, const double* e, const double* y, double* x) {
       }
     }
     const double e_last2 = sub_e[m - 1] * sub_e[m - 1];
-    const double u = largest_root(m, sub_e.data(), sub_y.data());
+    const double guess = t_hint && std::isfinite(*t_hint) ? *t_hint + e_last2 : -1.0;
+    const double u = largest_root(m, sub_e.data(), sub_y.data(), guess);
+    if (t_hint) *t_hint = u - e_last2;
     for (int k = 0; k < m; ++k) {
       const double shift = sub_e[k] * sub_e[k] - e_last2;
       x[which[k]] = sub_e[k] * sub_e[k] * sub_y[k] / (u + shift);
     }
   } else if (n == 1) {
+    if (t_hint) *t_hint = std::numeric_limits<double>::quiet_NaN();
     x[0] = e[0];  // query at the center of a segment
   } else {
     // y_last = 0: the closest point may leave the plane x_last = 0 (t = -e_last^2), which happens
@@ -87,10 +91,11 @@ double closest_sorted(int n, const double* e, const double* y, double* x) {
       discriminant -= ratio * ratio;
     }
     if (off_plane && discriminant > 0.0) {
+      if (t_hint) *t_hint = std::numeric_limits<double>::quiet_NaN();
       x[n - 1] = e[n - 1] * std::sqrt(discriminant);
     } else {
       x[n - 1] = 0.0;
-      closest_sorted(n - 1, e, y, x);
+      closest_sorted(n - 1, e, y, x, t_hint);
     }
   }
   double d2 = 0.0;
@@ -100,7 +105,7 @@ double closest_sorted(int n, const double* e, const double* y, double* x) {
 
 }  // namespace
 
-ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query) {
+ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query, double* t_hint) {
   std::array<int, 3> order{0, 1, 2};
   std::sort(order.begin(), order.end(), [&](int i, int j) { return axes[i] > axes[j]; });
   double e[3], y[3], x[3];
@@ -108,7 +113,7 @@ ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query) {
     e[k] = axes[order[k]];
     y[k] = std::abs(query[order[k]]);
   }
-  const double distance = closest_sorted(3, e, y, x);
+  const double distance = closest_sorted(3, e, y, x, t_hint);
   ClosestPoint result;
   double level = 0.0;
   for (int k = 0; k < 3; ++k) {

@@ -21,7 +21,8 @@ EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat
   for (std::size_t i = 0; i < guides.offsets.size(); ++i) {
     const double w = guides.weights[i];
     const Vec3 local = rotation.transpose() * guides.offsets[i];
-    const ClosestPoint closest = closest_point_on_ellipsoid(axes, local);
+    const ClosestPoint closest =
+        closest_point_on_ellipsoid(axes, local, objective.root_hints ? &(*objective.root_hints)[i] : nullptr);
     value.paper += w * closest.distance * closest.distance;
     if constexpr (kWithDerivatives) {
       const Vec3& y = closest.point;

@@ -2,6 +2,8 @@
 #pragma once
 #include <Eigen/Core>
 
+#include <vector>
+
 #include "guides.hpp"
 
 namespace egk {
@@ -19,6 +21,10 @@ struct Objective {
   Vec3 reference_log_axes = Vec3::Zero();
   double penalty_weight = 0.0;
   double log_lower = -1e300, log_upper = 1e300;  // bounds on every s_j
+  // Optional, one per guide point: the distance solver's Lagrange parameter from the previous
+  // evaluation, used as its next starting guess (closest_point_on_ellipsoid's t_hint). Results do not
+  // depend on it beyond the root finder's 1e-15 tolerance; only the iteration count does.
+  std::vector<double>* root_hints = nullptr;
 };
 
 struct EnergyValue {

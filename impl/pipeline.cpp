@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <string>
 #include <thread>
@@ -194,6 +195,8 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
 
   Objective objective;
   objective.guides = &guides;
+  std::vector<double> root_hints(guides.offsets.size(), std::numeric_limits<double>::quiet_NaN());
+  objective.root_hints = &root_hints;
   objective.log_lower = std::log(kAxisLowerBound * guides.max_radius);
   objective.log_upper = std::log(settings.axis_bound * guides.max_radius);
   objective.reference_log_axes =
