@@ -91,6 +91,50 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
   return p;
 }
 
+namespace {
+
+// One row of a footprint: the columns [first, last] where m2 <= m2_max (the roots of m2, quadratic in
+// the column offset), and amp-weighted peak exp(-m2/2) along them. Because m2 is quadratic, the value
+// follows a recurrence, g(i+1) = g(i) ratio(i), ratio(i+1) = ratio(i) exp(-i00): two multiplications per
+// pixel instead of an exp. Footprints narrower than a pixel (i00 > 50) could overflow the ratio and are
+// evaluated directly.
+class FootprintRow {
+ public:
+  FootprintRow(const Projected& f, double dr, int x0, int x1, double m2_max) : f_(f), dr_(dr) {
+    const double half_b = f.i01 * dr, c = f.i11 * dr * dr - m2_max;  // i00 dc^2 + 2 half_b dc + c <= 0
+    const double discriminant = half_b * half_b - f.i00 * c;
+    if (!(discriminant >= 0.0)) return;
+    const double root = std::sqrt(discriminant);
+    first = std::max(x0, int(std::ceil((-half_b - root) / f.i00 + f.column - 0.5)));
+    last = std::min(x1, int(std::floor((-half_b + root) / f.i00 + f.column - 0.5)));
+    column_ = first;
+    direct_ = f.i00 > 50.0;
+    const double dc0 = (first + 0.5) - f.column;
+    g_ = direct_ ? 0.0 : f.peak * std::exp(-0.5 * m2(dc0));
+    ratio_ = std::exp(-0.5 * (2.0 * f.i00 * dc0 + f.i00 + 2.0 * f.i01 * dr));
+    step_ = std::exp(-f.i00);
+  }
+  int first = 0, last = -1;
+
+  // The footprint at the current column (starting at first); next() moves one column right.
+  double value() const { return direct_ ? f_.peak * std::exp(-0.5 * m2((column_ + 0.5) - f_.column)) : g_; }
+  void next() {
+    ++column_;
+    g_ *= ratio_;
+    ratio_ *= step_;
+  }
+
+ private:
+  double m2(double dc) const { return f_.i00 * dc * dc + 2.0 * f_.i01 * dc * dr_ + f_.i11 * dr_ * dr_; }
+  const Projected& f_;
+  double dr_;
+  int column_ = 0;
+  bool direct_ = false;
+  double g_ = 0.0, ratio_ = 1.0, step_ = 1.0;
+};
+
+}  // namespace
+
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
                       double cutoff, unsigned threads) {
   XrayImage image;
@@ -116,41 +160,15 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
         const int y1 = std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)));
         const int x0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
         const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
-        // Along a row m2 is quadratic in the column offset, so g = peak exp(-m2/2) follows a recurrence:
-        // g(i+1) = g(i) * ratio(i), ratio(i+1) = ratio(i) * exp(-i00). Two multiplications per pixel
-        // instead of an exp; the row is clipped to m2 <= m2_max by the quadratic's roots.
-        const double step_factor = std::exp(-f.i00);
         for (int j = y0; j <= y1; ++j) {
           if (!owns_row(j, t, threads)) continue;
-          const double dr = (j + 0.5) - f.row;
-          const double half_b = f.i01 * dr, c = f.i11 * dr * dr - m2_max;  // i00 dc^2 + 2 half_b dc + c <= 0
-          const double discriminant = half_b * half_b - f.i00 * c;
-          if (!(discriminant >= 0.0)) continue;
-          const double root = std::sqrt(discriminant);
-          const int first = std::max(x0, int(std::ceil((-half_b - root) / f.i00 + f.column - 0.5)));
-          const int last = std::min(x1, int(std::floor((-half_b + root) / f.i00 + f.column - 0.5)));
-          if (first > last) continue;
-          const double dc0 = (first + 0.5) - f.column;
-          const double m2 = f.i00 * dc0 * dc0 + 2.0 * f.i01 * dc0 * dr + f.i11 * dr * dr;
-          double g = f.peak * std::exp(-0.5 * m2);
-          double ratio = std::exp(-0.5 * (2.0 * f.i00 * dc0 + f.i00 + 2.0 * f.i01 * dr));
+          FootprintRow row(f, (j + 0.5) - f.row, x0, x1, m2_max);
           double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
           double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
-          if (f.i00 > 50.0) {  // a footprint narrower than a pixel: the ratio could overflow, use exp
-            for (int i = first; i <= last; ++i) {
-              const double dc = (i + 0.5) - f.column;
-              const double e =
-                  f.peak * std::exp(-0.5 * (f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr));
-              weight[i] += e;
-              value_sum[i] += e * f.value;
-            }
-            continue;
-          }
-          for (int i = first; i <= last; ++i) {
+          for (int i = row.first; i <= row.last; ++i, row.next()) {
+            const double g = row.value();
             weight[i] += g;
             value_sum[i] += g * f.value;
-            g *= ratio;
-            ratio *= step_factor;
           }
         }
       }
@@ -283,32 +301,13 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
           const int y1 = std::min(camera.height - 1, int(std::floor(k.row + k.half_row - 0.5)));
           const int x0 = std::max(0, int(std::ceil(k.column - k.half_column - 0.5)));
           const int x1 = std::min(camera.width - 1, int(std::floor(k.column + k.half_column - 0.5)));
-          const double step_factor = std::exp(-k.i00);
           for (int j = y0; j <= y1; ++j) {
             if (!owns_row(j, t, threads)) continue;
             const double dr = (j + 0.5) - k.row;
-            // The row's pixels with m2 <= m2_max (roots of the quadratic in the column offset), and the
-            // footprint peak exp(-m2/2) along them by the recurrence of render_xray.
-            const double half_b = k.i01 * dr, c = k.i11 * dr * dr - m2_max;
-            const double discriminant = half_b * half_b - k.i00 * c;
-            if (!(discriminant >= 0.0)) continue;
-            const double root = std::sqrt(discriminant);
-            const int first_i = std::max(x0, int(std::ceil((-half_b - root) / k.i00 + k.column - 0.5)));
-            const int last_i = std::min(x1, int(std::floor((-half_b + root) / k.i00 + k.column - 0.5)));
-            if (first_i > last_i) continue;
-            const double dc0 = (first_i + 0.5) - k.column;
-            double peak =
-                k.peak * std::exp(-0.5 * (k.i00 * dc0 * dc0 + 2.0 * k.i01 * dc0 * dr + k.i11 * dr * dr));
-            double ratio = std::exp(-0.5 * (2.0 * k.i00 * dc0 + k.i00 + 2.0 * k.i01 * dr));
-            const bool direct = k.i00 > 50.0;  // narrower than a pixel: the ratio could overflow
-            for (int i = first_i; i <= last_i; ++i) {
+            FootprintRow row(k, dr, x0, x1, m2_max);
+            for (int i = row.first; i <= row.last; ++i, row.next()) {
               const double dc = (i + 0.5) - k.column;
-              const double footprint =
-                  direct
-                      ? k.peak * std::exp(-0.5 * (k.i00 * dc * dc + 2.0 * k.i01 * dc * dr + k.i11 * dr * dr))
-                      : peak;
-              peak *= ratio;
-              ratio *= step_factor;
+              const double footprint = row.value();
               const double mu = k.depth + k.drift_column * dc + k.drift_row * dr;
               const int s_lo =
                   std::max(first, int(std::floor((mu - reach * k.depth_sigma - depth_lo) / thickness)));
