@@ -109,20 +109,21 @@ void fill_leaf(const LeafKey& key, const std::uint32_t* members, std::size_t mem
   }
 }
 
-struct Leaves {
-  std::vector<FloatLeaf*> density, weight, value;  // owned until added to a tree
+// The kernels' splats binned by leaf: keys[l] is leaf l (sorted), and members[starts[l] .. starts[l+1])
+// are the splats overlapping it, in ensemble order (so each leaf sums its kernels in a fixed order).
+struct Binning {
+  std::vector<Splat> splats;
+  std::vector<LeafKey> keys;
+  std::vector<std::size_t> starts;
+  std::vector<std::uint32_t> members;
 };
 
-// The three grids of the ensemble's kernels, splatted sparsely (see the file comment).
-egk_status splat_grids(const std::vector<egk_kernel>& kernels, const egk_export_options& options,
-                       double voxel, const std::vector<char>* inside_mask, Leaves& leaves) {
-  std::vector<Splat> splats;
-  egk_status status = make_splats(kernels, voxel, options.cutoff, splats);
+egk_status bin_kernels(const std::vector<egk_kernel>& kernels, double voxel, double cutoff, Binning& bins) {
+  egk_status status = make_splats(kernels, voxel, cutoff, bins.splats);
   if (status != EGK_OK) return status;
-  // (leaf, kernel) pairs, sorted by leaf and then kernel: each leaf sums its kernels in ensemble order.
   std::vector<std::pair<LeafKey, std::uint32_t>> pairs;
-  for (std::uint32_t n = 0; n < splats.size(); ++n) {
-    const Splat& s = splats[n];
+  for (std::uint32_t n = 0; n < bins.splats.size(); ++n) {
+    const Splat& s = bins.splats[n];
     for (int x = leaf_of(s.lo[0]); x <= leaf_of(s.hi[0]); ++x)
       for (int y = leaf_of(s.lo[1]); y <= leaf_of(s.hi[1]); ++y)
         for (int z = leaf_of(s.lo[2]); z <= leaf_of(s.hi[2]); ++z) pairs.push_back({LeafKey{x, y, z}, n});
@@ -130,13 +131,27 @@ egk_status splat_grids(const std::vector<egk_kernel>& kernels, const egk_export_
   std::sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) {
     return a.first == b.first ? a.second < b.second : a.first < b.first;
   });
-  std::vector<std::size_t> starts;  // first pair of each leaf
-  for (std::size_t p = 0; p < pairs.size(); ++p)
-    if (p == 0 || !(pairs[p].first == pairs[p - 1].first)) starts.push_back(p);
-  starts.push_back(pairs.size());
-  std::vector<std::uint32_t> members(pairs.size());
-  for (std::size_t p = 0; p < pairs.size(); ++p) members[p] = pairs[p].second;
-  const std::size_t leaf_count = starts.size() - 1;
+  bins.members.resize(pairs.size());
+  for (std::size_t p = 0; p < pairs.size(); ++p) {
+    if (p == 0 || !(pairs[p].first == pairs[p - 1].first)) {
+      bins.keys.push_back(pairs[p].first);
+      bins.starts.push_back(p);
+    }
+    bins.members[p] = pairs[p].second;
+  }
+  bins.starts.push_back(pairs.size());
+  return EGK_OK;
+}
+
+struct Leaves {
+  std::vector<FloatLeaf*> density, weight, value;  // owned until added to a tree
+};
+
+// The three grids of the binned kernels, splatted sparsely (see the file comment); inside_mask (may be
+// null) has FloatLeaf::SIZE entries per leaf of bins.
+void splat_grids(const Binning& bins, const egk_export_options& options, double voxel,
+                 const std::vector<char>* inside_mask, Leaves& leaves) {
+  const std::size_t leaf_count = bins.keys.size();
   leaves.density.assign(leaf_count, nullptr), leaves.weight.assign(leaf_count, nullptr);
   leaves.value.assign(leaf_count, nullptr);
 
@@ -147,9 +162,9 @@ egk_status splat_grids(const std::vector<egk_kernel>& kernels, const egk_export_
   auto work = [&] {
     std::vector<double> weight(FloatLeaf::SIZE), value(FloatLeaf::SIZE);
     for (std::size_t l; (l = next.fetch_add(1)) < leaf_count;) {
-      const LeafKey key = pairs[starts[l]].first;
-      fill_leaf(key, &members[starts[l]], starts[l + 1] - starts[l], splats, voxel, q_max, weight.data(),
-                value.data());
+      const LeafKey key = bins.keys[l];
+      fill_leaf(key, &bins.members[bins.starts[l]], bins.starts[l + 1] - bins.starts[l], bins.splats, voxel,
+                q_max, weight.data(), value.data());
       const openvdb::Coord origin(key.x * kLeafDim, key.y * kLeafDim, key.z * kLeafDim);
       auto* d = new FloatLeaf(origin, 0.0f, false);
       auto* w = new FloatLeaf(origin, 0.0f, false);
@@ -174,7 +189,6 @@ egk_status splat_grids(const std::vector<egk_kernel>& kernels, const egk_export_
   for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
   work();
   for (auto& thread : pool) thread.join();
-  return EGK_OK;
 }
 
 openvdb::FloatGrid::Ptr make_grid(const char* name, double voxel) {
@@ -210,29 +224,18 @@ egk_status statistics(egk_ensemble ensemble, const egk_export_options& options, 
 }
 
 // inside_only: the core's inside test (tetrahedra rasterised by egk_evaluate) on each leaf's voxels.
-egk_status inside_mask_of(egk_ensemble ensemble, const std::vector<egk_kernel>& kernels,
-                          const egk_export_options& options, double voxel, std::vector<char>& mask) {
-  // The mask is laid out leaf by leaf in the order splat_grids numbers its leaves: the distinct leaves
-  // the kernels overlap, sorted by LeafKey. The inside test is egk_evaluate's on the kernels' index box.
-  std::vector<Splat> splats;
-  egk_status status = make_splats(kernels, voxel, options.cutoff, splats);
-  if (status != EGK_OK) return status;
-  std::vector<LeafKey> keys;
+egk_status inside_mask_of(egk_ensemble ensemble, const Binning& bins, const egk_export_options& options,
+                          double voxel, std::vector<char>& mask) {
   // The mesh lies in the convex hull of the points, so inside voxels lie in the index box of the kernel
   // centres: the dense inside test needs no more.
   double lo_world[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi_world[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-  for (const Splat& s : splats) {
-    for (int x = leaf_of(s.lo[0]); x <= leaf_of(s.hi[0]); ++x)
-      for (int y = leaf_of(s.lo[1]); y <= leaf_of(s.hi[1]); ++y)
-        for (int z = leaf_of(s.lo[2]); z <= leaf_of(s.hi[2]); ++z) keys.push_back(LeafKey{x, y, z});
+  for (const Splat& s : bins.splats)
     for (int a = 0; a < 3; ++a)
       lo_world[a] = std::min(lo_world[a], s.center[a]), hi_world[a] = std::max(hi_world[a], s.center[a]);
-  }
   int lo[3], hi[3];
   for (int a = 0; a < 3; ++a)
-    lo[a] = int(std::ceil(lo_world[a] / voxel)), hi[a] = std::max(lo[a], int(std::floor(hi_world[a] / voxel)));
-  std::sort(keys.begin(), keys.end());
-  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    lo[a] = int(std::ceil(lo_world[a] / voxel)),
+    hi[a] = std::max(lo[a], int(std::floor(hi_world[a] / voxel)));
   egk_eval_options eval;
   egk_eval_options_default(&eval);
   eval.cutoff = options.cutoff;
@@ -246,12 +249,14 @@ egk_status inside_mask_of(egk_ensemble ensemble, const std::vector<egk_kernel>& 
                             "vdb: inside_only needs a dense grid of more than 2e9 "
                             "voxels: raise voxel_size");
   egk_volume volume = nullptr;
-  if ((status = egk_evaluate(ensemble, &eval, &volume)) != EGK_OK) return status;
+  egk_status status = egk_evaluate(ensemble, &eval, &volume);
+  if (status != EGK_OK) return status;
   const std::size_t total = eval.dims[0] * eval.dims[1] * eval.dims[2];
   std::vector<double> inside(total);
   status = egk_volume_copy_field(volume, EGK_FIELD_INSIDE, inside.data(), total);
   egk_volume_release(volume);
   if (status != EGK_OK) return status;
+  const std::vector<LeafKey>& keys = bins.keys;
   mask.assign(keys.size() * FloatLeaf::SIZE, 0);
   for (std::size_t l = 0; l < keys.size(); ++l)
     for (int x = 0; x < kLeafDim; ++x)
@@ -285,13 +290,15 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
     return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: the kernels span no volume: give voxel_size");
   egk_eval_stats stats{};
   if ((status = statistics(ensemble, *options, stats)) != EGK_OK) return status;
+  Binning bins;
+  if ((status = bin_kernels(kernels, voxel, options->cutoff, bins)) != EGK_OK) return status;
   std::vector<char> inside;
-  if (options->inside_only && (status = inside_mask_of(ensemble, kernels, *options, voxel, inside)) != EGK_OK)
+  if (options->inside_only && (status = inside_mask_of(ensemble, bins, *options, voxel, inside)) != EGK_OK)
     return status;
   try {
     openvdb::initialize();
     Leaves leaves;
-    status = splat_grids(kernels, *options, voxel, options->inside_only ? &inside : nullptr, leaves);
+    splat_grids(bins, *options, voxel, options->inside_only ? &inside : nullptr, leaves);
     openvdb::FloatGrid::Ptr density = make_grid("density", voxel), weight = make_grid("weight", voxel),
                             value = make_grid("value", voxel);
     for (std::size_t l = 0; l < leaves.weight.size(); ++l) {
@@ -300,7 +307,6 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
       weight->tree().addLeaf(leaves.weight[l]);
       value->tree().addLeaf(leaves.value[l]);
     }
-    if (status != EGK_OK) return status;
     openvdb::MetaMap meta;
     meta.insertMeta("egk_version", openvdb::StringMetadata(egk_version_string()));
     meta.insertMeta("egk_voxel_size", openvdb::DoubleMetadata(voxel));
