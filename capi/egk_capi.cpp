@@ -147,6 +147,38 @@ egk_status check_export_options(const egk_export_options& o) {
   return EGK_OK;
 }
 
+// One array with an entry per point (values, ghost flags): borrowed (pointer and byte stride kept) or
+// copied (packed into `owned`). Checked first, so a refused call changes nothing.
+template <class T>
+egk_status set_point_array(const egk_context_t& context, const T* data, std::size_t count,
+                           std::size_t stride_bytes, egk_array_mode mode, const char* what, const T*& pointer,
+                           std::size_t& stride, std::vector<T>& owned) {
+  if (count != context.count)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, std::string(what) + ": count " + std::to_string(count) +
+                                                " differs from the point count " +
+                                                std::to_string(context.count));
+  if (count > 0 && !data) return fail(EGK_ERROR_NULL_POINTER, std::string(what) + " is NULL");
+  if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+  const std::size_t step = stride_bytes ? stride_bytes : sizeof(T);
+  if (step % alignof(T) != 0)
+    return fail(EGK_ERROR_INVALID_ARGUMENT,
+                "stride_bytes must be a multiple of " + std::to_string(alignof(T)) + " for " + what);
+  const auto* bytes = reinterpret_cast<const char*>(data);
+  if (mode == EGK_ARRAY_COPY) {
+    std::vector<T> copy(count);
+    for (std::size_t i = 0; i < count; ++i) copy[i] = *reinterpret_cast<const T*>(bytes + i * step);
+    owned.swap(copy);
+    pointer = owned.data();
+    stride = sizeof(T);
+  } else {
+    owned.clear();
+    pointer = data;
+    stride = step;
+  }
+  return EGK_OK;
+}
+
 }  // namespace
 
 extern "C" {
@@ -210,28 +242,8 @@ egk_status egk_context_set_values(egk_context context, const double* values, siz
                                   size_t stride_bytes, egk_array_mode mode) {
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
-    if (count != context->count)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "values: count " + std::to_string(count) +
-                                                  " differs from the point count " +
-                                                  std::to_string(context->count));
-    if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
-    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
-    const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
-    if (stride % alignof(double) != 0)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
-    if (mode == EGK_ARRAY_COPY) {
-      std::vector<double> owned(count);
-      for (std::size_t i = 0; i < count; ++i) owned[i] = strided(values, i, stride);
-      context->owned_values.swap(owned);
-      context->values = context->owned_values.data();
-      context->value_stride = sizeof(double);
-    } else {
-      context->owned_values.clear();
-      context->values = values;
-      context->value_stride = stride;
-    }
-    return EGK_OK;
+    return set_point_array(*context, values, count, stride_bytes, mode, "values", context->values,
+                           context->value_stride, context->owned_values);
   });
 }
 
@@ -239,26 +251,8 @@ egk_status egk_context_set_ghost_points(egk_context context, const unsigned char
                                         size_t stride_bytes, egk_array_mode mode) {
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
-    if (count != context->count)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "ghost flags: count " + std::to_string(count) +
-                                                  " differs from the point count " +
-                                                  std::to_string(context->count));
-    if (count > 0 && !flags) return fail(EGK_ERROR_NULL_POINTER, "flags is NULL");
-    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
-    const std::size_t stride = stride_bytes ? stride_bytes : 1;
-    if (mode == EGK_ARRAY_COPY) {
-      std::vector<unsigned char> owned(count);
-      for (std::size_t i = 0; i < count; ++i) owned[i] = flags[i * stride] != 0;
-      context->owned_ghost_flags.swap(owned);
-      context->ghost_flags = context->owned_ghost_flags.data();
-      context->ghost_stride = 1;
-    } else {
-      context->owned_ghost_flags.clear();
-      context->ghost_flags = flags;
-      context->ghost_stride = stride;
-    }
-    return EGK_OK;
+    return set_point_array(*context, flags, count, stride_bytes, mode, "ghost flags", context->ghost_flags,
+                           context->ghost_stride, context->owned_ghost_flags);
   });
 }
 
