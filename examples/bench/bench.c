@@ -60,6 +60,23 @@ static int listed(const char* list, const char* word) {
   return 0;
 }
 
+/* A PLOT3D dataset (xyz + q) from the data folder as a new context; NULL with a message on failure. */
+static egk_context read_dataset(const char* data, const char* xyz_name, const char* q_name) {
+  char xyz[2048], q[2048];
+  snprintf(xyz, sizeof xyz, "%s/%s", data, xyz_name);
+  snprintf(q, sizeof q, "%s/%s", data, q_name);
+  egk_context context = NULL;
+  egk_read_options read;
+  egk_read_options_default(&read);
+  read.aux_path = q;
+  if (egk_context_create(&context) != EGK_OK || egk_read_file(context, xyz, &read) != EGK_OK) {
+    fprintf(stderr, "egk_bench: %s: %s\n", xyz, egk_last_error_message());
+    egk_context_release(context);
+    return NULL;
+  }
+  return context;
+}
+
 static double median_of(double* seconds, int n) {
   qsort(seconds, (size_t)n, sizeof *seconds, compare);
   return n % 2 ? seconds[n / 2] : 0.5 * (seconds[n / 2 - 1] + seconds[n / 2]);
@@ -67,17 +84,8 @@ static double median_of(double* seconds, int n) {
 
 /* In-situ costs on Blunt Fin (see the file comment). */
 static int bench_insitu(const char* data, int repeats) {
-  char xyz[2048], q[2048];
-  snprintf(xyz, sizeof xyz, "%s/bluntfinxyz.bin", data);
-  snprintf(q, sizeof q, "%s/bluntfinq.bin", data);
-  egk_context context = NULL;
-  egk_read_options read;
-  egk_read_options_default(&read);
-  read.aux_path = q;
-  if (egk_context_create(&context) != EGK_OK || egk_read_file(context, xyz, &read) != EGK_OK) {
-    fprintf(stderr, "egk_bench: %s: %s\n", xyz, egk_last_error_message());
-    return 1;
-  }
+  egk_context context = read_dataset(data, "bluntfinxyz.bin", "bluntfinq.bin");
+  if (!context) return 1;
   size_t n = 0;
   egk_context_get_info(context, &n, NULL, NULL);
   egk_fit_options options;
@@ -175,15 +183,8 @@ static int write_doubles(const char* dir, const char* name, const double* data, 
 
 /* egk's side of the peer comparison (see the file comment). */
 static int bench_peers(const char* data, int repeats, const char* out, size_t grid) {
-  char xyz[2048], q[2048];
-  snprintf(xyz, sizeof xyz, "%s/bluntfinxyz.bin", data);
-  snprintf(q, sizeof q, "%s/bluntfinq.bin", data);
-  egk_context context = NULL;
-  egk_read_options read;
-  egk_read_options_default(&read);
-  read.aux_path = q;
-  if (egk_context_create(&context) != EGK_OK || egk_read_file(context, xyz, &read) != EGK_OK)
-    return fprintf(stderr, "egk_bench: %s: %s\n", xyz, egk_last_error_message()), 1;
+  egk_context context = read_dataset(data, "bluntfinxyz.bin", "bluntfinq.bin");
+  if (!context) return 1;
   egk_fit_options fit;
   egk_fit_options_default(&fit);
   egk_ensemble ensemble = NULL;
@@ -366,17 +367,8 @@ int main(int argc, char** argv) {
       "thread |\n");
   printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (size_t d = 0; d < sizeof kDatasets / sizeof *kDatasets; ++d) {
-    char xyz[2048], q[2048];
-    snprintf(xyz, sizeof xyz, "%s/%s", data, kDatasets[d].xyz);
-    snprintf(q, sizeof q, "%s/%s", data, kDatasets[d].q);
-    egk_context context = NULL;
-    egk_read_options read;
-    egk_read_options_default(&read);
-    read.aux_path = q;
-    if (egk_context_create(&context) != EGK_OK || egk_read_file(context, xyz, &read) != EGK_OK) {
-      fprintf(stderr, "egk_bench: %s: %s\n", xyz, egk_last_error_message());
-      return 1;
-    }
+    egk_context context = read_dataset(data, kDatasets[d].xyz, kDatasets[d].q);
+    if (!context) return 1;
     for (int topology = EGK_TOPOLOGY_CELLS; topology >= EGK_TOPOLOGY_DELAUNAY; --topology) {
       if (!listed(topologies, topology_names[topology])) continue;
       for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PRAXIS; ++method) {
@@ -406,9 +398,7 @@ int main(int argc, char** argv) {
             energy = stats.energy_mean;
             egk_ensemble_release(ensemble);
           }
-          qsort(seconds, (size_t)repeats, sizeof *seconds, compare);
-          const double median =
-              repeats % 2 ? seconds[repeats / 2] : 0.5 * (seconds[repeats / 2 - 1] + seconds[repeats / 2]);
+          const double median = median_of(seconds, repeats); /* sorts: seconds[0] is the min */
           if (threads == 1) one_thread_median = median;
           char versus_one[32] = "-";
           if (one_thread_median > 0.0 && threads > 1)
