@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "vdb_compare.hpp"
+
 namespace {
 
 using Kernels = std::map<long, std::vector<double>>;
@@ -34,14 +36,6 @@ bool read_kernels(const std::string& dir, int ranks, Kernels& kernels) {
     }
   }
   return true;
-}
-
-openvdb::FloatGrid::Ptr read_grid(const std::string& path, const char* name) {
-  openvdb::io::File file(path);
-  file.open();
-  auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(name));
-  file.close();
-  return grid;
 }
 
 }  // namespace
@@ -75,34 +69,13 @@ int main(int argc, char** argv) {
   openvdb::initialize();
   const std::string whole = serial + "/whole.vdb", merged = parallel + "/merged.vdb";
   const double threshold = 1e-3;
-  openvdb::FloatGrid::Ptr w = read_grid(whole, "weight"), wm = read_grid(merged, "weight");
   for (const char* name : {"weight", "value", "density"}) {
-    openvdb::FloatGrid::Ptr a = read_grid(whole, name), b = read_grid(merged, name);
-    auto b_access = b->getConstAccessor(), a_access = a->getConstAccessor();
-    auto w_access = w->getConstAccessor(), wm_access = wm->getConstAccessor();
-    double largest = 0.0;
-    std::size_t compared = 0, borderline = 0, missing = 0;
-    for (auto voxel = a->cbeginValueOn(); voxel; ++voxel) {
-      if (!b_access.isValueOn(voxel.getCoord())) {
-        const bool near = std::abs(w_access.getValue(voxel.getCoord()) - threshold) < 1e-5 * threshold;
-        (near ? borderline : missing) += 1;
-        continue;
-      }
-      const double x = *voxel, y = b_access.getValue(voxel.getCoord());
-      const double scale = name[0] == 'd' ? 1.0 : w_access.getValue(voxel.getCoord());
-      largest = std::max(largest, std::abs(x - y) / std::max(std::abs(x), scale));
-      ++compared;
-    }
-    for (auto voxel = b->cbeginValueOn(); voxel; ++voxel)
-      if (!a_access.isValueOn(voxel.getCoord())) {
-        const bool near = std::abs(wm_access.getValue(voxel.getCoord()) - threshold) < 1e-5 * threshold;
-        (near ? borderline : missing) += 1;
-      }
+    const egk_test::GridDifference d = egk_test::compare_grids(whole, merged, name, threshold);
     std::printf(
         "merged vdb, %s: %zu voxels compared, %zu at the threshold, %zu only in one file, largest "
         "relative difference %.3g\n",
-        name, compared, borderline, missing, largest);
-    if (missing > 0 || compared < 1000 || !(largest <= 1e-6)) ++failures;
+        name, d.compared, d.borderline, d.missing, d.largest);
+    if (d.missing > 0 || d.compared < 1000 || !(d.largest <= 1e-6)) ++failures;
   }
   std::printf("%s\n", failures ? "FAIL" : "all equal");
   return failures ? 1 : 0;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "egk/egk.h"
+#include "vdb_compare.hpp"
 
 extern "C" {
 #include <stdarg.h>
@@ -22,11 +23,7 @@ namespace {
 #define CHECK_OK(call) assert_int_equal((call), EGK_OK)
 
 openvdb::FloatGrid::Ptr read_grid(const std::string& path, const char* name) {
-  openvdb::initialize();
-  openvdb::io::File file(path);
-  file.open();
-  openvdb::FloatGrid::Ptr grid = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(name));
-  file.close();
+  openvdb::FloatGrid::Ptr grid = egk_test::read_grid(path, name);
   assert_non_null(grid.get());
   return grid;
 }
@@ -199,40 +196,16 @@ void test_vdb_merge(void**) {
   const std::string merged_path = dir + "/merged.vdb";
   CHECK_OK(egk_merge_files(inputs, 2, merged_path.c_str(), &options));
 
-  const char* names[3] = {"weight", "value", "density"};
-  for (const char* name : names) {
-    openvdb::FloatGrid::Ptr a = read_grid(dir + "/whole.vdb", name), b = read_grid(merged_path, name);
-    openvdb::FloatGrid::Ptr w = read_grid(dir + "/whole.vdb", "weight"),
-                            wb = read_grid(merged_path, "weight");
-    auto b_access = b->getConstAccessor();
-    auto w_access = w->getConstAccessor(), wb_access = wb->getConstAccessor();
-    double worst = 0.0;
-    std::size_t borderline = 0, compared = 0;
-    for (auto voxel = a->cbeginValueOn(); voxel; ++voxel) {
-      if (!b_access.isValueOn(voxel.getCoord())) {
-        assert_true(std::abs(w_access.getValue(voxel.getCoord()) - options.threshold) <
-                    1e-5 * options.threshold + 1e-9);
-        ++borderline;
-        continue;
-      }
-      // Relative to the voxel's scale: weight for weight, weight x max|f| (= weight, |f| <= 1) for the
-      // value sum (whose parts may cancel), max|f| = 1 for the density.
-      const double x = *voxel, y = b_access.getValue(voxel.getCoord());
-      const double scale = name[0] == 'd' ? 1.0 : w_access.getValue(voxel.getCoord());
-      worst = std::max(worst, std::abs(x - y) / std::max(std::abs(x), scale));
-      ++compared;
-    }
-    for (auto voxel = b->cbeginValueOn(); voxel; ++voxel)
-      if (!a->getConstAccessor().isValueOn(voxel.getCoord())) {
-        assert_true(std::abs(wb_access.getValue(voxel.getCoord()) - options.threshold) <
-                    1e-5 * options.threshold + 1e-9);
-        ++borderline;
-      }
+  for (const char* name : {"weight", "value", "density"}) {
+    const egk_test::GridDifference d =
+        egk_test::compare_grids(dir + "/whole.vdb", merged_path, name, options.threshold);
     print_message(
-        "VDB merge, %s: %zu voxels compared, %zu at the threshold, largest relative difference %.3g\n", name,
-        compared, borderline, worst);
-    assert_true(compared > 10000);
-    assert_true(worst <= 1e-6);
+        "VDB merge, %s: %zu voxels compared, %zu at the threshold, %zu only in one file, largest "
+        "relative difference %.3g\n",
+        name, d.compared, d.borderline, d.missing, d.largest);
+    assert_int_equal(d.missing, 0);
+    assert_true(d.compared > 10000);
+    assert_true(d.largest <= 1e-6);
   }
   // Bad merges leave the target untouched.
   std::FILE* keep = std::fopen((dir + "/kept.vdb").c_str(), "w");
