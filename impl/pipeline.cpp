@@ -243,6 +243,24 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
 
 namespace {
 
+// GHOST_POINT on the caller's ghost points; DUPLICATE on a non-ghost point whose position an earlier
+// non-ghost point already has, so that each position is drawn once (by fit() and with_kernels()).
+void flag_twins_and_ghosts(const FitInput& input, const std::vector<Index>& representative,
+                           std::vector<Kernel>& kernels) {
+  std::vector<char> drawn(kernels.size(), 0);
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    const bool ghost = !input.ghost_points.empty() && input.ghost_points[i] != 0;
+    std::uint32_t& flags = kernels[i].flags;
+    flags &= ~std::uint32_t(kFlagDuplicate | kFlagGhostPoint);
+    if (ghost) {
+      flags |= kFlagGhostPoint;
+      continue;
+    }
+    if (drawn[representative[i]]) flags |= kFlagDuplicate;
+    drawn[representative[i]] = 1;
+  }
+}
+
 FitSettings resolved(const FitSettings& requested, const FitInput& input) {
   FitSettings settings = requested;
   if (settings.threads == 0) settings.threads = std::max(1u, std::thread::hardware_concurrency());
@@ -305,18 +323,8 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
       throw Error(ErrorCode::InvalidArgument, "kernel " + std::to_string(i) + " is not centred on point " +
                                                   std::to_string(i) + " of the input");
   }
-  // As in fit(): ghost points flagged; DUPLICATE = an earlier non-ghost point has the same position.
-  std::vector<char> drawn(kernels.size(), 0);
-  for (std::size_t i = 0; i < kernels.size(); ++i) {
-    kernels[i].center = input.points[i];
-    const Index r = result.representative[i];
-    const bool ghost = !input.ghost_points.empty() && input.ghost_points[i] != 0;
-    std::uint32_t flags = kernels[i].flags & ~std::uint32_t(kFlagDuplicate | kFlagGhostPoint);
-    if (ghost) flags |= kFlagGhostPoint;
-    if (!ghost && drawn[r]) flags |= kFlagDuplicate;
-    if (!ghost) drawn[r] = 1;
-    kernels[i].flags = flags;
-  }
+  for (std::size_t i = 0; i < kernels.size(); ++i) kernels[i].center = input.points[i];
+  flag_twins_and_ghosts(input, result.representative, kernels);
   result.kernels = std::move(kernels);
   return result;
 }
@@ -388,29 +396,21 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
       [&](double fraction) { return report(Phase::Fit, fraction); });
 
   // Twins share their representative's kernel; every kernel gets its own center and value. A ghost
-  // point's kernel is a placeholder sphere of the fallback radius, flagged; DUPLICATE marks a non-ghost
-  // point whose position an earlier non-ghost point already has, so each position is drawn once.
-  // Two passes: the non-ghost points copy their representative's fitted kernel before any ghost
-  // placeholder overwrites it.
-  std::vector<char> drawn(input.points.size(), 0);
-  for (std::size_t i = 0; i < input.points.size(); ++i) {
-    if (is_ghost(i)) continue;
-    const Index r = result.representative[i];
-    if (r != Index(i)) result.kernels[i] = result.kernels[r];
-    result.kernels[i].flags &= ~std::uint32_t(kFlagDuplicate);
-    if (drawn[r]) result.kernels[i].flags |= kFlagDuplicate;
-    drawn[r] = 1;
-  }
+  // point's kernel is a placeholder sphere of the fallback radius. Two passes: the non-ghost points copy
+  // their representative's fitted kernel before any ghost placeholder overwrites it.
+  for (std::size_t i = 0; i < input.points.size(); ++i)
+    if (!is_ghost(i) && result.representative[i] != Index(i))
+      result.kernels[i] = result.kernels[result.representative[i]];
   for (std::size_t i = 0; i < input.points.size(); ++i) {
     if (is_ghost(i)) {
       result.kernels[i] = Kernel{};
       result.kernels[i].axes = Vec3::Constant(fallback_radius);
-      result.kernels[i].flags = kFlagGhostPoint;
       ++stats.ghost_points;
     }
     result.kernels[i].center = input.points[i];
     result.kernels[i].value = input.values.empty() ? 0.0 : input.values[i];
   }
+  flag_twins_and_ghosts(input, result.representative, result.kernels);
   stats.seconds_fit = seconds_since(fit_start);
 
   std::vector<double> energies;
