@@ -9,6 +9,7 @@ namespace egk {
 namespace {
 
 constexpr int kMaxDim = 3;
+constexpr double kStepTolerance = 1e-9;
 
 // Largest root u = t + e_last^2 of F(u) = sum_i (k_i / (u + d_i))^2 - 1, k_i = e_i y_i, d_i = e_i^2 -
 // e_last^2 (eq. 8 with t shifted so that the pole sits at u = 0). Every y_i > 0 and e is sorted
@@ -30,16 +31,19 @@ double largest_root(int n, const double* e, const double* y, double u_guess) {
   for (int iteration = 0; iteration < 100; ++iteration) {
     double sum = 0.0, slope = 0.0;  // S = sum (k/(u+d))^2, and sum k^2/(u+d)^3 = -S'/2
     for (int i = 0; i < n; ++i) {
-      const double r = k[i] / (u + shift[i]);
-      sum += r * r;
-      slope += r * r / (u + shift[i]);
+      const double inverse = 1.0 / (u + shift[i]);  // one division per axis (they pipeline)
+      const double r2 = (k[i] * inverse) * (k[i] * inverse);
+      sum += r2;
+      slope += r2 * inverse;
     }
     if (sum == 1.0) return u;
     (sum > 1.0 ? lo : hi) = u;
     const double psi = 1.0 / std::sqrt(sum);
     const double dpsi = slope * psi * psi * psi;  // psi' = S^(-3/2) sum k^2/(u+d)^3 > 0
     double next = u - (psi - 1.0) / dpsi;
-    if (std::abs(next - u) <= 1e-15 * u) return next;       // converged (Newton steps shrink quadratically)
+    // Newton on the nearly linear psi converges quadratically: a step below kStepTolerance * u leaves
+    // an error of order its square, far below rounding, so one more confirming step is not needed.
+    if (std::abs(next - u) <= kStepTolerance * u) return next;
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // Newton left the bracket: bisect
     if (hi - lo <= 1e-15 * hi) return next;
     u = next;

@@ -18,7 +18,8 @@ struct UniquePoints {
 UniquePoints find_unique_points(const std::vector<Vec3>& points);
 
 // CGAL Delaunay_triangulation_3 (exact predicates) of the representative points; the tetrahedra refer
-// to representative indices. Returns the dimension of the triangulation (< 3: the points are flat).
+// to representative indices, each sorted, in sorted order (the triangulation is unique, so the list does
+// not depend on the insertion order). Returns the dimension of the triangulation (< 3: the points are flat).
 int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets);
 
 // Structured grid nx*ny*nz (i fastest): each hexahedron split into 5 tetrahedra, the split alternating
