@@ -22,6 +22,24 @@ set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 
 option(EGK_BUILD_TESTS "Build the test suite" ON)
 option(EGK_BUILD_EXAMPLES "Build the egk program and examples" ON)
+# Sanitizer builds (docs/reliability.md): EGK_SANITIZE=address,undefined or thread instruments everything
+# built here; EGK_FUZZ=ON (clang only) adds libFuzzer coverage and builds the targets in tests/fuzz/.
+set(EGK_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined or thread")
+option(EGK_FUZZ "Build the libFuzzer targets (clang; implies address,undefined)" OFF)
+if(EGK_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang" OR NOT CMAKE_C_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "EGK_FUZZ needs clang: CC=clang CXX=clang++ cmake -DEGK_FUZZ=ON ...")
+  endif()
+  if(NOT EGK_SANITIZE)
+    set(EGK_SANITIZE "address,undefined")
+  endif()
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=fuzzer-no-link>)
+endif()
+if(EGK_SANITIZE)
+  # Every UBSan finding is an error (no recovery), so a test that triggers one fails.
+  add_compile_options(-fsanitize=${EGK_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${EGK_SANITIZE})
+endif()
 
 # Build tree layout mirrors the install: bin/egk, lib/libegk.so, lib/egk/plugins/egk_plugin_*.so
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -49,7 +67,10 @@ target_include_directories(egk PUBLIC
 target_link_libraries(egk PRIVATE egk_impl ${CMAKE_DL_LIBS} Threads::Threads)
 target_compile_options(egk PRIVATE -Wall -Wextra)
 set_target_properties(egk PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
-target_link_options(egk PRIVATE "-Wl,--version-script=${CMAKE_SOURCE_DIR}/capi/egk.map" "-Wl,--no-undefined")
+target_link_options(egk PRIVATE "-Wl,--version-script=${CMAKE_SOURCE_DIR}/capi/egk.map")
+if(NOT EGK_SANITIZE)  # sanitizer runtimes resolve in the executable (clang links them there only)
+  target_link_options(egk PRIVATE "-Wl,--no-undefined")
+endif()
 set_property(TARGET egk APPEND PROPERTY LINK_DEPENDS ${CMAKE_SOURCE_DIR}/capi/egk.map)
 
 # --- plugins/ and exporters/: shared objects that use the public API only -------------------------
@@ -142,4 +163,7 @@ endif()
 if(EGK_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(EGK_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -6,7 +6,7 @@
 #include <thread>
 #include <limits>
 #include <mutex>
-#include <unordered_set>
+#include <unordered_map>
 
 #include "../plugins/loader.hpp"
 #include "egk/egk_plugin.h"
@@ -26,27 +26,41 @@ static_assert(EGK_KERNEL_DUPLICATE == egk::kFlagDuplicate &&
 
 namespace {
 
-// Live handles: a released or foreign pointer is refused instead of dereferenced.
+// Live handles and their kinds: a released pointer, a foreign one or a handle of another kind (an
+// ensemble passed as a context) is refused instead of dereferenced. The kind is the address of a
+// per-type tag.
+template <class Handle>
+const char kHandleKind = 0;
+
 std::mutex handle_mutex;
-std::unordered_set<const void*> live_handles;
+std::unordered_map<const void*, const void*> live_handles;  // handle -> &kHandleKind<its type>
 
-void register_handle(const void* handle) {
+template <class Handle>
+void register_handle(const Handle* handle) {
   std::lock_guard<std::mutex> lock(handle_mutex);
-  live_handles.insert(handle);
+  live_handles[handle] = &kHandleKind<Handle>;
 }
-bool unregister_handle(const void* handle) {
+template <class Handle>
+bool unregister_handle(const Handle* handle) {
   std::lock_guard<std::mutex> lock(handle_mutex);
-  return live_handles.erase(handle) > 0;
+  const auto found = live_handles.find(handle);
+  if (found == live_handles.end() || found->second != &kHandleKind<Handle>) return false;
+  live_handles.erase(found);
+  return true;
 }
-bool is_live(const void* handle) {
+template <class Handle>
+bool is_live(const Handle* handle) {
   std::lock_guard<std::mutex> lock(handle_mutex);
-  return live_handles.count(handle) > 0;
+  const auto found = live_handles.find(handle);
+  return found != live_handles.end() && found->second == &kHandleKind<Handle>;
 }
 
-egk_status check_handle(const void* handle, const char* what) {
+template <class Handle>
+egk_status check_handle(const Handle* handle, const char* what) {
   if (!handle) return fail(EGK_ERROR_NULL_POINTER, std::string(what) + " is NULL");
   if (!is_live(handle))
-    return fail(EGK_ERROR_INVALID_ARGUMENT, std::string(what) + " is not a live handle (released?)");
+    return fail(EGK_ERROR_INVALID_ARGUMENT,
+                std::string(what) + " is not a live " + what + " handle (released, or another kind?)");
   return EGK_OK;
 }
 
@@ -184,6 +198,7 @@ egk_status set_point_array(const egk_context_t& context, const T* data, std::siz
 extern "C" {
 
 egk_status egk_context_create(egk_context* out_context) {
+  if (out_context) *out_context = nullptr;  // no partial output: NULL unless the call succeeds
   return fenced([&] {
     if (!out_context) return fail(EGK_ERROR_NULL_POINTER, "out_context is NULL");
     auto* context = new egk_context_t();
@@ -283,7 +298,7 @@ egk_status egk_context_set_structured(egk_context context, size_t nx, size_t ny,
     EGK_TRY(check_handle(context, "context"));
     if (nx < 2 || ny < 2 || nz < 2)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "structured dimensions must each be >= 2");
-    if (nx > context->count || ny > context->count || nz > context->count || nx * ny * nz != context->count)
+    if ((unsigned __int128)nx * ny * nz != context->count)  // 128 bits: the product cannot wrap
       return fail(EGK_ERROR_INVALID_ARGUMENT,
                   "structured dimensions " + std::to_string(nx) + "x" + std::to_string(ny) + "x" +
                       std::to_string(nz) + " do not match the point count " + std::to_string(context->count));
@@ -324,6 +339,7 @@ egk_status egk_fit_options_default(egk_fit_options* options) {
 }
 
 egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble) {
+  if (out_ensemble) *out_ensemble = nullptr;  // no partial output: NULL unless the call succeeds
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     egk_fit_options defaults;
@@ -451,6 +467,7 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
 
 egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options* options,
                                      const egk_kernel* kernels, size_t count, egk_ensemble* out_ensemble) {
+  if (out_ensemble) *out_ensemble = nullptr;  // no partial output: NULL unless the call succeeds
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     egk_fit_options defaults;
@@ -568,6 +585,7 @@ egk_status egk_eval_options_default(egk_eval_options* options) {
 }
 
 egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, egk_volume* out_volume) {
+  if (out_volume) *out_volume = nullptr;  // no partial output: NULL unless the call succeeds
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_eval_options defaults;
@@ -699,6 +717,7 @@ egk_status egk_render_options_default(egk_render_options* options) {
 }
 
 egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, egk_image* out_image) {
+  if (out_image) *out_image = nullptr;  // no partial output: NULL unless the call succeeds
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_render_options defaults;

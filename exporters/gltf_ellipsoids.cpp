@@ -21,6 +21,9 @@
 #include <string>
 #include <vector>
 
+#include <cstring>
+#include <fstream>
+
 #include "atomic_file.hpp"
 #include "common.hpp"
 #include "egk/egk_plugin.h"
@@ -135,9 +138,14 @@ class Document {
     model_.asset.version = "2.0";
     model_.asset.generator = std::string("egk ") + egk_version_string();
     return egk_exporters::write_atomically_by_name(path, [&](const std::string& temporary) {
+      // tinygltf's own file writer ignores stream errors (a full disk gave "success"): write through a
+      // stream we own and check it after the close, which flushes.
+      std::ofstream stream(temporary, std::ios::binary | std::ios::trunc);
       tinygltf::TinyGLTF writer;
-      if (!writer.WriteGltfSceneToFile(&model_, temporary, true, true, false, true))
-        return egk_plugin_error(EGK_ERROR_IO, "glb: writing %s failed", path);
+      const bool written = stream && writer.WriteGltfSceneToStream(&model_, stream, false, true);
+      stream.close();
+      if (!written || stream.fail())
+        return egk_plugin_error(EGK_ERROR_IO, "writing %s failed: %s", path, std::strerror(errno));
       return EGK_OK;
     });
   }

@@ -12,6 +12,7 @@
 // resampler (egk_evaluate) at the same voxel centres to rounding. File metadata: egk version, voxel size,
 // and the eq. 10 statistics of egk_evaluate on a 64^3 grid over the kernel centres. No "creator" tag is
 // written (Blender rotates files that claim to come from Houdini).
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Composite.h>
 
@@ -19,6 +20,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -201,9 +204,13 @@ openvdb::FloatGrid::Ptr make_grid(const char* name, double voxel) {
 
 egk_status write_grids(const char* path, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) {
   return egk_exporters::write_atomically_by_name(path, [&](const std::string& temporary) {
-    openvdb::io::File file(temporary);
-    file.write(grids, meta);
-    file.close();
+    // io::File writes through a stream it never checks (a full disk gave "success"): write the same
+    // archive through a stream we own and check it after the close, which flushes.
+    std::ofstream stream(temporary, std::ios::binary | std::ios::trunc);
+    if (stream) openvdb::io::Stream(stream).write(grids, meta);
+    stream.close();
+    if (stream.fail())
+      return egk_plugin_error(EGK_ERROR_IO, "writing %s failed: %s", path, std::strerror(errno));
     return EGK_OK;
   });
 }

@@ -30,12 +30,17 @@ void validate(const FitInput& input, const FitSettings& settings) {
   for (std::size_t i = 0; i < n; ++i)
     if (!input.points[i].allFinite())
       throw Error(ErrorCode::NonFinite, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
+    else if (input.points[i].cwiseAbs().maxCoeff() > kMagnitudeLimit)
+      throw Error(ErrorCode::OutOfRange, "point " + std::to_string(i) +
+                                             " has a coordinate beyond +-1e100 (products would overflow)");
   if (!input.values.empty() && input.values.size() != n)
     throw Error(ErrorCode::InvalidArgument,
                 "values: expected " + std::to_string(n) + ", got " + std::to_string(input.values.size()));
   for (std::size_t i = 0; i < input.values.size(); ++i)
     if (!std::isfinite(input.values[i]))
       throw Error(ErrorCode::NonFinite, "value " + std::to_string(i) + " is NaN or infinite");
+    else if (std::abs(input.values[i]) > kMagnitudeLimit)
+      throw Error(ErrorCode::OutOfRange, "value " + std::to_string(i) + " is beyond +-1e100");
   for (std::size_t t = 0; t < input.cells.size(); ++t)
     for (Index v : input.cells[t])
       if (v < 0 || v >= Index(n))
@@ -167,8 +172,8 @@ bool warm_guess(const Kernel* warm, const Objective& objective, Vec3& log_axes, 
   return true;
 }
 
-Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
-                  unsigned long seed, const Kernel* warm) {
+Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
+                            unsigned long seed, const Kernel* warm) {
   Kernel kernel;
   kernel.guide_count = std::uint32_t(guides.offsets.size());
   kernel.guide_radius = guides.max_radius;
@@ -238,6 +243,24 @@ Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fa
       (minimum.log_axes.array() <= objective.log_lower + margin).any())
     kernel.flags |= kFlagBounded;
   sort_axes(kernel);
+  return kernel;
+}
+
+// The numeric guard: a kernel whose semi-axes or rotation came out non-finite or not positive (guide
+// points at extreme scales) becomes the documented fallback, a sphere of fallback_radius flagged
+// DEGENERATE, so that no NaN or infinity ever leaves the library.
+Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
+                  unsigned long seed, const Kernel* warm) {
+  Kernel kernel = fit_kernel_unguarded(guides, settings, fallback_radius, seed, warm);
+  const bool usable = kernel.axes.allFinite() && kernel.axes.minCoeff() > 0.0 &&
+                      kernel.rotation.allFinite() && std::abs(kernel.rotation.determinant() - 1.0) < 1e-6;
+  if (!usable) {
+    kernel.axes = Vec3::Constant(fallback_radius);
+    kernel.rotation = Mat3::Identity();
+    kernel.flags = (kernel.flags & ~std::uint32_t(kFlagBounded | kFlagPcaFallback)) | kFlagDegenerate;
+    kernel.energy = kernel.initial_energy = kernel.paper_energy = 0.0;  // as for a point without guides
+    kernel.iterations = 0;
+  }
   return kernel;
 }
 

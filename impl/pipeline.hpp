@@ -43,6 +43,9 @@ struct FitSettings {
 
 // Lower bound of the semi-axes, relative to the largest guide distance.
 constexpr double kAxisLowerBound = 1e-3;
+// Largest accepted |coordinate| and |value|: the geometry forms products of three coordinates
+// (circumcenters, volumes), which must not overflow a double (docs/errors.md).
+constexpr double kMagnitudeLimit = 1e100;
 
 struct FitStats {
   std::size_t points = 0, unique_points = 0, tetrahedra = 0;

@@ -161,6 +161,8 @@ std::string not_found_message(egk_plugin_kind kind, const char* format, const ch
     if (e.kind == kind) names += (names.empty() ? "" : ", ") + std::string(e.name);
   message += names.empty() ? std::string(" (no ") + what + " plugins were found; see EGK_PLUGIN_DEBUG=1)"
                            : " (known: " + names + ")";
+  // A refused plugin (wrong ABI version, missing entry point) may be the one the caller meant.
+  for (const std::string& problem : registry().problems) message += "; refused " + problem;
   return message;
 }
 

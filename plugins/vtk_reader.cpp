@@ -56,6 +56,30 @@ class Parser {
     if (*end != '\0') fail("'" + t + "' is not an integer");
     return value;
   }
+  // A count of items the file declares: an integer in [0, file size] (every item takes at least a byte),
+  // so that no declared size can make a giant allocation or overflow a product.
+  std::size_t count() {
+    const long long value = integer();
+    if (value < 0 || std::uint64_t(value) > bytes_.size())
+      fail("count " + std::to_string(value) + " is negative or larger than the file");
+    return std::size_t(value);
+  }
+  // a * b items, refused if more than the file could hold.
+  std::size_t times(std::size_t a, std::size_t b) const {
+    if (a != 0 && b > bytes_.size() / a) fail("declared sizes exceed the file");
+    return a * b;
+  }
+  // n integers of a VTK data type: each must be a whole number within +-2^53 (exact as a double).
+  std::vector<long long> integers(std::size_t n, const std::string& type) {
+    std::vector<long long> out;
+    out.reserve(n);
+    for (double v : numbers(n, type)) {
+      if (!(std::abs(v) <= 9007199254740992.0) || v != std::floor(v))
+        fail("'" + std::to_string(v) + "' is not an index");
+      out.push_back((long long)v);
+    }
+    return out;
+  }
   void end_of_line() {  // after a keyword line's last token, before binary data
     while (pos_ < bytes_.size() && bytes_[pos_] != '\n') {
       if (!std::isspace(bytes_[pos_])) fail("unexpected text after the keyword's arguments");
@@ -149,24 +173,28 @@ struct Dataset {
 // Cells: legacy "KEY n size" + size ints, or (>= 5.0) "KEY n_offsets n_connectivity" + OFFSETS +
 // CONNECTIVITY.
 void read_cells(Parser& p, std::vector<long long>& offsets, std::vector<long long>& connectivity) {
-  const long long first = p.integer(), second = p.integer();
-  if (first < 0 || second < 0) p.fail("negative cell counts");
+  const std::size_t first = p.count(), second = p.count();
   offsets.clear(), connectivity.clear();
   if (p.version_major >= 5) {
     std::string key = p.token(), type = p.token();
     if (key != "OFFSETS") p.fail("expected OFFSETS, got " + key);
-    for (double v : p.numbers(std::size_t(first), type)) offsets.push_back((long long)v);
+    offsets = p.integers(first, type);
     key = p.token(), type = p.token();
     if (key != "CONNECTIVITY") p.fail("expected CONNECTIVITY, got " + key);
-    for (double v : p.numbers(std::size_t(second), type)) connectivity.push_back((long long)v);
+    connectivity = p.integers(second, type);
+    // The offsets must start at 0, never decrease and end at the connectivity's size.
+    if (offsets.empty() || offsets.front() != 0 || std::uint64_t(offsets.back()) != connectivity.size())
+      p.fail("OFFSETS must start at 0 and end at the CONNECTIVITY size");
+    for (std::size_t c = 1; c < offsets.size(); ++c)
+      if (offsets[c] < offsets[c - 1]) p.fail("OFFSETS decrease at cell " + std::to_string(c));
   } else {
-    const std::vector<double> flat = p.numbers(std::size_t(second), "int");
+    const std::vector<long long> flat = p.integers(second, "int");
     offsets.push_back(0);
-    for (std::size_t i = 0, c = 0; c < std::size_t(first); ++c) {
+    for (std::size_t i = 0, c = 0; c < first; ++c) {
       if (i >= flat.size()) p.fail("CELLS list shorter than declared");
-      const long long k = (long long)flat[i++];
-      if (k < 0 || i + std::size_t(k) > flat.size()) p.fail("CELLS list shorter than declared");
-      for (long long j = 0; j < k; ++j) connectivity.push_back((long long)flat[i++]);
+      const long long k = flat[i++];
+      if (k < 0 || std::uint64_t(k) > flat.size() - i) p.fail("CELLS list shorter than declared");
+      for (long long j = 0; j < k; ++j) connectivity.push_back(flat[i++]);
       offsets.push_back((long long)connectivity.size());
     }
   }
@@ -187,7 +215,7 @@ void read_attribute(Parser& p, const std::string& key, std::size_t count, bool p
     }
     if (next != "LOOKUP_TABLE") p.fail("expected LOOKUP_TABLE after SCALARS " + name);
     p.token();  // table name
-    const std::vector<double> values = p.numbers(count * std::size_t(components), type);
+    const std::vector<double> values = p.numbers(p.times(count, std::size_t(components)), type);
     const bool take = point_data && data.value_name.empty() && (!wanted || name == wanted);
     if (take) {
       data.values.resize(count);
@@ -196,31 +224,32 @@ void read_attribute(Parser& p, const std::string& key, std::size_t count, bool p
     }
   } else if (key == "VECTORS" || key == "NORMALS") {
     p.token();
-    p.numbers(3 * count, p.token());
+    p.numbers(p.times(3, count), p.token());
   } else if (key == "TENSORS" || key == "TENSORS6") {
     p.token();
-    p.numbers((key == "TENSORS" ? 9 : 6) * count, p.token());
+    p.numbers(p.times(key == "TENSORS" ? 9 : 6, count), p.token());
   } else if (key == "TEXTURE_COORDINATES") {
     p.token();
-    const long long dim = p.integer();
-    p.numbers(std::size_t(dim) * count, p.token());
+    const std::size_t dim = p.count();
+    p.numbers(p.times(dim, count), p.token());
   } else if (key == "COLOR_SCALARS") {
     p.token();
-    const long long n = p.integer();
-    p.numbers(std::size_t(n) * count, p.binary ? "unsigned_char" : "float");
+    const std::size_t n = p.count();
+    p.numbers(p.times(n, count), p.binary ? "unsigned_char" : "float");
   } else if (key == "LOOKUP_TABLE") {
     p.token();
-    const long long n = p.integer();
-    p.numbers(4 * std::size_t(n), p.binary ? "unsigned_char" : "float");
+    const std::size_t n = p.count();
+    p.numbers(p.times(4, n), p.binary ? "unsigned_char" : "float");
   } else if (key == "FIELD") {
     p.token();
-    const long long arrays = p.integer();
-    for (long long a = 0; a < arrays; ++a) {
+    const std::size_t arrays = p.count();
+    for (std::size_t a = 0; a < arrays; ++a) {
       const std::string name = p.token();
-      const long long components = p.integer(), tuples = p.integer();
+      const std::size_t components = p.count(), tuples = p.count();
       const std::string type = p.token();
-      const std::vector<double> values = p.numbers(std::size_t(components * tuples), type);
-      if (point_data && data.value_name.empty() && wanted && name == wanted && std::size_t(tuples) == count) {
+      const std::vector<double> values = p.numbers(p.times(components, tuples), type);
+      if (components == 0) continue;
+      if (point_data && data.value_name.empty() && wanted && name == wanted && tuples == count) {
         data.values.resize(count);
         for (std::size_t i = 0; i < count; ++i) data.values[i] = values[i * std::size_t(components)];
         data.value_name = name;
@@ -263,22 +292,19 @@ Dataset parse(Parser& p, const char* wanted) {
         d = std::size_t(v);
       }
     } else if (key == "POINTS") {
-      const long long n = p.integer();
-      if (n < 0) p.fail("negative point count");
-      data.points = p.numbers(3 * std::size_t(n), p.token());
+      const std::size_t n = p.count();
+      data.points = p.numbers(p.times(3, n), p.token());
       have_points = true;
     } else if (key == "CELLS") {
       read_cells(p, offsets, connectivity);
     } else if (key == "CELL_TYPES") {
-      const long long n = p.integer();
-      types.clear();
-      for (double v : p.numbers(std::size_t(n), "int")) types.push_back((long long)v);
+      types = p.integers(p.count(), "int");
     } else if (key == "VERTICES" || key == "LINES" || key == "POLYGONS" || key == "TRIANGLE_STRIPS") {
       std::vector<long long> o, c;
       read_cells(p, o, c);
     } else if (key == "POINT_DATA" || key == "CELL_DATA") {
       point_data = key == "POINT_DATA";
-      attribute_count = std::size_t(p.integer());
+      attribute_count = p.count();
     } else if (key == "METADATA") {
       while (!p.at_end() && !p.line().empty()) {
       }
@@ -289,8 +315,9 @@ Dataset parse(Parser& p, const char* wanted) {
     }
   }
   if (!have_points) p.fail("no POINTS");
+  if (data.points.empty()) p.fail("POINTS declares no points");
   const std::size_t n = data.points.size() / 3;
-  if (kind == "STRUCTURED_GRID" && data.dims[0] * data.dims[1] * data.dims[2] != n)
+  if (kind == "STRUCTURED_GRID" && (unsigned __int128)data.dims[0] * data.dims[1] * data.dims[2] != n)
     p.fail("DIMENSIONS do not match the number of points");
   if (kind != "STRUCTURED_GRID") data.dims[0] = data.dims[1] = data.dims[2] = 0;
   if (kind == "UNSTRUCTURED_GRID" && !offsets.empty()) {

@@ -2,15 +2,31 @@ find_package(cmocka REQUIRED)
 
 set(EGK_TEST_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "The paper's datasets (PLOT3D)")
 
+# A CMocka test: the test itself (label cmocka) and its valgrind memcheck twin memcheck_NAME (label
+# valgrind, run by check.sh step 3; `ctest -LE valgrind` leaves them out). Extra environment entries
+# may follow ENVIRONMENT.
+find_program(EGK_VALGRIND valgrind)
 function(egk_add_test name)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(PARSE_ARGV 1 test "" "" "ENVIRONMENT")
+  add_executable(${name} ${test_UNPARSED_ARGUMENTS})
   target_include_directories(${name} PRIVATE ${CMOCKA_INCLUDE_DIR})
   target_link_libraries(${name} PRIVATE ${CMOCKA_LIBRARIES})
   target_compile_options(${name} PRIVATE -Wall -Wextra -Wno-format-truncation)
+  set(environment "EGK_DATA_DIR=${EGK_TEST_DATA_DIR};EGK_CLI=$<TARGET_FILE:egk_cli>;EGK_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/${name}.tmp")
+  list(APPEND environment ${test_ENVIRONMENT})
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/${name}.tmp)
   add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES
-    ENVIRONMENT "EGK_DATA_DIR=${EGK_TEST_DATA_DIR};EGK_CLI=$<TARGET_FILE:egk_cli>;EGK_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}"
-    SKIP_RETURN_CODE 77)
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "${environment}" SKIP_RETURN_CODE 77 LABELS cmocka)
+  if(EGK_VALGRIND AND NOT EGK_SANITIZE)
+    add_test(NAME memcheck_${name}
+             COMMAND ${EGK_VALGRIND} --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite
+                     --show-leak-kinds=definite --suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizers/valgrind.supp
+                     --gen-suppressions=all $<TARGET_FILE:${name}>)
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/memcheck_${name}.tmp)
+    string(REPLACE "${name}.tmp" "memcheck_${name}.tmp" memcheck_environment "${environment}")
+    set_tests_properties(memcheck_${name} PROPERTIES ENVIRONMENT "${memcheck_environment};EGK_UNDER_VALGRIND=1"
+                         SKIP_RETURN_CODE 77 LABELS valgrind TIMEOUT 3600)
+  endif()
 endfunction()
 
 # C++ unit tests of impl/
@@ -33,12 +49,13 @@ foreach(kind good bad)
   add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)
   target_compile_definitions(egk_plugin_dummy_${kind} PRIVATE DUMMY_$<UPPER_CASE:${kind}>)
   target_link_libraries(egk_plugin_dummy_${kind} PRIVATE egk)
-  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins)
+  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_${kind})
 endforeach()
-egk_add_test(test_plugin_abi test_plugin_abi.c)
+# The wrong-ABI plugin's folder comes first: were it not refused, its "dummy" reader would shadow the good one.
+egk_add_test(test_plugin_abi test_plugin_abi.c ENVIRONMENT
+  "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad:${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_good")
 target_link_libraries(test_plugin_abi PRIVATE egk)
 add_dependencies(test_plugin_abi egk_plugin_dummy_good egk_plugin_dummy_bad)
-set_tests_properties(test_plugin_abi PROPERTIES ENVIRONMENT "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins")
 
 find_package(PNG REQUIRED)
 egk_add_test(test_eval test_eval.c)
@@ -118,3 +135,13 @@ if(TARGET egk_fortran)
   add_test(NAME test_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_check.sh ${CMAKE_BINARY_DIR}
                                      ${CMAKE_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install)
 endif()
+
+# The bad-input table: every row of docs/errors.md is a case; only the wrong-ABI dummy plugin is on the path.
+egk_add_test(test_errors test_errors.c ENVIRONMENT
+  "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad" "EGK_ERRORS_DOC=${CMAKE_SOURCE_DIR}/docs/errors.md")
+target_link_libraries(test_errors PRIVATE egk m)
+add_dependencies(test_errors egk_plugin_dummy_bad)
+
+# Two contexts fitting concurrently from two threads (check.sh also runs it under ThreadSanitizer).
+egk_add_test(test_threads test_threads.c)
+target_link_libraries(test_threads PRIVATE egk Threads::Threads m)

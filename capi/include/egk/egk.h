@@ -8,7 +8,11 @@
  *    semi-axes a, b, c of the fitted ellipsoid. Quadric Q = R diag(1/a^2, 1/b^2, 1/c^2) R^T (paper eq. 4).
  *    Its value at x is g(x) = 0.25^((x-c)^T Q (x-c)): 1 at the center, 0.25 on the fitted ellipsoid.
  *  - Every call returns an egk_status. On failure egk_last_error_message() holds a message for the
- *    calling thread, and no output argument has been written.
+ *    calling thread, and no output argument has been written, except that a call creating a handle
+ *    (egk_context_create, egk_fit, egk_ensemble_from_kernels, egk_evaluate, egk_render) sets *out to
+ *    NULL first. docs/errors.md lists the bad inputs and what each gets.
+ *  - A released handle, or a handle of another kind, is refused with EGK_ERROR_INVALID_ARGUMENT (egk
+ *    keeps a registry of live handles); releasing one is a no-op.
  */
 #ifndef EGK_EGK_H
 #define EGK_EGK_H
@@ -48,7 +52,7 @@ typedef enum egk_status {
   EGK_ERROR_FORMAT = 10,       /* a file's content does not match its format */
   EGK_ERROR_PLUGIN = 11,       /* a plugin could not be loaded or has the wrong ABI version */
   EGK_ERROR_NOT_FOUND = 12,    /* no reader/exporter for this name or extension */
-  EGK_ERROR_OUT_OF_RANGE = 13, /* an index (kernel, cell vertex) is out of range */
+  EGK_ERROR_OUT_OF_RANGE = 13, /* an index (kernel, cell vertex) or a magnitude (|x| > 1e100) is out of range */
   EGK_ERROR_INTERNAL = 14      /* a bug in egk: please report it with the message */
 } egk_status;
 

@@ -1,0 +1,506 @@
+/* The bad-input table (docs/errors.md): every row is a case here. Each case feeds one bad input to the
+ * public API, checks that nothing was produced (no ensemble, no file, the context unchanged, a
+ * pre-existing target untouched) and records the status and message; the last test then checks every
+ * row of docs/errors.md against what was recorded: the same status, and the row's message fragment
+ * inside the real message. So the table cannot drift from the library, and no row lacks a test.
+ *
+ * Run with EGK_PLUGIN_PATH naming a folder that holds only a plugin of the wrong ABI version
+ * (tests/CMakeLists.txt), and EGK_ERRORS_DOC = docs/errors.md. */
+#define _GNU_SOURCE
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <dirent.h>
+#include <signal.h>
+#include <stdint.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "test_util.h"
+
+/* ---- what the cases saw -------------------------------------------------------------------------- */
+
+typedef struct {
+  char id[8];
+  egk_status status;
+  char message[1024];
+} Outcome;
+
+static Outcome outcomes[96];
+static int outcome_count;
+
+/* Records the status of the call just made and the thread's last error message. */
+static void record(const char* id, egk_status status) {
+  assert_true(outcome_count < (int)(sizeof outcomes / sizeof outcomes[0]));
+  Outcome* o = &outcomes[outcome_count++];
+  snprintf(o->id, sizeof o->id, "%s", id);
+  o->status = status;
+  snprintf(o->message, sizeof o->message, "%s", egk_last_error_message());
+  assert_int_not_equal(status, EGK_OK);
+  assert_true(o->message[0] != '\0');
+}
+
+static const char* status_name(egk_status status) {
+  static const char* const names[] = {"EGK_OK",
+                                      "EGK_ERROR_INVALID_ARGUMENT",
+                                      "EGK_ERROR_NULL_POINTER",
+                                      "EGK_ERROR_STRUCT_SIZE",
+                                      "EGK_ERROR_TOO_FEW_POINTS",
+                                      "EGK_ERROR_DEGENERATE",
+                                      "EGK_ERROR_NONFINITE",
+                                      "EGK_ERROR_CANCELLED",
+                                      "EGK_ERROR_OUT_OF_MEMORY",
+                                      "EGK_ERROR_IO",
+                                      "EGK_ERROR_FORMAT",
+                                      "EGK_ERROR_PLUGIN",
+                                      "EGK_ERROR_NOT_FOUND",
+                                      "EGK_ERROR_OUT_OF_RANGE",
+                                      "EGK_ERROR_INTERNAL"};
+  return (unsigned)status < sizeof names / sizeof names[0] ? names[status] : "?";
+}
+
+/* ---- small inputs ------------------------------------------------------------------------------- */
+
+static char tmp_dir[512];
+
+static const char* tmp_path(const char* name) {
+  static char paths[8][600];
+  static int next;
+  char* path = paths[next++ % 8];
+  snprintf(path, sizeof paths[0], "%s/%s", tmp_dir, name);
+  return path;
+}
+
+static void write_bytes(const char* path, const void* data, size_t size) {
+  FILE* file = fopen(path, "wb");
+  assert_non_null(file);
+  assert_int_equal(fwrite(data, 1, size, file), size);
+  assert_int_equal(fclose(file), 0);
+}
+
+static void write_text(const char* path, const char* text) {
+  write_bytes(path, text, strlen(text));
+}
+
+/* n = nx*ny*nz points of a jittered grid, xyz interleaved. */
+static double* grid_points(int nx, int ny, int nz) {
+  double* xyz = malloc(3 * sizeof(double) * nx * ny * nz);
+  unsigned long long seed = 7;
+  for (int k = 0, i = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int a = 0; a < nx; ++a, ++i) {
+        xyz[3 * i] = a + 0.2 * test_random(&seed);
+        xyz[3 * i + 1] = j + 0.2 * test_random(&seed);
+        xyz[3 * i + 2] = k + 0.2 * test_random(&seed);
+      }
+  return xyz;
+}
+
+static egk_context context_with(const double* xyz, size_t n) {
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, n, 3 * sizeof(double), EGK_ARRAY_COPY));
+  return context;
+}
+
+/* egk_fit must refuse: no ensemble comes back. */
+static void expect_fit_refused(const char* id, egk_context context, const egk_fit_options* options) {
+  egk_ensemble ensemble = (egk_ensemble)(uintptr_t)1; /* must be overwritten with NULL */
+  const egk_status status = egk_fit(context, options, &ensemble);
+  record(id, status);
+  assert_null(ensemble);
+}
+
+static void fit_refused_points(const char* id, const double* xyz, size_t n) {
+  egk_context context = context_with(xyz, n);
+  expect_fit_refused(id, context, NULL);
+  egk_context_release(context);
+}
+
+/* egk_read_file must refuse and leave the (empty) context empty. */
+static void expect_read_refused(const char* id, const char* path, const char* format, const char* aux) {
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  egk_read_options options;
+  CHECK_OK(egk_read_options_default(&options));
+  options.format = format;
+  options.aux_path = aux;
+  record(id, egk_read_file(context, path, &options));
+  size_t points = 99;
+  int values = 9, cells = 9;
+  CHECK_OK(egk_context_get_info(context, &points, &values, &cells));
+  assert_int_equal(points, 0);
+  assert_int_equal(values, 0);
+  assert_int_equal(cells, 0);
+  egk_context_release(context);
+}
+
+/* 64 kernels on a jittered 4x4x4 grid with its cells (Delaunay's hull slivers would make kernels too wide
+ * for the default VDB voxel). */
+static egk_ensemble small_ensemble(void) {
+  double* xyz = grid_points(4, 4, 4);
+  egk_context context = context_with(xyz, 64);
+  CHECK_OK(egk_context_set_structured(context, 4, 4, 4));
+  double values[64];
+  for (int i = 0; i < 64; ++i) values[i] = xyz[3 * i] + 2 * xyz[3 * i + 2];
+  CHECK_OK(egk_context_set_values(context, values, 64, 0, EGK_ARRAY_COPY));
+  egk_fit_options options;
+  CHECK_OK(egk_fit_options_default(&options));
+  options.threads = 1;
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, &options, &ensemble));
+  egk_context_release(context);
+  free(xyz);
+  return ensemble;
+}
+
+/* ---- points and values (egk_fit) ---------------------------------------------------------------- */
+
+static void test_points_and_values(void** state) {
+  (void)state;
+  double* xyz = grid_points(2, 2, 2);
+  xyz[3 * 3 + 1] = NAN;
+  fit_refused_points("E01", xyz, 8);
+  xyz[3 * 3 + 1] = INFINITY;
+  fit_refused_points("E02", xyz, 8);
+  xyz[3 * 3 + 1] = 1e200;
+  fit_refused_points("E03", xyz, 8);
+  free(xyz);
+
+  xyz = grid_points(2, 2, 2);
+  egk_context context = context_with(xyz, 8);
+  const double values[8] = {1, 2, 3, NAN, 5, 6, 7, 8};
+  CHECK_OK(egk_context_set_values(context, values, 8, 0, EGK_ARRAY_BORROW));
+  expect_fit_refused("E04", context, NULL);
+  record("E05", egk_context_set_values(context, values, 7, 0, EGK_ARRAY_BORROW));
+  egk_context_release(context);
+
+  double same[3 * 6];
+  for (int i = 0; i < 6; ++i) same[3 * i] = 1.5, same[3 * i + 1] = -2.0, same[3 * i + 2] = 0.25;
+  fit_refused_points("E06", same, 6);
+  fit_refused_points("E07", xyz, 3);
+
+  double plane[3 * 9], line[3 * 6];
+  for (int i = 0; i < 9; ++i) plane[3 * i] = i % 3, plane[3 * i + 1] = i / 3, plane[3 * i + 2] = 2.0;
+  for (int i = 0; i < 6; ++i) line[3 * i] = i, line[3 * i + 1] = 2.0 * i, line[3 * i + 2] = -1.0 * i;
+  fit_refused_points("E08", plane, 9);
+  fit_refused_points("E09", line, 6);
+  free(xyz);
+}
+
+/* ---- cells -------------------------------------------------------------------------------------- */
+
+static void test_cells(void** state) {
+  (void)state;
+  double* xyz = grid_points(2, 2, 2);
+  egk_context context = context_with(xyz, 8);
+  egk_fit_options options;
+  CHECK_OK(egk_fit_options_default(&options));
+  options.topology = EGK_TOPOLOGY_CELLS;
+  const int64_t out_of_range[8] = {0, 1, 2, 3, 4, 5, 6, 8};
+  record("E10", egk_context_set_tetrahedra(context, out_of_range, 2, EGK_ARRAY_COPY));
+  size_t points = 0;
+  int cells = 1;
+  CHECK_OK(egk_context_get_info(context, &points, NULL, &cells));
+  assert_int_equal(cells, 0);                       /* refused: the context has no cells */
+  const int64_t flat[8] = {0, 1, 2, 2, 4, 5, 4, 5}; /* repeated vertices: no volume */
+  CHECK_OK(egk_context_set_tetrahedra(context, flat, 2, EGK_ARRAY_COPY));
+  expect_fit_refused("E11", context, &options);
+  record("E12", egk_context_set_structured(context, 2, 2, 3));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 8, 3 * sizeof(double), EGK_ARRAY_COPY));
+  expect_fit_refused("E13", context, &options); /* cells topology, but no cells */
+  egk_context_release(context);
+  free(xyz);
+}
+
+/* ---- readers ------------------------------------------------------------------------------------ */
+
+static void plot3d_header(unsigned char* out, uint32_t nx, uint32_t ny, uint32_t nz, int big) {
+  const uint32_t dims[3] = {nx, ny, nz};
+  for (int d = 0; d < 3; ++d)
+    for (int b = 0; b < 4; ++b) out[4 * d + b] = (unsigned char)(dims[d] >> (8 * (big ? 3 - b : b)));
+}
+
+static void test_plot3d(void** state) {
+  (void)state;
+  /* A valid 2x2x2 little-endian float grid: 12 header bytes + 3*8 floats. */
+  unsigned char grid[12 + 96];
+  plot3d_header(grid, 2, 2, 2, 0);
+  for (int i = 0; i < 24; ++i) {
+    const float f = (float)((i % 8) >> (i / 8) & 1);
+    memcpy(grid + 12 + 4 * i, &f, 4);
+  }
+  char good[600];
+  snprintf(good, sizeof good, "%s", tmp_path("good.xyz")); /* tmp_path's buffers are reused */
+  write_bytes(good, grid, sizeof grid);
+  write_bytes(tmp_path("truncated.xyz"), grid, sizeof grid - 7);
+  expect_read_refused("E14", tmp_path("truncated.xyz"), "plot3d", NULL);
+
+  unsigned char huge[64] = {0};
+  plot3d_header(huge, 1u << 30, 1u << 30, 1u << 30, 0);
+  write_bytes(tmp_path("huge.xyz"), huge, sizeof huge);
+  expect_read_refused("E15", tmp_path("huge.xyz"), "plot3d", NULL);
+
+  /* Dimensions that are plausible in neither byte order (0 in one, > 2^30 in the other). */
+  unsigned char neither[12 + 96];
+  memcpy(neither, grid, sizeof neither);
+  neither[0] = 0, neither[1] = 0, neither[2] = 0, neither[3] = 0x50;
+  write_bytes(tmp_path("byteorder.xyz"), neither, sizeof neither);
+  expect_read_refused("E16", tmp_path("byteorder.xyz"), "plot3d", NULL);
+
+  /* A q file for a 2x2x3 grid beside the 2x2x2 grid. */
+  unsigned char q[12 + 4 * 4 + 5 * 12 * 4] = {0};
+  plot3d_header(q, 2, 2, 3, 0);
+  write_bytes(tmp_path("other.q"), q, sizeof q);
+  expect_read_refused("E17", good, "plot3d", tmp_path("other.q"));
+
+  expect_read_refused("E18", tmp_path("does_not_exist.xyz"), "plot3d", NULL);
+}
+
+static void test_vtk_and_csv(void** state) {
+  (void)state;
+  const char* header = "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n";
+  /* Little-endian binary data where VTK mandates big endian: the cell indices come out huge. */
+  unsigned char file[1024];
+  size_t size = strlen(header);
+  memcpy(file, header, size);
+  const float corners[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
+  for (int i = 0; i < 12; ++i) { /* the points big endian, as they should be */
+    uint32_t bits;
+    memcpy(&bits, &corners[i], 4);
+    for (int b = 0; b < 4; ++b) file[size++] = (unsigned char)(bits >> (8 * (3 - b)));
+  }
+  const char* cells = "\nCELLS 1 5\n";
+  memcpy(file + size, cells, strlen(cells));
+  size += strlen(cells);
+  const int32_t little[5] = {4, 0, 1, 2, 3};
+  memcpy(file + size, little, sizeof little);
+  size += sizeof little;
+  const char* types = "\nCELL_TYPES 1\n\0\0\0\x0a\n";
+  memcpy(file + size, types, 14 + 5);
+  size += 14 + 5;
+  write_bytes(tmp_path("little.vtk"), file, size);
+  expect_read_refused("E19", tmp_path("little.vtk"), "vtk", NULL);
+
+  write_bytes(tmp_path("truncated.vtk"), file, strlen(header) + 20);
+  expect_read_refused("E20", tmp_path("truncated.vtk"), "vtk", NULL);
+  write_text(tmp_path("huge.vtk"),
+             "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 4000000000000 float\n0 0 0\n");
+  expect_read_refused("E21", tmp_path("huge.vtk"), "vtk", NULL);
+  write_text(tmp_path("keyword.vtk"),
+             "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nSPLINES 3\n");
+  expect_read_refused("E22", tmp_path("keyword.vtk"), "vtk", NULL);
+  write_text(tmp_path("offsets.vtk"),
+             "# vtk DataFile Version 5.1\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n"
+             "0 0 0 1 0 0 0 1 0 0 0 1\nCELLS 2 4\nOFFSETS vtktypeint64\n0 5\nCONNECTIVITY vtktypeint64\n"
+             "0 1 2 3\nCELL_TYPES 1\n10\n");
+  expect_read_refused("E23", tmp_path("offsets.vtk"), "vtk", NULL);
+
+  write_text(tmp_path("word.csv"), "x,y,z,value\n0,0,0,1\n1,0,zero,2\n");
+  expect_read_refused("E24", tmp_path("word.csv"), "csv", NULL);
+  write_text(tmp_path("nox.csv"), "a,y,z\n0,0,0\n");
+  expect_read_refused("E25", tmp_path("nox.csv"), "csv", NULL);
+  write_text(tmp_path("short.csv"), "x,y,z,value\n0,0,0,1\n1,0\n");
+  expect_read_refused("E26", tmp_path("short.csv"), "csv", NULL);
+  write_text(tmp_path("points.unknown"), "x,y,z\n");
+  expect_read_refused("E27", tmp_path("points.unknown"), NULL, NULL);
+  /* Only the wrong-ABI dummy plugin provides the "dummy" reader: the refusal says why. */
+  expect_read_refused("E28", tmp_path("points.dummy"), "dummy", NULL);
+}
+
+/* ---- handles, option structs, cancellation ------------------------------------------------------- */
+
+static int cancel_in_fit(void* user, egk_phase phase, double fraction) {
+  (void)fraction;
+  int* calls = user;
+  return phase == EGK_PHASE_FIT && ++*calls >= 2;
+}
+
+static void test_api_misuse(void** state) {
+  (void)state;
+  egk_fit_options options;
+  CHECK_OK(egk_fit_options_default(&options));
+  egk_ensemble ensemble = NULL;
+  record("E29", egk_fit(NULL, &options, &ensemble));
+  assert_null(ensemble);
+  double* xyz = grid_points(6, 6, 6);
+  egk_context context = context_with(xyz, 216);
+  record("E30", egk_fit(context, &options, NULL));
+  options.struct_size = sizeof options - 8;
+  expect_fit_refused("E31", context, &options);
+  CHECK_OK(egk_fit_options_default(&options));
+  options.far_factor = -1.0;
+  expect_fit_refused("E32", context, &options);
+
+  CHECK_OK(egk_fit_options_default(&options));
+  int calls = 0;
+  options.progress = cancel_in_fit;
+  options.progress_user_data = &calls;
+  options.threads = 2;
+  expect_fit_refused("E33", context, &options);
+  assert_true(calls >= 2);
+
+  egk_ensemble fitted = small_ensemble();
+  record("E34", egk_context_get_info((egk_context)(void*)fitted, NULL, NULL, NULL)); /* wrong kind */
+  egk_ensemble_release(fitted);
+  size_t count = 0;
+  record("E35", egk_ensemble_count(fitted, &count)); /* after release */
+  egk_context_release(context);
+  record("E36", egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 216, 0, EGK_ARRAY_COPY));
+  egk_context_release(context); /* a second release is ignored */
+  free(xyz);
+}
+
+/* ---- exporters ---------------------------------------------------------------------------------- */
+
+static int leftover_temporaries(const char* name) {
+  DIR* dir = opendir(tmp_dir);
+  assert_non_null(dir);
+  int found = 0;
+  char prefix[256];
+  snprintf(prefix, sizeof prefix, "%s.tmp", name);
+  for (struct dirent* entry; (entry = readdir(dir));)
+    found += strncmp(entry->d_name, prefix, strlen(prefix)) == 0;
+  closedir(dir);
+  return found;
+}
+
+static int file_is(const char* path, const char* content) {
+  char buffer[256] = {0};
+  FILE* file = fopen(path, "rb");
+  if (!file) return 0;
+  const size_t got = fread(buffer, 1, sizeof buffer - 1, file);
+  fclose(file);
+  return got == strlen(content) && memcmp(buffer, content, got) == 0;
+}
+
+static void test_unwritable_path(void** state) {
+  (void)state;
+  egk_ensemble ensemble = small_ensemble();
+  record("E37", egk_export_file(ensemble, tmp_path("no_such_folder/kernels.csv"), NULL));
+  egk_export_options options;
+  CHECK_OK(egk_export_options_default(&options));
+  options.format = "nonesuch";
+  record("E38", egk_export_file(ensemble, tmp_path("kernels.any"), &options));
+  egk_ensemble_release(ensemble);
+}
+
+/* Nothing half-written: with the file size limited to 1 KiB every exporter's write fails part-way; the
+ * pre-existing target must keep its old content and no temporary file may be left beside it. Then,
+ * without the limit, the same export replaces the target. */
+static void test_atomic_exports(void** state) {
+  (void)state;
+  egk_ensemble ensemble = small_ensemble();
+  static const char* const extensions[] = {"csv", "ply", "vtk", "vtu", "glb", "vdb"};
+  signal(SIGXFSZ, SIG_IGN); /* writes past the limit fail with EFBIG instead of killing the process */
+  struct rlimit saved;
+  assert_int_equal(getrlimit(RLIMIT_FSIZE, &saved), 0);
+  int tested = 0;
+  for (size_t e = 0; e < sizeof extensions / sizeof extensions[0]; ++e) {
+    char name[64];
+    snprintf(name, sizeof name, "precious.%s", extensions[e]);
+    const char* path = tmp_path(name);
+    write_text(path, "precious\n");
+    egk_export_options options;
+    CHECK_OK(egk_export_options_default(&options));
+    options.voxel_size = 0.1; /* 10 voxels per grid spacing (the default, box / 256, is for big data) */
+    struct rlimit small = saved;
+    small.rlim_cur = 1024;
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &small), 0);
+    const egk_status status = egk_export_file(ensemble, path, &options);
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &saved), 0);
+    if (status == EGK_ERROR_NOT_FOUND) {
+      print_message("no %s exporter in this build\n", extensions[e]);
+      fail(); /* every exporter is built by setup.sh: a missing one is a failure, not a skip */
+    }
+    if (status == EGK_OK) fail_msg("%s: export reported success under a 1 KiB file size limit", name);
+    char id[8];
+    snprintf(id, sizeof id, "E%d", 39 + (int)e);
+    record(id, status);
+    if (!file_is(path, "precious\n")) fail_msg("%s: the pre-existing target was changed", name);
+    if (leftover_temporaries(name) != 0) fail_msg("%s: a temporary file was left behind", name);
+    CHECK_OK(egk_export_file(ensemble, path, &options));
+    if (file_is(path, "precious\n")) fail_msg("%s: the successful export did not replace the target", name);
+    assert_int_equal(leftover_temporaries(name), 0);
+    ++tested;
+  }
+  assert_int_equal(tested, 6);
+  signal(SIGXFSZ, SIG_DFL);
+  egk_ensemble_release(ensemble);
+}
+
+/* ---- the table ---------------------------------------------------------------------------------- */
+
+/* Rows of docs/errors.md: | ID | bad input | call | STATUS | `message fragment` | */
+static void test_table_matches(void** state) {
+  (void)state;
+  const char* doc = getenv("EGK_ERRORS_DOC");
+  assert_non_null(doc);
+  FILE* file = fopen(doc, "r");
+  assert_non_null(file);
+  char line[2048];
+  int rows = 0, failures = 0;
+  int seen[96] = {0};
+  while (fgets(line, sizeof line, file)) {
+    if (strncmp(line, "| E", 3) != 0) continue;
+    char id[8] = {0}, status[64] = {0};
+    if (sscanf(line, "| %7s |", id) != 1) continue;
+    /* the status is the 4th column, the fragment the text between the first pair of backticks after it */
+    const char* column = line;
+    for (int c = 0; c < 3 && column; ++c) column = strchr(column + 1, '|');
+    assert_non_null(column);
+    sscanf(column + 1, " %63[A-Z_]", status);
+    column = strchr(column + 1, '|');
+    assert_non_null(column);
+    const char* open = strchr(column + 1, '`');
+    const char* close = open ? strchr(open + 1, '`') : NULL;
+    assert_non_null(close);
+    char fragment[512] = {0};
+    memcpy(fragment, open + 1, (size_t)(close - open - 1));
+    ++rows;
+    int found = 0;
+    for (int k = 0; k < outcome_count; ++k) {
+      if (strcmp(outcomes[k].id, id) != 0) continue;
+      found = 1;
+      seen[k] = 1;
+      if (strcmp(status_name(outcomes[k].status), status) != 0 || !strstr(outcomes[k].message, fragment)) {
+        print_message("%s: the table says %s `%s`, the library gave %s \"%s\"\n", id, status, fragment,
+                      status_name(outcomes[k].status), outcomes[k].message);
+        ++failures;
+      }
+    }
+    if (!found) print_message("%s: no case records this row\n", id), ++failures;
+  }
+  fclose(file);
+  for (int k = 0; k < outcome_count; ++k)
+    if (!seen[k])
+      print_message("%s (%s \"%s\") is not in the table\n", outcomes[k].id, status_name(outcomes[k].status),
+                    outcomes[k].message),
+          ++failures;
+  print_message("%d rows, %d cases recorded, %d mismatches\n", rows, outcome_count, failures);
+  assert_true(rows >= 25);
+  assert_int_equal(failures, 0);
+}
+
+int main(void) {
+  const char* base = getenv("EGK_TEST_TMP");
+  snprintf(tmp_dir, sizeof tmp_dir, "%s/errors", base ? base : "/tmp");
+  mkdir(tmp_dir, 0777);
+  DIR* dir = opendir(tmp_dir); /* start empty: an interrupted earlier run may have left files */
+  for (struct dirent* entry; dir && (entry = readdir(dir));)
+    if (entry->d_name[0] != '.') unlink(tmp_path(entry->d_name));
+  if (dir) closedir(dir);
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_points_and_values),
+      cmocka_unit_test(test_cells),
+      cmocka_unit_test(test_plot3d),
+      cmocka_unit_test(test_vtk_and_csv),
+      cmocka_unit_test(test_api_misuse),
+      cmocka_unit_test(test_unwritable_path),
+      cmocka_unit_test(test_atomic_exports),
+      cmocka_unit_test(test_table_matches),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
