@@ -7,7 +7,8 @@ cd "$(dirname "$0")"
 packages=(build-essential cmake pkg-config libcgal-dev libgmp-dev libmpfr-dev libboost-dev
           libeigen3-dev libnlopt-dev libcmocka-dev libpng-dev libopenvdb-dev libboost-iostreams-dev
           libtinygltf-dev libstb-dev nlohmann-json3-dev blender python3-numpy
-          gfortran libopenmpi-dev openmpi-bin)
+          gfortran libopenmpi-dev openmpi-bin
+          valgrind clang libclang-rt-14-dev)  # check.sh: memcheck, and libFuzzer/sanitizer runtimes
 missing=()
 for package in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")

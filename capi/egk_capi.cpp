@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <thread>
 #include <limits>
@@ -62,6 +63,24 @@ egk_status check_handle(const Handle* handle, const char* what) {
     return fail(EGK_ERROR_INVALID_ARGUMENT,
                 std::string(what) + " is not a live " + what + " handle (released, or another kind?)");
   return EGK_OK;
+}
+
+// The integer a C caller stored in an enum-typed field or argument. C allows any int there; reading an
+// out-of-range value through the C++ enum type is undefined (UBSan: invalid enum load), so checks read
+// the bits.
+template <class Enum>
+int enum_bits(const Enum& value) {
+  static_assert(sizeof(Enum) == sizeof(int), "C enums are int-sized on the supported ABIs");
+  int bits;
+  std::memcpy(&bits, &value, sizeof bits);
+  return bits;
+}
+
+// Zeroes an output struct after its struct_size (padding included) before the fields are filled.
+template <class Struct>
+void zero_after_size(Struct* out) {
+  std::memset(reinterpret_cast<char*>(out) + sizeof out->struct_size, 0,
+              sizeof(Struct) - sizeof out->struct_size);
 }
 
 egk_status check_struct(const void* options, std::size_t given, std::size_t expected, const char* name) {
@@ -172,7 +191,7 @@ egk_status set_point_array(const egk_context_t& context, const T* data, std::siz
                                                 " differs from the point count " +
                                                 std::to_string(context.count));
   if (count > 0 && !data) return fail(EGK_ERROR_NULL_POINTER, std::string(what) + " is NULL");
-  if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+  if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
     return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
   const std::size_t step = stride_bytes ? stride_bytes : sizeof(T);
   if (step % alignof(T) != 0)
@@ -217,7 +236,7 @@ egk_status egk_context_set_points(egk_context context, const double* x, const do
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     if (count > 0 && (!x || !y || !z)) return fail(EGK_ERROR_NULL_POINTER, "x, y or z is NULL");
-    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+    if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
     const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
     if (stride % alignof(double) != 0)
@@ -276,7 +295,7 @@ egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indice
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     if (tet_count > 0 && !indices) return fail(EGK_ERROR_NULL_POINTER, "indices is NULL");
-    if (mode != EGK_ARRAY_BORROW && mode != EGK_ARRAY_COPY)
+    if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
     for (std::size_t k = 0; k < 4 * tet_count; ++k)
       if (indices[k] < 0 || std::size_t(indices[k]) >= context->count)
@@ -345,11 +364,11 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
     egk_fit_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
-    if (unsigned(options->method) > EGK_METHOD_ISOTROPIC)
+    if (unsigned(enum_bits(options->method)) > EGK_METHOD_ISOTROPIC)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.method is not an egk_method");
-    if (unsigned(options->energy) > EGK_ENERGY_PAPER)
+    if (unsigned(enum_bits(options->energy)) > EGK_ENERGY_PAPER)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.energy is not an egk_energy");
-    if (unsigned(options->topology) > EGK_TOPOLOGY_CELLS)
+    if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
     if (options->threads > 4096) return fail(EGK_ERROR_INVALID_ARGUMENT, "options.threads is above 4096");
 
@@ -411,6 +430,7 @@ egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kern
                   "kernel index " + std::to_string(index) + " >= count " + std::to_string(kernels.size()));
     const egk::Kernel& k = kernels[index];
     const egk::Mat3 quadric = egk::quadric_of(k);
+    zero_after_size(out);  // padding too: no stale bytes reach the caller
     for (int r = 0; r < 3; ++r) {
       out->center[r] = k.center[r];
       out->axes[r] = k.axes[r];
@@ -436,6 +456,7 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_fit_stats), "stats"));
+    zero_after_size(out);  // no stale padding bytes reach the caller
     const egk::FitStats& s = ensemble->result.stats;
     out->points = s.points;
     out->unique_points = s.unique_points;
@@ -474,7 +495,7 @@ egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options*
     EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
     if (count > 0 && !kernels) return fail(EGK_ERROR_NULL_POINTER, "kernels is NULL");
-    if (unsigned(options->topology) > EGK_TOPOLOGY_CELLS)
+    if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
     std::vector<egk::Kernel> given(count);
     bool refined = false;
@@ -642,6 +663,7 @@ egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out) {
   return fenced([&] {
     EGK_TRY(check_handle(volume, "volume"));
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_eval_stats), "stats"));
+    zero_after_size(out);  // no stale padding bytes reach the caller
     const egk::Grid& grid = volume->volume.grid;
     for (int a = 0; a < 3; ++a) {
       out->dims[a] = grid.dims[a];
@@ -669,6 +691,8 @@ egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, doub
           EGK_ERROR_INVALID_ARGUMENT,
           "count " + std::to_string(count) + " differs from the grid size " + std::to_string(v.grid.size()));
     if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
+    if (unsigned(enum_bits(field)) > EGK_FIELD_LINEAR)
+      return fail(EGK_ERROR_INVALID_ARGUMENT, "field is not an egk_volume_field");
     if (volume->density_only && (field == EGK_FIELD_INSIDE || field == EGK_FIELD_LINEAR))
       return fail(EGK_ERROR_INVALID_ARGUMENT,
                   "this volume was evaluated with density_only: no INSIDE or LINEAR field");
@@ -723,7 +747,7 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     egk_render_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_render_options_default));
     if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
-    if (options->mode != EGK_RENDER_XRAY && options->mode != EGK_RENDER_COMPOSITE)
+    if (enum_bits(options->mode) != EGK_RENDER_XRAY && enum_bits(options->mode) != EGK_RENDER_COMPOSITE)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.mode is not an egk_render_mode");
     if (options->mode == EGK_RENDER_COMPOSITE && (options->sheets < 1 || options->sheets > 100000))
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.sheets must be in [1, 100000]");
@@ -795,6 +819,7 @@ egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
   return fenced([&] {
     EGK_TRY(check_handle(image, "image"));
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_image_info), "info"));
+    zero_after_size(out);  // no stale padding bytes reach the caller
     out->width = unsigned(image->image.width);
     out->height = unsigned(image->image.height);
     out->pixel_size = image->image.pixel_size;
@@ -816,7 +841,7 @@ egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, do
                                                   " differs from the pixel count " +
                                                   std::to_string(x.weight.size()));
     if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
-    if (unsigned(channel) > EGK_IMAGE_NORMALISED)
+    if (unsigned(enum_bits(channel)) > EGK_IMAGE_NORMALISED)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "channel is not an egk_image_channel");
     if (image->is_composite && channel != EGK_IMAGE_WEIGHT)
       return fail(EGK_ERROR_INVALID_ARGUMENT,
@@ -890,6 +915,7 @@ egk_status egk_plugin_count(size_t* out_count) {
 egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
   return fenced([&] {
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_plugin_info), "info"));
+    zero_after_size(out);  // no stale padding bytes reach the caller
     const auto& entries = egk::plugins::registry().entries;
     if (index >= entries.size())
       return fail(EGK_ERROR_OUT_OF_RANGE,

@@ -31,8 +31,12 @@ void validate(const FitInput& input, const FitSettings& settings) {
     if (!input.points[i].allFinite())
       throw Error(ErrorCode::NonFinite, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
     else if (input.points[i].cwiseAbs().maxCoeff() > kMagnitudeLimit)
-      throw Error(ErrorCode::OutOfRange, "point " + std::to_string(i) +
-                                             " has a coordinate beyond +-1e100 (products would overflow)");
+      throw Error(ErrorCode::OutOfRange, "point " + std::to_string(i) + " has a coordinate beyond +-1e100");
+  Vec3 lo = input.points[0], hi = input.points[0];
+  for (const Vec3& p : input.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const double extent = (hi - lo).maxCoeff();  // 0: one position only, refused below as too few points
+  if (extent > 0.0 && extent < kExtentLimit)
+    throw Error(ErrorCode::OutOfRange, "the points span less than 1e-100 in every direction");
   if (!input.values.empty() && input.values.size() != n)
     throw Error(ErrorCode::InvalidArgument,
                 "values: expected " + std::to_string(n) + ", got " + std::to_string(input.values.size()));
@@ -352,8 +356,9 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
   return result;
 }
 
-FitResult fit(const FitInput& input, const FitSettings& requested) {
-  validate(input, requested);
+namespace {
+
+FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   const auto start = Clock::now();
   const FitSettings settings = resolved(requested, input);
   auto report = [&](Phase phase, double fraction) {
@@ -456,6 +461,58 @@ FitResult fit(const FitInput& input, const FitSettings& requested) {
   std::nth_element(energies.begin(), energies.begin() + energies.size() / 2, energies.end());
   stats.energy_median = energies[energies.size() / 2];
   stats.seconds_total = seconds_since(start);
+  return result;
+}
+
+// The power of two 2^k that brings the largest |coordinate| into [0.5, 1), or 1 if it already lies in
+// [2^-20, 2^20]. Multiplying by a power of two is exact, so the fit of the scaled points is the fit of
+// the given ones, scaled, without the overflow (|x|^6 in circumcenters and solid angles above ~1e50) or
+// underflow (below ~1e-50) that extreme units would cause.
+double power_of_two_scale(const std::vector<Vec3>& points) {
+  double largest = 0.0;
+  for (const Vec3& p : points) largest = std::max(largest, p.cwiseAbs().maxCoeff());
+  if (!(largest > 0.0) || (largest >= std::ldexp(1.0, -20) && largest <= std::ldexp(1.0, 20))) return 1.0;
+  int exponent = 0;
+  std::frexp(largest, &exponent);  // largest = m 2^exponent, m in [0.5, 1)
+  return std::ldexp(1.0, -exponent);
+}
+
+// A kernel fitted to points scaled by `scale`, in the given units again (lengths / scale, energies /
+// scale^2).
+void unscale(Kernel& kernel, double scale) {
+  kernel.axes /= scale;
+  kernel.guide_radius /= scale;
+  const double energy_scale = 1.0 / (scale * scale);
+  kernel.energy *= energy_scale;
+  kernel.initial_energy *= energy_scale;
+  kernel.paper_energy *= energy_scale;
+}
+
+}  // namespace
+
+FitResult fit(const FitInput& input, const FitSettings& settings) {
+  validate(input, settings);
+  const double scale = power_of_two_scale(input.points);
+  if (scale == 1.0) return fit_as_given(input, settings);
+  FitInput scaled = input;
+  for (Vec3& p : scaled.points) p *= scale;
+  std::vector<Kernel> warm;
+  FitSettings scaled_settings = settings;
+  if (settings.warm_start) {
+    warm = *settings.warm_start;
+    for (Kernel& k : warm) k.axes *= scale, k.center *= scale, k.guide_radius *= scale;
+    scaled_settings.warm_start = &warm;
+  }
+  FitResult result = fit_as_given(scaled, scaled_settings);
+  for (std::size_t i = 0; i < result.kernels.size(); ++i) {
+    unscale(result.kernels[i], scale);
+    result.kernels[i].center = input.points[i];
+  }
+  const double energy_scale = 1.0 / (scale * scale);
+  result.stats.energy_mean *= energy_scale;
+  result.stats.energy_median *= energy_scale;
+  result.stats.paper_energy_mean *= energy_scale;
+  result.stats.initial_energy_mean *= energy_scale;
   return result;
 }
 

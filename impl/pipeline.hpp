@@ -43,9 +43,11 @@ struct FitSettings {
 
 // Lower bound of the semi-axes, relative to the largest guide distance.
 constexpr double kAxisLowerBound = 1e-3;
-// Largest accepted |coordinate| and |value|: the geometry forms products of three coordinates
-// (circumcenters, volumes), which must not overflow a double (docs/errors.md).
+// Largest accepted |coordinate| and |value|, and the smallest extent of the points: the fit itself
+// works at any scale (it rescales by a power of two), but the ensemble is used in the caller's units,
+// where Q = R diag(1/a^2) R^T and squared values must stay finite (docs/errors.md).
 constexpr double kMagnitudeLimit = 1e100;
+constexpr double kExtentLimit = 1e-100;
 
 struct FitStats {
   std::size_t points = 0, unique_points = 0, tetrahedra = 0;

@@ -104,7 +104,12 @@ if(TARGET egk_mpi_example AND TARGET egk_plugin_vdb)
   add_test(NAME test_mpi
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_check.sh $<TARGET_FILE:egk_cli> $<TARGET_FILE:egk_mpi_example>
                    $<TARGET_FILE:mpi_compare> ${CMAKE_CURRENT_BINARY_DIR}/mpi)
-  set_tests_properties(test_mpi PROPERTIES TIMEOUT 600)
+  set_tests_properties(test_mpi PROPERTIES TIMEOUT 1200)
+  if(EGK_SANITIZE MATCHES "address")
+    # OpenMPI keeps allocations (some in components it dlclose()s, so no suppression can name them):
+    # leak checking is off for this test only; every other test checks leaks.
+    set_tests_properties(test_mpi PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0")
+  endif()
 endif()
 
 # In situ: examples/insitu writes a VDB sequence that Blender imports as one (setup.sh installs Blender).
@@ -145,3 +150,20 @@ add_dependencies(test_errors egk_plugin_dummy_bad)
 # Two contexts fitting concurrently from two threads (check.sh also runs it under ThreadSanitizer).
 egk_add_test(test_threads test_threads.c)
 target_link_libraries(test_threads PRIVATE egk Threads::Threads m)
+
+# The fuzz targets' seed corpora and the inputs of past findings (tests/fuzz/regressions), replayed
+# without libFuzzer in every build (cmake -DEGK_FUZZ=ON builds the fuzzers themselves: tests/fuzz/).
+set(fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+foreach(format plot3d csv vtk)
+  add_executable(replay_${format} ${fuzz_dir}/fuzz_reader.c ${fuzz_dir}/replay_main.c)
+  target_compile_definitions(replay_${format} PRIVATE EGK_FUZZ_FORMAT="${format}")
+  target_link_libraries(replay_${format} PRIVATE egk)
+  set(inputs ${fuzz_dir}/corpus/${format})
+  if(EXISTS ${fuzz_dir}/regressions/${format})
+    list(APPEND inputs ${fuzz_dir}/regressions/${format})
+  endif()
+  add_test(NAME test_fuzz_replay_${format} COMMAND replay_${format} ${inputs})
+endforeach()
+add_executable(replay_fit ${fuzz_dir}/fuzz_fit.c ${fuzz_dir}/replay_main.c)
+target_link_libraries(replay_fit PRIVATE egk m)
+add_test(NAME test_fuzz_replay_fit COMMAND replay_fit ${fuzz_dir}/corpus/fit ${fuzz_dir}/regressions/fit)

@@ -181,6 +181,9 @@ static void test_points_and_values(void** state) {
   for (int i = 0; i < 6; ++i) same[3 * i] = 1.5, same[3 * i + 1] = -2.0, same[3 * i + 2] = 0.25;
   fit_refused_points("E06", same, 6);
   fit_refused_points("E07", xyz, 3);
+  double tiny[3 * 8];
+  for (int i = 0; i < 24; ++i) tiny[i] = 1e-120 * xyz[i];
+  fit_refused_points("E45", tiny, 8);
 
   double plane[3 * 9], line[3 * 6];
   for (int i = 0; i < 9; ++i) plane[3 * i] = i % 3, plane[3 * i + 1] = i / 3, plane[3 * i + 2] = 2.0;
@@ -431,6 +434,107 @@ static void test_atomic_exports(void** state) {
   egk_ensemble_release(ensemble);
 }
 
+/* ---- numeric guards ----------------------------------------------------------------------------- */
+
+/* The guard every emitted kernel keeps (docs/errors.md, docs/fitting.md): finite, R orthonormal with
+ * det +1 (so Q = R diag(1/a^2) R^T is SPD), and semi-axes within [1e-3 r, axis_bound r] of its largest
+ * guide distance r, or, for a DEGENERATE kernel, a sphere of at most r (of the fallback radius if r = 0).
+ * Returns the number of kernels that break it. */
+static int guard_failures(egk_ensemble ensemble, double axis_bound, size_t* degenerate) {
+  size_t count = 0;
+  CHECK_OK(egk_ensemble_count(ensemble, &count));
+  int failures = 0;
+  *degenerate = 0;
+  for (size_t i = 0; i < count; ++i) {
+    const egk_kernel k = test_kernel(ensemble, i);
+    int ok = isfinite(k.energy) && isfinite(k.guide_radius);
+    for (int j = 0; j < 9; ++j) ok = ok && isfinite(k.rotation[j]) && isfinite(k.quadric[j]);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        double dot = 0.0;
+        for (int j = 0; j < 3; ++j) dot += k.rotation[3 * j + r] * k.rotation[3 * j + c];
+        ok = ok && fabs(dot - (r == c)) < 1e-9;
+      }
+    const double* R = k.rotation;
+    const double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+                       R[2] * (R[3] * R[7] - R[4] * R[6]);
+    ok = ok && fabs(det - 1.0) < 1e-9;
+    const double r = k.guide_radius;
+    for (int j = 0; j < 3; ++j) {
+      ok = ok && isfinite(k.axes[j]) && k.axes[j] > 0.0;
+      if (k.flags & EGK_KERNEL_DEGENERATE)
+        ok = ok && (r == 0.0 || k.axes[j] <= r * (1 + 1e-12)) && k.axes[j] == k.axes[0];
+      else
+        ok = ok && k.axes[j] >= 1e-3 * r * (1 - 1e-9) && k.axes[j] <= axis_bound * r * (1 + 1e-9);
+    }
+    *degenerate += (k.flags & EGK_KERNEL_DEGENERATE) != 0;
+    if (!ok && ++failures <= 3)
+      print_message("kernel %zu breaks the guard: axes %g %g %g r %g flags %u det %g\n", i, k.axes[0], k.axes[1],
+                    k.axes[2], r, k.flags, det);
+  }
+  return failures;
+}
+
+static void test_numeric_guards(void** state) {
+  (void)state;
+  /* Two tetrahedra sharing a face: the face's points have 2 guides (on a plane through the point), the
+   * apexes one (one tetrahedron only). Both are documented fallbacks: DEGENERATE spheres, never NaN. */
+  const double xyz[15] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.3, 0.3, 1, 0.3, 0.3, -1};
+  const int64_t tets[8] = {0, 1, 2, 3, 0, 1, 2, 4};
+  egk_context context = context_with(xyz, 5);
+  CHECK_OK(egk_context_set_tetrahedra(context, tets, 2, EGK_ARRAY_COPY));
+  egk_fit_options options;
+  CHECK_OK(egk_fit_options_default(&options));
+  options.topology = EGK_TOPOLOGY_CELLS;
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, &options, &ensemble));
+  size_t degenerate = 0;
+  assert_int_equal(guard_failures(ensemble, options.axis_bound, &degenerate), 0);
+  assert_int_equal(degenerate, 5);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+
+  /* Scattered points at extreme scales (2^-300 ~ 1e-90, 2^300 ~ 1e90) and anisotropy, with LM, PRAXIS and
+   * PCA: every kernel keeps the guard, and the fit is scale-equivariant: at 2^+-300 every kernel is the
+   * unit-scale kernel with its semi-axes times exactly 2^+-300 and the same rotation and flags (egk
+   * multiplies the points by the power of two that brings the largest |coordinate| into [0.5, 1), here
+   * exactly back to the unit points; without that, 2^300 gave 400 degenerate kernels of radius 0). */
+  const double p300 = ldexp(1.0, 300), m300 = ldexp(1.0, -300);
+  const double scales[5][3] = {{1, 1, 1}, {m300, m300, m300}, {p300, p300, p300}, {1, 1, 1e-7}, {1e6, 1e-6, 1}};
+  enum { n = 400 };
+  static double points[3 * n];
+  static egk_kernel unit[3][n];
+  for (int s = 0; s < 5; ++s) {
+    unsigned long long seed = 99;
+    for (int i = 0; i < n; ++i)
+      for (int d = 0; d < 3; ++d) points[3 * i + d] = scales[s][d] * 1.9 * (test_random(&seed) - 0.5);
+    context = context_with(points, n);
+    for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PCA; ++method) {
+      CHECK_OK(egk_fit_options_default(&options));
+      options.method = (egk_method)method;
+      options.max_iterations = method == EGK_METHOD_PRAXIS ? 20 : 100;
+      CHECK_OK(egk_fit(context, &options, &ensemble));
+      const int failures = guard_failures(ensemble, options.axis_bound, &degenerate);
+      int unequal = 0;
+      for (size_t i = 0; i < n; ++i) {
+        const egk_kernel k = test_kernel(ensemble, i);
+        if (s == 0) unit[method][i] = k;
+        if (s != 1 && s != 2) continue;
+        const egk_kernel* u = &unit[method][i];
+        int same = k.flags == u->flags && memcmp(k.rotation, u->rotation, sizeof k.rotation) == 0;
+        for (int j = 0; j < 3; ++j) same = same && k.axes[j] == u->axes[j] * scales[s][0];
+        unequal += !same;
+      }
+      print_message("scale %g %g %g, method %d: %d guard failures, %zu degenerate of %d, %d not equivariant\n",
+                    scales[s][0], scales[s][1], scales[s][2], method, failures, degenerate, n, unequal);
+      assert_int_equal(failures, 0);
+      assert_int_equal(unequal, 0);
+      egk_ensemble_release(ensemble);
+    }
+    egk_context_release(context);
+  }
+}
+
 /* ---- the table ---------------------------------------------------------------------------------- */
 
 /* Rows of docs/errors.md: | ID | bad input | call | STATUS | `message fragment` | */
@@ -500,6 +604,7 @@ int main(void) {
       cmocka_unit_test(test_api_misuse),
       cmocka_unit_test(test_unwritable_path),
       cmocka_unit_test(test_atomic_exports),
+      cmocka_unit_test(test_numeric_guards),
       cmocka_unit_test(test_table_matches),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
