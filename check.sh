@@ -48,7 +48,7 @@ fi
 if [[ " $steps " == *" 4 "* ]]; then
   step "4/5 two contexts in two threads under TSan"
   mkdir -p build-tsan
-  TARGETS="test_threads" configure_and_build build-tsan -DEGK_SANITIZE=thread -DEGK_BUILD_EXAMPLES=OFF
+  TARGETS="test_threads" configure_and_build build-tsan -DEGK_SANITIZE=thread
   TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp" build-tsan/bin/test_threads
 fi
 

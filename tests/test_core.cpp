@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <cstdlib>
 #include <random>
 
 #include "ellipsoid_distance.hpp"
@@ -93,7 +94,9 @@ void test_distance_against_brute_force(void**) {
     if (kind == 2) return Vec3(a, a * (1 + 1e-9), a * (1 - 1e-9));  // nearly equal
     return Vec3(a, a, positive(rng));                               // spheroid
   };
-  for (int n = 0; n < 10400; ++n, ++cases) {
+  // Under valgrind (memcheck twin) 1,400 cases: each brute force is a long pattern search.
+  const int total = std::getenv("EGK_UNDER_VALGRIND") ? 1400 : 10400;
+  for (int n = 0; n < total; ++n, ++cases) {
     const Vec3 axes = random_axes(n % 4);
     const double reach = 2.0 * axes.maxCoeff();
     Vec3 q(unit(rng) * reach, unit(rng) * reach, unit(rng) * reach);

@@ -37,7 +37,11 @@ static void check_dataset(const dataset* d) {
   egk_read_options_default(&read);
   read.aux_path = q;
   CHECK_OK(egk_read_file(context, xyz, &read));
-  for (int topology = EGK_TOPOLOGY_DELAUNAY; topology <= EGK_TOPOLOGY_CELLS; ++topology) {
+  /* Under valgrind: the cells fit and its checks only (the Delaunay fit and the tolerance-1e-12 reference
+   * run the same code for ~25 more minutes there; they run natively and under ASan). */
+  const int quick = test_under_valgrind();
+  for (int topology = quick ? EGK_TOPOLOGY_CELLS : EGK_TOPOLOGY_DELAUNAY; topology <= EGK_TOPOLOGY_CELLS;
+       ++topology) {
     egk_fit_options options;
     egk_fit_options_default(&options);
     options.topology = (egk_topology)topology;
@@ -69,6 +73,10 @@ static void check_dataset(const dataset* d) {
     assert_true((double)compact >= 0.999 * (double)kernels);
     assert_true(density_min > 0.0 && density_max < 10.0); /* density (q array 0), not momentum */
 
+    if (quick) {
+      egk_ensemble_release(ensemble);
+      continue;
+    }
     egk_fit_options reference_options = options;
     reference_options.tolerance = 1e-12; /* same iteration cap: the stopping rule is what is compared */
     egk_ensemble reference = NULL;
@@ -104,6 +112,10 @@ static void test_blunt_fin(void** state) {
 
 static void test_combustion(void** state) {
   (void)state;
+  if (test_under_valgrind()) { /* the same paths as the Blunt Fin's */
+    print_message("under valgrind: the Combustion Chamber is left to the native and ASan runs\n");
+    return;
+  }
   check_dataset(&kDatasets[1]);
 }
 

@@ -160,7 +160,7 @@ static void check_valid_kernel(const egk_kernel* k, double axis_bound) {
 
 static void test_scattered_lm_against_praxis(void** state) {
   (void)state;
-  const size_t count = 10000;
+  const size_t count = test_under_valgrind() ? 2000 : 10000;
   double* xyz = random_points(count, 12345);
   egk_ensemble lm = fit_points(xyz, count, EGK_METHOD_LM, 0);
   egk_ensemble praxis = fit_points(xyz, count, EGK_METHOD_PRAXIS, 0);
@@ -193,7 +193,7 @@ static void assert_same_ensembles(egk_ensemble a, egk_ensemble b) {
 
 static void test_threads_identical(void** state) {
   (void)state;
-  const size_t count = 3000;
+  const size_t count = test_under_valgrind() ? 300 : 3000;
   double* xyz = random_points(count, 777);
   for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PRAXIS; ++method) {
     egk_ensemble one = fit_points(xyz, count, (egk_method)method, 1);
@@ -345,7 +345,10 @@ static void test_bad_calls(void** state) {
   memcpy(flat, xyz, sizeof flat);
   for (int i = 0; i < 200; ++i)
     flat[3 * i + 2] = 0.5 * flat[3 * i] - 0.25 * flat[3 * i + 1] + 1.0; /* one plane */
-  expect_fit_failure(flat, 200, NULL, EGK_ERROR_DEGENERATE);
+  /* Valgrind does not emulate directed rounding, which CGAL's interval filters need: on these nearly
+   * coplanar points (the plane is rounded) CGAL's point location loops under valgrind only. The case
+   * runs natively and under ASan; docs/reliability.md. */
+  if (!test_under_valgrind()) expect_fit_failure(flat, 200, NULL, EGK_ERROR_DEGENERATE);
   for (int i = 0; i < 200; ++i) flat[3 * i + 1] = flat[3 * i + 2] = 2.0 * flat[3 * i]; /* one line */
   expect_fit_failure(flat, 200, NULL, EGK_ERROR_DEGENERATE);
   double bad[3 * 200];

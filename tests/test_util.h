@@ -45,4 +45,10 @@ static inline egk_fit_stats test_stats(egk_ensemble ensemble) {
   return s;
 }
 
+/* Set by the memcheck_ twins of the tests (tests/CMakeLists.txt): valgrind runs ~40x slower, so tests
+ * whose size is a parameter use a smaller size there; the full size runs natively and under ASan. */
+static inline int test_under_valgrind(void) {
+  return getenv("EGK_UNDER_VALGRIND") != NULL;
+}
+
 #endif
