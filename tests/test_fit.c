@@ -84,7 +84,10 @@ static void test_cubic_lattice_spheres(void** state) {
   (void)state;
   const double h[3] = {1, 1, 1}, identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
   lattice l = make_lattice(9, h, identity);
-  for (int topology = EGK_TOPOLOGY_DELAUNAY; topology <= EGK_TOPOLOGY_CELLS; ++topology) {
+  /* Under valgrind the lattices use their cells only: CGAL's filters need directed rounding, which valgrind
+   * does not emulate, and the Delaunay triangulation of cospherical lattice points can loop there. */
+  for (int topology = test_under_valgrind() ? EGK_TOPOLOGY_CELLS : EGK_TOPOLOGY_DELAUNAY;
+       topology <= EGK_TOPOLOGY_CELLS; ++topology) {
     egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, EGK_METHOD_LM);
     check_lattice_kernels(&l, ensemble, h, identity);
     egk_ensemble_release(ensemble);
@@ -98,7 +101,8 @@ static void test_rotated_rectilinear_lattice(void** state) {
   double r[9];
   test_rotation(0.9, 0.3, -0.2, 0.25, r);
   lattice l = make_lattice(8, h, r);
-  for (int topology = EGK_TOPOLOGY_DELAUNAY; topology <= EGK_TOPOLOGY_CELLS; ++topology)
+  for (int topology = test_under_valgrind() ? EGK_TOPOLOGY_CELLS : EGK_TOPOLOGY_DELAUNAY;
+       topology <= EGK_TOPOLOGY_CELLS; ++topology)
     for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PCA; ++method) {
       egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, (egk_method)method);
       check_lattice_kernels(&l, ensemble, h, r);
