@@ -7,6 +7,7 @@
 #include <numeric>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include "errors.hpp"
 #include "geometry.hpp"
@@ -24,6 +25,13 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
+// The points' axis-aligned bounding box (points not empty).
+std::pair<Vec3, Vec3> bounding_box(const std::vector<Vec3>& points) {
+  Vec3 lo = points[0], hi = points[0];
+  for (const Vec3& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  return {lo, hi};
+}
+
 void validate(const FitInput& input, const FitSettings& settings) {
   const std::size_t n = input.points.size();
   if (n < 4) throw Error(ErrorCode::TooFewPoints, "need at least 4 points, got " + std::to_string(n));
@@ -32,8 +40,7 @@ void validate(const FitInput& input, const FitSettings& settings) {
       throw Error(ErrorCode::NonFinite, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
     else if (input.points[i].cwiseAbs().maxCoeff() > kMagnitudeLimit)
       throw Error(ErrorCode::OutOfRange, "point " + std::to_string(i) + " has a coordinate beyond +-1e100");
-  Vec3 lo = input.points[0], hi = input.points[0];
-  for (const Vec3& p : input.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const auto [lo, hi] = bounding_box(input.points);
   const double extent = (hi - lo).maxCoeff();  // 0: one position only, refused below as too few points
   if (extent > 0.0 && extent < kExtentLimit)
     throw Error(ErrorCode::OutOfRange, "the points span less than 1e-100 in every direction");
@@ -84,11 +91,7 @@ double mean_square_radius(const GuideSet& guides) {
 
 // Typical spacing (bounding-box volume per point)^(1/3): the radius of a kernel without guides.
 double typical_spacing(const std::vector<Vec3>& points, std::size_t unique_count) {
-  Vec3 lo = points[0], hi = points[0];
-  for (const Vec3& p : points) {
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
+  const auto [lo, hi] = bounding_box(points);
   const Vec3 extent = hi - lo;
   const double volume = extent.prod();
   if (volume > 0.0) return std::cbrt(volume / double(unique_count));
@@ -333,8 +336,7 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
                                                 std::to_string(input.points.size()) + " points");
   const FitSettings settings = resolved(requested, input);
   FitResult result = triangulate(input, settings);
-  Vec3 lo = input.points[0], hi = input.points[0];
-  for (const Vec3& p : input.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const auto [lo, hi] = bounding_box(input.points);
   const double tolerance = 1e-6 * (hi - lo).norm();
   for (std::size_t i = 0; i < kernels.size(); ++i) {
     const Kernel& k = kernels[i];

@@ -35,18 +35,24 @@ UniquePoints find_unique_points(const std::vector<Vec3>& points) {
   return unique;
 }
 
-namespace {
+int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets) {
+  using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+  using Vb = CGAL::Triangulation_vertex_base_with_info_3<Index, K>;
+  using Tds = CGAL::Triangulation_data_structure_3<Vb>;
+  using Delaunay = CGAL::Delaunay_triangulation_3<K, Tds>;
 
-using Kernel3 = CGAL::Exact_predicates_inexact_constructions_kernel;
-using InputPoints = std::vector<std::pair<Kernel3::Point_3, Index>>;
+  std::vector<std::pair<K::Point_3, Index>> input;
+  input.reserve(unique.unique_count);
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (unique.representative[i] == static_cast<Index>(i))
+      input.emplace_back(K::Point_3(points[i].x(), points[i].y(), points[i].z()), Index(i));
+  const Delaunay triangulation(input.begin(), input.end());  // spatially sorted insertion
 
-// The finite cells of a triangulation as tetrahedra, each with its vertices sorted and the list sorted:
-// the Delaunay triangulation is unique (CGAL's symbolic perturbation settles cospherical points
-// independently of the insertion order), so this list does not depend on how it was built.
-template <class Triangulation>
-int collect_tetrahedra(const Triangulation& triangulation, std::vector<Tet>& tets) {
   tets.clear();
   if (triangulation.dimension() < 3) return triangulation.dimension();
+  // Each tetrahedron's vertices sorted and the list sorted: the Delaunay triangulation is unique (CGAL's
+  // symbolic perturbation settles cospherical points independently of the insertion order), so this
+  // list does not depend on how CGAL built it.
   tets.reserve(triangulation.number_of_finite_cells());
   for (auto cell = triangulation.finite_cells_begin(); cell != triangulation.finite_cells_end(); ++cell) {
     Tet tet{cell->vertex(0)->info(), cell->vertex(1)->info(), cell->vertex(2)->info(),
@@ -56,24 +62,6 @@ int collect_tetrahedra(const Triangulation& triangulation, std::vector<Tet>& tet
   }
   std::sort(tets.begin(), tets.end());
   return 3;
-}
-
-int sequential_delaunay(const InputPoints& input, std::vector<Tet>& tets) {
-  using Vb = CGAL::Triangulation_vertex_base_with_info_3<Index, Kernel3>;
-  using Tds = CGAL::Triangulation_data_structure_3<Vb>;
-  const CGAL::Delaunay_triangulation_3<Kernel3, Tds> triangulation(input.begin(), input.end());
-  return collect_tetrahedra(triangulation, tets);
-}
-
-}  // namespace
-
-int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets) {
-  InputPoints input;
-  input.reserve(unique.unique_count);
-  for (std::size_t i = 0; i < points.size(); ++i)
-    if (unique.representative[i] == static_cast<Index>(i))
-      input.emplace_back(Kernel3::Point_3(points[i].x(), points[i].y(), points[i].z()), Index(i));
-  return sequential_delaunay(input, tets);  // spatially sorted insertion
 }
 
 std::vector<Tet> structured_tetrahedra(std::size_t nx, std::size_t ny, std::size_t nz) {
