@@ -9,11 +9,11 @@ namespace egk {
 namespace {
 
 constexpr int kMaxDim = 3;
-constexpr double kStepTolerance = 1e-9;
+constexpr double kStepTolerance = 1e-6;
 
 // Largest root u = t + e_last^2 of F(u) = sum_i (k_i / (u + d_i))^2 - 1, k_i = e_i y_i, d_i = e_i^2 -
 // e_last^2 (eq. 8 with t shifted so that the pole sits at u = 0). Every y_i > 0 and e is sorted
-// descending. The root lies in [k_last, |k|]. Newton's method runs on psi(u) = (F(u) + 1)^(-1/2) - 1,
+// descending. The root lies in [k_last, |k|]. Halley's method runs on psi(u) = (F(u) + 1)^(-1/2) - 1,
 // which is exactly linear for a sphere and nearly linear otherwise (F itself has a pole at u = 0 that
 // makes plain Newton crawl), and is safeguarded by bisection inside the shrinking bracket.
 double largest_root(int n, const double* e, const double* y, double u_guess) {
@@ -29,22 +29,27 @@ double largest_root(int n, const double* e, const double* y, double u_guess) {
   if (!(hi > lo)) return lo;
   double u = u_guess > lo && u_guess < hi ? u_guess : lo;
   for (int iteration = 0; iteration < 100; ++iteration) {
-    double sum = 0.0, slope = 0.0;  // S = sum (k/(u+d))^2, and sum k^2/(u+d)^3 = -S'/2
+    // S = sum r_i^2 with r_i = k_i/(u+d_i); slope = sum r_i^2/(u+d_i) = -S'/2; bend = sum r_i^2/(u+d_i)^2 =
+    // S''/6.
+    double sum = 0.0, slope = 0.0, bend = 0.0;
     for (int i = 0; i < n; ++i) {
       const double inverse = 1.0 / (u + shift[i]);  // one division per axis (they pipeline)
       const double r2 = (k[i] * inverse) * (k[i] * inverse);
       sum += r2;
       slope += r2 * inverse;
+      bend += r2 * inverse * inverse;
     }
     if (sum == 1.0) return u;
     (sum > 1.0 ? lo : hi) = u;
-    const double psi = 1.0 / std::sqrt(sum);
-    const double dpsi = slope * psi * psi * psi;  // psi' = S^(-3/2) sum k^2/(u+d)^3 > 0
-    double next = u - (psi - 1.0) / dpsi;
-    // Newton on the nearly linear psi converges quadratically: a step below kStepTolerance * u leaves
-    // an error of order its square, far below rounding, so one more confirming step is not needed.
+    // Halley's step on f = psi = S^(-1/2) - 1 with p = S^(-1/2): f' = p^3 slope,
+    // f'' = 3 p^3 (p^2 slope^2 - bend), step = -2 f f' / (2 f'^2 - f f'').
+    const double p = 1.0 / std::sqrt(sum), f = p - 1.0;
+    const double p2_slope2 = p * p * slope * slope;
+    double next = u - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
+    // Halley's method converges cubically: a step below kStepTolerance * u leaves an error of order its
+    // cube, far below rounding, so no confirming step is needed.
     if (std::abs(next - u) <= kStepTolerance * u) return next;
-    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // Newton left the bracket: bisect
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // the step left the bracket: bisect
     if (hi - lo <= 1e-15 * hi) return next;
     u = next;
   }
@@ -109,24 +114,108 @@ double closest_sorted(int n, const double* e, const double* y, double* x, double
 
 }  // namespace
 
-ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query, double* t_hint) {
-  std::array<int, 3> order{0, 1, 2};
+PreparedAxes::PreparedAxes(const Vec3& axes) {
   std::sort(order.begin(), order.end(), [&](int i, int j) { return axes[i] > axes[j]; });
+  for (int k = 0; k < 3; ++k) sorted[k] = axes[order[k]];
+  inverse_squared = axes.cwiseInverse().cwiseAbs2();
+}
+
+ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& query, double* t_hint) {
   double e[3], y[3], x[3];
   for (int k = 0; k < 3; ++k) {
-    e[k] = axes[order[k]];
-    y[k] = std::abs(query[order[k]]);
+    e[k] = axes.sorted[k];
+    y[k] = std::abs(query[axes.order[k]]);
   }
   const double distance = closest_sorted(3, e, y, x, t_hint);
   ClosestPoint result;
-  double level = 0.0;
-  for (int k = 0; k < 3; ++k) {
-    const int axis = order[k];
-    result.point[axis] = std::copysign(x[k], query[axis]);
-    level += (query[axis] / axes[axis]) * (query[axis] / axes[axis]);
-  }
+  for (int k = 0; k < 3; ++k) result.point[axes.order[k]] = std::copysign(x[k], query[axes.order[k]]);
+  const double level = query.cwiseAbs2().dot(axes.inverse_squared);
   result.distance = level > 1.0 ? distance : -distance;
   return result;
+}
+
+namespace {
+
+// The closest point of the generic case (every |query| component > 0) once its root u is known: the same
+// arithmetic as closest_sorted and closest_point_on_ellipsoid, so the result is bit-identical to theirs.
+ClosestPoint generic_closest(const PreparedAxes& axes, const Vec3& query, const double* y, double u,
+                             double* t_hint) {
+  const double* e = axes.sorted;
+  const double e_last2 = e[2] * e[2];
+  if (t_hint) *t_hint = u - e_last2;
+  double x[3], d2 = 0.0;
+  for (int k = 0; k < 3; ++k) x[k] = e[k] * e[k] * y[k] / (u + (e[k] * e[k] - e_last2));
+  for (int k = 0; k < 3; ++k) d2 += (x[k] - y[k]) * (x[k] - y[k]);
+  ClosestPoint result;
+  for (int k = 0; k < 3; ++k) result.point[axes.order[k]] = std::copysign(x[k], query[axes.order[k]]);
+  const double level = query.cwiseAbs2().dot(axes.inverse_squared);
+  result.distance = level > 1.0 ? std::sqrt(d2) : -std::sqrt(d2);
+  return result;
+}
+
+constexpr int kBatch = 16;          // queries solved side by side
+constexpr int kLockstepSweeps = 4;  // Halley steps taken in lockstep before a query goes the scalar way
+
+}  // namespace
+
+void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, std::size_t count,
+                                 double* t_hints, ClosestPoint* out) {
+  const double* e = axes.sorted;
+  const double e_last2 = e[2] * e[2];
+  const double shift0 = e[0] * e[0] - e_last2, shift1 = e[1] * e[1] - e_last2;
+  for (std::size_t start = 0; start < count; start += kBatch) {
+    const int m = int(std::min<std::size_t>(kBatch, count - start));
+    double y[kBatch][3], k0[kBatch], k1[kBatch], k2[kBatch], u[kBatch], lo[kBatch], hi[kBatch];
+    bool done[kBatch], generic[kBatch];
+    for (int j = 0; j < m; ++j) {
+      const Vec3& q = queries[start + j];
+      for (int a = 0; a < 3; ++a) y[j][a] = std::abs(q[axes.order[a]]);
+      k0[j] = e[0] * y[j][0], k1[j] = e[1] * y[j][1], k2[j] = e[2] * y[j][2];
+      lo[j] = k2[j];
+      hi[j] = std::sqrt(k0[j] * k0[j] + k1[j] * k1[j] + k2[j] * k2[j]);
+      generic[j] = y[j][0] > 0.0 && y[j][1] > 0.0 && y[j][2] > 0.0 && hi[j] > lo[j];
+      const double* hint = t_hints ? &t_hints[start + j] : nullptr;
+      const double guess = hint && std::isfinite(*hint) ? *hint + e_last2 : -1.0;
+      u[j] = guess > lo[j] && guess < hi[j] ? guess : lo[j];
+      done[j] = !generic[j];
+    }
+    // largest_root's iteration, branch-free across the batch so that the queries' division and square
+    // root latencies overlap; a finished query keeps its root.
+    for (int sweep = 0; sweep < kLockstepSweeps; ++sweep) {
+      for (int j = 0; j < m; ++j) {
+        const double inverse0 = 1.0 / (u[j] + shift0), inverse1 = 1.0 / (u[j] + shift1),
+                     inverse2 = 1.0 / u[j];
+        const double r0 = (k0[j] * inverse0) * (k0[j] * inverse0),
+                     r1 = (k1[j] * inverse1) * (k1[j] * inverse1),
+                     r2 = (k2[j] * inverse2) * (k2[j] * inverse2);
+        const double sum = r0 + r1 + r2;
+        const double slope = r0 * inverse0 + r1 * inverse1 + r2 * inverse2;
+        const double bend = r0 * inverse0 * inverse0 + r1 * inverse1 * inverse1 + r2 * inverse2 * inverse2;
+        const double new_lo = sum > 1.0 ? u[j] : lo[j], new_hi = sum > 1.0 ? hi[j] : u[j];
+        const double p = 1.0 / std::sqrt(sum), f = p - 1.0;
+        const double p2_slope2 = p * p * slope * slope;
+        const double next = u[j] - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
+        const bool exact = sum == 1.0, converged = std::abs(next - u[j]) <= kStepTolerance * u[j];
+        const double bracketed = next > new_lo && next < new_hi ? next : 0.5 * (new_lo + new_hi);
+        const bool collapsed = new_hi - new_lo <= 1e-15 * new_hi;
+        const double result = exact ? u[j] : converged ? next : bracketed;
+        u[j] = done[j] ? u[j] : result;
+        lo[j] = done[j] ? lo[j] : new_lo;
+        hi[j] = done[j] ? hi[j] : new_hi;
+        done[j] = done[j] || exact || converged || collapsed;
+      }
+    }
+    for (int j = 0; j < m; ++j) {
+      double* hint = t_hints ? &t_hints[start + j] : nullptr;
+      const Vec3& q = queries[start + j];
+      out[start + j] = generic[j] && done[j] ? generic_closest(axes, q, y[j], u[j], hint)
+                                             : closest_point_on_ellipsoid(axes, q, hint);
+    }
+  }
+}
+
+ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query, double* t_hint) {
+  return closest_point_on_ellipsoid(PreparedAxes(axes), query, t_hint);
 }
 
 }  // namespace egk

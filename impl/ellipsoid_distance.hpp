@@ -1,5 +1,8 @@
 // Orthogonal distance from a point to an axis-aligned ellipsoid (paper eq. 7-9).
 #pragma once
+#include <array>
+#include <cstddef>
+
 #include "types.hpp"
 
 namespace egk {
@@ -18,5 +21,21 @@ struct ClosestPoint {
 // branches). A guess inside the root's bracket starts Newton there (the bracket keeps it safe), so nearby
 // calls converge in about 2 iterations instead of 5; the result is the same root either way.
 ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query, double* t_hint = nullptr);
+
+// The semi-axes prepared once for many queries (the guide points of one LM trial): sorted, and 1/axes^2.
+struct PreparedAxes {
+  explicit PreparedAxes(const Vec3& axes);
+  std::array<int, 3> order{0, 1, 2};  // axis indices by decreasing semi-axis
+  double sorted[3];                   // the semi-axes in that order
+  Vec3 inverse_squared;               // 1 / axes^2, in the axes' own order
+};
+ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& query,
+                                        double* t_hint = nullptr);
+
+// The same for `count` queries (t_hints: null or one per query), bit-identical to calling the above for
+// each: the common case (no zero component) is solved side by side, 16 queries at a time, so that their
+// latencies overlap; the rest, and a query not converged after 4 steps, take the one-query path.
+void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, std::size_t count,
+                                 double* t_hints, ClosestPoint* out);
 
 }  // namespace egk

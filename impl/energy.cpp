@@ -1,5 +1,6 @@
 #include "energy.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "ellipsoid_distance.hpp"
@@ -7,41 +8,67 @@
 namespace egk {
 namespace {
 
+// What evaluate() fills in beyond the energy (all null: the energy alone).
+struct Derivatives {
+  Mat6* jtj = nullptr;
+  Vec6* jtr = nullptr;
+  JacobianRows* rows = nullptr;
+  const JacobianRows* earlier_rows = nullptr;
+  Vec6* earlier_jtr = nullptr;
+};
+
 template <bool kWithDerivatives>
-EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, Mat6* jtj,
-                     Vec6* jtr) {
+EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                     const Derivatives& out) {
   const GuideSet& guides = *objective.guides;
   const Vec3 axes = log_axes.array().exp();
-  const Vec3 inverse_axes2 = axes.cwiseInverse().cwiseAbs2();
+  const PreparedAxes prepared(axes);
+  const Vec3& inverse_axes2 = prepared.inverse_squared;
   EnergyValue value;
   if constexpr (kWithDerivatives) {
-    jtj->setZero();
-    jtr->setZero();
+    out.jtj->setZero();
+    out.jtr->setZero();
+    if (out.rows) out.rows->resize(guides.offsets.size());
+    if (out.earlier_jtr) out.earlier_jtr->setZero();
   }
-  for (std::size_t i = 0; i < guides.offsets.size(); ++i) {
-    const double w = guides.weights[i];
-    const Vec3 local = rotation.transpose() * guides.offsets[i];
-    const ClosestPoint closest =
-        closest_point_on_ellipsoid(axes, local, objective.root_hints ? &(*objective.root_hints)[i] : nullptr);
-    value.paper += w * closest.distance * closest.distance;
-    if constexpr (kWithDerivatives) {
-      const Vec3& y = closest.point;
-      const Vec3 gradient = inverse_axes2.cwiseProduct(y);  // D y*, half the gradient of F
-      const double norm = gradient.norm();
-      if (!(norm > 0.0)) continue;
-      Vec6 row;
-      row.head<3>() = -(y.cwiseProduct(gradient)) / norm;  // y_j^2 / e_j^2 = y_j * (D y)_j
-      row.tail<3>() = gradient.cross(y) / norm;
-      jtj->noalias() += w * row * row.transpose();
-      *jtr += w * closest.distance * row;
+  // The guide points in blocks: their closest points solved together (closest_points_on_ellipsoid),
+  // then the residuals and rows accumulated in order.
+  constexpr std::size_t kBlock = 64;
+  Vec3 local[kBlock];
+  ClosestPoint closest[kBlock];
+  double* hints = objective.root_hints ? objective.root_hints->data() : nullptr;
+  for (std::size_t start = 0; start < guides.offsets.size(); start += kBlock) {
+    const std::size_t count = std::min(kBlock, guides.offsets.size() - start);
+    for (std::size_t j = 0; j < count; ++j) local[j] = rotation.transpose() * guides.offsets[start + j];
+    closest_points_on_ellipsoid(prepared, local, count, hints ? hints + start : nullptr, closest);
+    for (std::size_t j = 0; j < count; ++j) {
+      const std::size_t i = start + j;
+      const double w = guides.weights[i];
+      const double distance = closest[j].distance;
+      value.paper += w * distance * distance;
+      if constexpr (kWithDerivatives) {
+        const Vec3& y = closest[j].point;
+        const Vec3 gradient = inverse_axes2.cwiseProduct(y);  // D y*, half the gradient of F
+        const double norm = gradient.norm();
+        Vec6 row = Vec6::Zero();
+        if (norm > 0.0) {
+          row.head<3>() = -(y.cwiseProduct(gradient)) / norm;  // y_j^2 / e_j^2 = y_j * (D y)_j
+          row.tail<3>() = gradient.cross(y) / norm;
+          out.jtj->noalias() += w * row * row.transpose();
+          *out.jtr += w * distance * row;
+        }
+        if (out.rows) (*out.rows)[i] = row;
+        if (out.earlier_jtr) *out.earlier_jtr += w * distance * (*out.earlier_rows)[i];
+      }
     }
   }
   const Vec3 deviation = log_axes - objective.reference_log_axes;
   value.total = value.paper + objective.penalty_weight * deviation.squaredNorm();
   if constexpr (kWithDerivatives) {
     for (int j = 0; j < 3; ++j) {
-      (*jtj)(j, j) += objective.penalty_weight;
-      (*jtr)[j] += objective.penalty_weight * deviation[j];
+      (*out.jtj)(j, j) += objective.penalty_weight;
+      (*out.jtr)[j] += objective.penalty_weight * deviation[j];
+      if (out.earlier_jtr) (*out.earlier_jtr)[j] += objective.penalty_weight * deviation[j];
     }
   }
   return value;
@@ -50,12 +77,22 @@ EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat
 }  // namespace
 
 EnergyValue energy(const Objective& objective, const Vec3& log_axes, const Mat3& rotation) {
-  return evaluate<false>(objective, log_axes, rotation, nullptr, nullptr);
+  return evaluate<false>(objective, log_axes, rotation, Derivatives{});
 }
 
 EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                                     Mat6& jtj, Vec6& jtr) {
-  return evaluate<true>(objective, log_axes, rotation, &jtj, &jtr);
+  return evaluate<true>(objective, log_axes, rotation, Derivatives{&jtj, &jtr});
+}
+
+EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                                    Mat6& jtj, Vec6& jtr, JacobianRows& rows,
+                                    const JacobianRows* earlier_rows, Vec6* earlier_jtr) {
+  const bool with_earlier =
+      earlier_rows && earlier_jtr && earlier_rows->size() == objective.guides->offsets.size();
+  Derivatives out{&jtj, &jtr, &rows};
+  if (with_earlier) out.earlier_rows = earlier_rows, out.earlier_jtr = earlier_jtr;
+  return evaluate<true>(objective, log_axes, rotation, out);
 }
 
 }  // namespace egk

@@ -15,42 +15,71 @@ Vec3 clamp_log_axes(const Objective& objective, const Vec3& s) {
   return s.cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
 }
 
+// NL2SOL's symmetric secant update (Dennis, Gay & Welsch 1981) of S, the estimate of sum_i r_i Hess(r_i)
+// that Gauss-Newton leaves out: S+ dx = y# with y# = (J+ - J)^T r+ and y = J+^T r+ - J^T r (the gradient
+// change), after S is shrunk by min(1, |dx.y#| / |dx.S dx|).
+void secant_update(Mat6& second_order, const Vec6& dx, const Vec6& y, const Vec6& y_sharp) {
+  const double y_dx = y.dot(dx);
+  if (!(y_dx > 0.0)) return;
+  const double curvature = dx.dot(second_order * dx);
+  if (curvature != 0.0) second_order *= std::min(1.0, std::abs(dx.dot(y_sharp)) / std::abs(curvature));
+  const Vec6 z = y_sharp - second_order * dx;
+  second_order +=
+      (z * y.transpose() + y * z.transpose()) / y_dx - (z.dot(dx) / (y_dx * y_dx)) * y * y.transpose();
+  if (!second_order.allFinite()) second_order.setZero();
+}
+
 }  // namespace
 
 Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
                     int max_iterations, double initial_damping) {
   Minimum current{clamp_log_axes(objective, log_axes), rotation, {}, 0};
-  Mat6 jtj;
-  Vec6 jtr;
-  current.value = energy_normal_equations(objective, current.log_axes, current.rotation, jtj, jtr);
+  Mat6 jtj, trial_jtj;
+  Vec6 jtr, trial_jtr, earlier_jtr;
+  JacobianRows rows, trial_rows;
+  current.value = energy_normal_equations(objective, current.log_axes, current.rotation, jtj, jtr, rows,
+                                          nullptr, nullptr);
+  // The model Hessian of E/2 is J^T J + S. The guide points do not lie on any ellipsoid (large residuals),
+  // where Gauss-Newton alone converges only linearly: S recovers the missing curvature from the gradients.
+  Mat6 second_order = Mat6::Zero();
   double damping = initial_damping;
   const double scale =
       objective.guides->weight_sum * objective.guides->max_radius * objective.guides->max_radius;
   while (current.iterations < max_iterations && current.value.total > 1e-28 * scale) {
-    Mat6 system = jtj;
+    const Mat6 model = jtj + second_order;
+    Mat6 system = model;
     for (int j = 0; j < 6; ++j) system(j, j) += damping * jtj(j, j) + 1e-15 * scale;
     const Vec6 step = system.ldlt().solve(-jtr);
     if (!step.allFinite()) break;
-    // Gauss-Newton model of the energy: E(s) ~ E + 2 s.J^T r + s.J^T J s. When the step it proposes
-    // promises less than the tolerance, the point is converged: stop here rather than let rounding-level
-    // failed trials raise the damping to its limit (which took ~20 extra iterations per point).
-    const double predicted = -2.0 * step.dot(jtr) - step.dot(jtj * step);
-    if (predicted <= tolerance * current.value.total) break;
+    // The model of the energy: E(s) ~ E + 2 s.J^T r + s.(J^T J + S) s. When the step it proposes promises
+    // less than the tolerance (or S made it no descent direction), retry once with the Gauss-Newton
+    // model alone, which then decides convergence: stop rather than let rounding-level failed trials
+    // raise the damping to its limit (which took ~20 extra iterations per point).
+    const double predicted = -2.0 * step.dot(jtr) - step.dot(model * step);
+    if (predicted <= tolerance * current.value.total || !(step.dot(jtr) < 0.0)) {
+      if (!second_order.isZero(0.0)) {
+        second_order.setZero();
+        continue;
+      }
+      break;
+    }
     ++current.iterations;  // counts the trials: one energy and normal-equations evaluation each
     const Vec3 trial_axes = clamp_log_axes(objective, current.log_axes + step.head<3>());
     const Mat3 trial_rotation = current.rotation * rotation_exp(step.tail<3>());
-    Mat6 trial_jtj;
-    Vec6 trial_jtr;
-    const EnergyValue trial =
-        energy_normal_equations(objective, trial_axes, trial_rotation, trial_jtj, trial_jtr);
+    const EnergyValue trial = energy_normal_equations(objective, trial_axes, trial_rotation, trial_jtj,
+                                                      trial_jtr, trial_rows, &rows, &earlier_jtr);
     if (trial.total < current.value.total) {
       const double decrease = current.value.total - trial.total;
       const bool converged = decrease <= tolerance * current.value.total;
+      Vec6 dx;
+      dx << trial_axes - current.log_axes, step.tail<3>();
+      secant_update(second_order, dx, trial_jtr - jtr, trial_jtr - earlier_jtr);
       current.log_axes = trial_axes;
       current.rotation = trial_rotation;
       current.value = trial;
       jtj = trial_jtj;
       jtr = trial_jtr;
+      rows.swap(trial_rows);
       damping = std::max(damping * 0.3, 1e-12);
       if (converged) break;
     } else {

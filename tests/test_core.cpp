@@ -4,6 +4,8 @@
 #include <cmath>
 #include <map>
 #include <cstdlib>
+#include <cstring>
+#include <limits>
 #include <random>
 
 #include "ellipsoid_distance.hpp"
@@ -132,6 +134,42 @@ void test_distance_against_brute_force(void**) {
   }
   print_message("%d distance cases, %d failures\n", cases, failures);
   assert_int_equal(failures, 0);
+}
+
+// The batched solver (used by the energy) against one query at a time: bit-identical closest points,
+// distances and hints, on the same kinds of axes and queries as above (and hinted twice, as in LM).
+void test_batched_distance_is_bit_identical(void**) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), positive(0.1, 3.0);
+  std::size_t compared = 0;
+  for (int set = 0; set < 400; ++set) {
+    const double a = positive(rng);
+    const Vec3 axes = set % 4 == 0   ? Vec3(positive(rng), positive(rng), positive(rng))
+                      : set % 4 == 1 ? Vec3(a, a, a)
+                      : set % 4 == 2 ? Vec3(a, a * (1 + 1e-9), a * (1 - 1e-9))
+                                     : Vec3(a, a, positive(rng));
+    std::vector<Vec3> queries(37);  // more than one batch of 16, not a multiple of it
+    for (std::size_t i = 0; i < queries.size(); ++i) {
+      const double reach = 2.0 * axes.maxCoeff() * (i % 5 == 0 ? 1e-6 : 1.0);
+      queries[i] = Vec3(unit(rng), unit(rng), unit(rng)) * reach;
+      if (i % 7 == 3) queries[i][i % 3] = 0.0;  // on a coordinate plane
+      if (i % 11 == 4) queries[i] = Vec3::Zero();
+    }
+    const PreparedAxes prepared(axes);
+    std::vector<double> hints(queries.size(), std::numeric_limits<double>::quiet_NaN()), single_hints = hints;
+    std::vector<ClosestPoint> batch(queries.size());
+    for (int pass = 0; pass < 2; ++pass) {  // cold, then warm-started from the first pass's hints
+      closest_points_on_ellipsoid(prepared, queries.data(), queries.size(), hints.data(), batch.data());
+      for (std::size_t i = 0; i < queries.size(); ++i, ++compared) {
+        const ClosestPoint one = closest_point_on_ellipsoid(axes, queries[i], &single_hints[i]);
+        assert_true(one.distance == batch[i].distance);
+        assert_true(one.point == batch[i].point);
+        assert_true(std::memcmp(&single_hints[i], &hints[i], sizeof(double)) == 0);
+      }
+      for (Vec3& q : queries) q *= 1.01;
+    }
+  }
+  print_message("%zu batched closest points compared\n", compared);
 }
 
 void test_solid_angles(void**) {
@@ -306,6 +344,7 @@ void test_pca_box(void**) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_distance_against_brute_force),
+      cmocka_unit_test(test_batched_distance_is_bit_identical),
       cmocka_unit_test(test_solid_angles),
       cmocka_unit_test(test_circumcenters),
       cmocka_unit_test(test_far_circumcenter_rule),
