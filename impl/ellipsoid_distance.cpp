@@ -166,7 +166,8 @@ void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, 
   for (std::size_t start = 0; start < count; start += kBatch) {
     const int m = int(std::min<std::size_t>(kBatch, count - start));
     double y[kBatch][3], k0[kBatch], k1[kBatch], k2[kBatch], u[kBatch], lo[kBatch], hi[kBatch];
-    bool done[kBatch], generic[kBatch];
+    long done[kBatch];
+    bool generic[kBatch];
     for (int j = 0; j < m; ++j) {
       const Vec3& q = queries[start + j];
       for (int a = 0; a < 3; ++a) y[j][a] = std::abs(q[axes.order[a]]);
@@ -182,6 +183,7 @@ void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, 
     // largest_root's iteration, branch-free across the batch so that the queries' division and square
     // root latencies overlap; a finished query keeps its root.
     for (int sweep = 0; sweep < kLockstepSweeps; ++sweep) {
+      long active = 0;  // written without && and || (no branches), so that the loop vectorises
       for (int j = 0; j < m; ++j) {
         const double inverse0 = 1.0 / (u[j] + shift0), inverse1 = 1.0 / (u[j] + shift1),
                      inverse2 = 1.0 / u[j];
@@ -195,15 +197,18 @@ void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, 
         const double p = 1.0 / std::sqrt(sum), f = p - 1.0;
         const double p2_slope2 = p * p * slope * slope;
         const double next = u[j] - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
-        const bool exact = sum == 1.0, converged = std::abs(next - u[j]) <= kStepTolerance * u[j];
-        const double bracketed = next > new_lo && next < new_hi ? next : 0.5 * (new_lo + new_hi);
-        const bool collapsed = new_hi - new_lo <= 1e-15 * new_hi;
+        const long exact = sum == 1.0, converged = std::abs(next - u[j]) <= kStepTolerance * u[j];
+        const long inside = long(next > new_lo) & long(next < new_hi);
+        const double bracketed = inside ? next : 0.5 * (new_lo + new_hi);
+        const long collapsed = new_hi - new_lo <= 1e-15 * new_hi;
         const double result = exact ? u[j] : converged ? next : bracketed;
         u[j] = done[j] ? u[j] : result;
         lo[j] = done[j] ? lo[j] : new_lo;
         hi[j] = done[j] ? hi[j] : new_hi;
-        done[j] = done[j] || exact || converged || collapsed;
+        done[j] = done[j] | exact | converged | collapsed;
+        active |= 1 - done[j];
       }
+      if (!active) break;
     }
     for (int j = 0; j < m; ++j) {
       double* hint = t_hints ? &t_hints[start + j] : nullptr;
