@@ -59,6 +59,9 @@ add_library(egk_impl STATIC
 target_include_directories(egk_impl PUBLIC ${CMAKE_SOURCE_DIR}/impl)
 target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL NLopt::nlopt Threads::Threads)
 target_compile_options(egk_impl PRIVATE -Wall -Wextra)
+# The batched distance solver must round exactly like the one-query path (tested bit for bit): no fused
+# multiply-adds that either path might get and the other not (GCC contracts by default where FMA exists).
+set_source_files_properties(impl/ellipsoid_distance.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # --- capi/: libegk.so, the stable C ABI ------------------------------------------------------------
 add_library(egk SHARED capi/egk_capi.cpp capi/errors.cpp plugins/loader.cpp)

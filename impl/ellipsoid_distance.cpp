@@ -156,6 +156,52 @@ ClosestPoint generic_closest(const PreparedAxes& axes, const Vec3& query, const 
 constexpr int kBatch = 16;          // queries solved side by side
 constexpr int kLockstepSweeps = 4;  // Halley steps taken in lockstep before a query goes the scalar way
 
+// Two lanes of doubles (GCC/clang vector extensions: one SSE2 register on the x86-64 baseline) and their
+// comparison masks (all bits set = true). Four lanes were measured no faster than scalar code on the
+// baseline (GCC splits them and spills); two halve Blunt Fin's fit time against the scalar lockstep.
+constexpr int kWidth = 2, kVectors = kBatch / kWidth;
+using Lanes = double __attribute__((vector_size(16)));
+using Mask = long __attribute__((vector_size(16)));
+
+[[gnu::always_inline]] inline Lanes select(const Mask& condition, const Lanes& if_true,
+                                           const Lanes& if_false) {
+  return Lanes((Mask(if_true) & condition) | (Mask(if_false) & ~condition));
+}
+[[gnu::always_inline]] inline Lanes broadcast(double x) {
+  return Lanes{x, x};
+}
+
+// One lockstep Halley step of largest_root for two queries, with largest_root's arithmetic in its order
+// (so each lane's root is bit-identical to the scalar's); finished lanes keep their root.
+[[gnu::always_inline]] inline void halley_sweep(Lanes& u, Lanes& lo, Lanes& hi, Mask& done, const Lanes& k0,
+                                                const Lanes& k1, const Lanes& k2, double shift0,
+                                                double shift1) {
+  const Lanes one = broadcast(1.0);
+  const Lanes inverse0 = one / (u + shift0), inverse1 = one / (u + shift1), inverse2 = one / u;
+  const Lanes r0 = (k0 * inverse0) * (k0 * inverse0), r1 = (k1 * inverse1) * (k1 * inverse1),
+              r2 = (k2 * inverse2) * (k2 * inverse2);
+  const Lanes sum = r0 + r1 + r2;
+  const Lanes slope = r0 * inverse0 + r1 * inverse1 + r2 * inverse2;
+  const Lanes bend = r0 * inverse0 * inverse0 + r1 * inverse1 * inverse1 + r2 * inverse2 * inverse2;
+  const Mask above = sum > one;
+  const Lanes new_lo = select(above, u, lo), new_hi = select(above, hi, u);
+  Lanes root = sum;
+  for (int l = 0; l < kWidth; ++l) root[l] = std::sqrt(sum[l]);
+  const Lanes p = one / root, f = p - one;
+  const Lanes p2_slope2 = p * p * slope * slope;
+  const Lanes next = u - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
+  const Lanes step = next - u;
+  const Mask exact = sum == one, converged = select(step < 0.0, -step, step) <= kStepTolerance * u;
+  const Mask inside = (next > new_lo) & (next < new_hi);
+  const Lanes bracketed = select(inside, next, 0.5 * (new_lo + new_hi));
+  const Mask collapsed = new_hi - new_lo <= 1e-15 * new_hi;
+  const Lanes result = select(exact, u, select(converged, next, bracketed));
+  u = select(done, u, result);
+  lo = select(done, lo, new_lo);
+  hi = select(done, hi, new_hi);
+  done = done | exact | converged | collapsed;
+}
+
 }  // namespace
 
 void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, std::size_t count,
@@ -165,56 +211,43 @@ void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, 
   const double shift0 = e[0] * e[0] - e_last2, shift1 = e[1] * e[1] - e_last2;
   for (std::size_t start = 0; start < count; start += kBatch) {
     const int m = int(std::min<std::size_t>(kBatch, count - start));
-    double y[kBatch][3], k0[kBatch], k1[kBatch], k2[kBatch], u[kBatch], lo[kBatch], hi[kBatch];
-    long done[kBatch];
+    double y[kBatch][3];
     bool generic[kBatch];
+    // Lanes past m solve a harmless dummy (a unit sphere, done from the start).
+    Lanes k0[kVectors], k1[kVectors], k2[kVectors], u[kVectors], lo[kVectors], hi[kVectors];
+    Mask done[kVectors];
+    for (int v = 0; v < kVectors; ++v) {
+      k0[v] = k1[v] = k2[v] = u[v] = lo[v] = hi[v] = broadcast(1.0);
+      done[v] = Mask{-1, -1};
+    }
     for (int j = 0; j < m; ++j) {
       const Vec3& q = queries[start + j];
       for (int a = 0; a < 3; ++a) y[j][a] = std::abs(q[axes.order[a]]);
-      k0[j] = e[0] * y[j][0], k1[j] = e[1] * y[j][1], k2[j] = e[2] * y[j][2];
-      lo[j] = k2[j];
-      hi[j] = std::sqrt(k0[j] * k0[j] + k1[j] * k1[j] + k2[j] * k2[j]);
-      generic[j] = y[j][0] > 0.0 && y[j][1] > 0.0 && y[j][2] > 0.0 && hi[j] > lo[j];
+      const double kj0 = e[0] * y[j][0], kj1 = e[1] * y[j][1], kj2 = e[2] * y[j][2];
+      const double lower = kj2, upper = std::sqrt(kj0 * kj0 + kj1 * kj1 + kj2 * kj2);
+      generic[j] = y[j][0] > 0.0 && y[j][1] > 0.0 && y[j][2] > 0.0 && upper > lower;
       const double* hint = t_hints ? &t_hints[start + j] : nullptr;
       const double guess = hint && std::isfinite(*hint) ? *hint + e_last2 : -1.0;
-      u[j] = guess > lo[j] && guess < hi[j] ? guess : lo[j];
-      done[j] = !generic[j];
+      const int v = j / kWidth, l = j % kWidth;
+      k0[v][l] = kj0, k1[v][l] = kj1, k2[v][l] = kj2, lo[v][l] = lower, hi[v][l] = upper;
+      u[v][l] = guess > lower && guess < upper ? guess : lower;
+      done[v][l] = generic[j] ? 0 : -1;
     }
-    // largest_root's iteration, branch-free across the batch so that the queries' division and square
-    // root latencies overlap; a finished query keeps its root.
+    const int vectors = (m + kWidth - 1) / kWidth;
     for (int sweep = 0; sweep < kLockstepSweeps; ++sweep) {
-      long active = 0;  // written without && and || (no branches), so that the loop vectorises
-      for (int j = 0; j < m; ++j) {
-        const double inverse0 = 1.0 / (u[j] + shift0), inverse1 = 1.0 / (u[j] + shift1),
-                     inverse2 = 1.0 / u[j];
-        const double r0 = (k0[j] * inverse0) * (k0[j] * inverse0),
-                     r1 = (k1[j] * inverse1) * (k1[j] * inverse1),
-                     r2 = (k2[j] * inverse2) * (k2[j] * inverse2);
-        const double sum = r0 + r1 + r2;
-        const double slope = r0 * inverse0 + r1 * inverse1 + r2 * inverse2;
-        const double bend = r0 * inverse0 * inverse0 + r1 * inverse1 * inverse1 + r2 * inverse2 * inverse2;
-        const double new_lo = sum > 1.0 ? u[j] : lo[j], new_hi = sum > 1.0 ? hi[j] : u[j];
-        const double p = 1.0 / std::sqrt(sum), f = p - 1.0;
-        const double p2_slope2 = p * p * slope * slope;
-        const double next = u[j] - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
-        const long exact = sum == 1.0, converged = std::abs(next - u[j]) <= kStepTolerance * u[j];
-        const long inside = long(next > new_lo) & long(next < new_hi);
-        const double bracketed = inside ? next : 0.5 * (new_lo + new_hi);
-        const long collapsed = new_hi - new_lo <= 1e-15 * new_hi;
-        const double result = exact ? u[j] : converged ? next : bracketed;
-        u[j] = done[j] ? u[j] : result;
-        lo[j] = done[j] ? lo[j] : new_lo;
-        hi[j] = done[j] ? hi[j] : new_hi;
-        done[j] = done[j] | exact | converged | collapsed;
-        active |= 1 - done[j];
+      Mask pending = Mask{0, 0};
+      for (int v = 0; v < vectors; ++v) {
+        halley_sweep(u[v], lo[v], hi[v], done[v], k0[v], k1[v], k2[v], shift0, shift1);
+        pending |= ~done[v];
       }
-      if (!active) break;
+      if (!(pending[0] | pending[1])) break;
     }
     for (int j = 0; j < m; ++j) {
       double* hint = t_hints ? &t_hints[start + j] : nullptr;
       const Vec3& q = queries[start + j];
-      out[start + j] = generic[j] && done[j] ? generic_closest(axes, q, y[j], u[j], hint)
-                                             : closest_point_on_ellipsoid(axes, q, hint);
+      const int v = j / kWidth, l = j % kWidth;
+      out[start + j] = generic[j] && done[v][l] ? generic_closest(axes, q, y[j], u[v][l], hint)
+                                                : closest_point_on_ellipsoid(axes, q, hint);
     }
   }
 }
