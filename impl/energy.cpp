@@ -52,9 +52,10 @@ EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat
         const double norm = gradient.norm();
         Vec6 row = Vec6::Zero();
         if (norm > 0.0) {
-          row.head<3>() = -(y.cwiseProduct(gradient)) / norm;  // y_j^2 / e_j^2 = y_j * (D y)_j
-          row.tail<3>() = gradient.cross(y) / norm;
-          out.jtj->noalias() += w * row * row.transpose();
+          const double inverse_norm = 1.0 / norm;
+          row.head<3>() = -(y.cwiseProduct(gradient)) * inverse_norm;  // y_j^2 / e_j^2 = y_j * (D y)_j
+          row.tail<3>() = gradient.cross(y) * inverse_norm;
+          out.jtj->template selfadjointView<Eigen::Lower>().rankUpdate(row, w);  // the lower half only
           *out.jtr += w * distance * row;
         }
         if (out.rows) (*out.rows)[i] = row;
@@ -65,6 +66,7 @@ EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat
   const Vec3 deviation = log_axes - objective.reference_log_axes;
   value.total = value.paper + objective.penalty_weight * deviation.squaredNorm();
   if constexpr (kWithDerivatives) {
+    *out.jtj = out.jtj->template selfadjointView<Eigen::Lower>();  // the upper half from the lower
     for (int j = 0; j < 3; ++j) {
       (*out.jtj)(j, j) += objective.penalty_weight;
       (*out.jtr)[j] += objective.penalty_weight * deviation[j];
