@@ -17,7 +17,7 @@ struct Minimum {
 // tolerance * E or the Gauss-Newton model promises no more than that. initial_damping: the Marquardt
 // factor to start with (smaller = trust the Gauss-Newton step more, for starts near the minimum).
 constexpr double kLmDamping = 1e-3;      // from a PCA guess or a restart
-constexpr double kLmWarmDamping = 3e-4;  // from a warm start (the previous time step's kernel)
+constexpr double kLmWarmDamping = 1e-4;  // from a warm start (the previous time step's kernel)
 Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
                     int max_iterations, double initial_damping = kLmDamping);
 

@@ -144,6 +144,15 @@ constexpr double kRestartThreshold = 3e-3;
 constexpr double kRestartAngle = 0.8;
 constexpr int kRestartBudget = 20;
 
+// A restart only has to show whether its basin lies below the best, so it runs to a 1000x looser
+// tolerance (1e-3 at the default 1e-6; never looser than 1e-3 unless the tolerance itself is), and only
+// one that went below the best is finished at the tolerance. On 10,000 scattered points this takes 18 %
+// of the trials off (47.4 -> 38.7 per point) and moves 0.2-0.4 % of the per-point energies by more than
+// 1 % (as many down as up; mean energy equal to 5 digits).
+double restart_tolerance(double tolerance) {
+  return std::max(tolerance, std::min(1e-3, 1e3 * tolerance));
+}
+
 Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                              const FitSettings& settings) {
   Minimum best = minimize_lm(objective, log_axes, rotation, settings.tolerance, settings.max_iterations);
@@ -154,8 +163,9 @@ Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, c
   for (int k = 0; k < settings.restarts; ++k) {
     Vec3 axis = Vec3::Zero();
     axis[k % 3] = (k / 3) % 2 == 0 ? kRestartAngle : -kRestartAngle;
-    Minimum other = minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
-                                settings.tolerance, std::min(kRestartBudget, settings.max_iterations));
+    Minimum other =
+        minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
+                    restart_tolerance(settings.tolerance), std::min(kRestartBudget, settings.max_iterations));
     iterations += other.iterations;
     if (!(other.value.total < best.value.total)) continue;
     other =
@@ -224,13 +234,18 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   const bool warm_started = warm_guess(warm, objective, from_axes, from_rotation);
 
   Minimum minimum{start_axes, guess.rotation, initial, 0};
-  if (settings.method == Method::Lm && warm_started) {
+  // LM keeps a warm kernel only if it still fits the (moved) guide points at least as well as the PCA
+  // guess does; where the points moved a lot (boundary cells) LM took 20-65 trials from the stale kernel
+  // against 6-23 from the fresh guess, so such a point is fitted as if cold.
+  const bool warm_fits = settings.method == Method::Lm && warm_started &&
+                         energy(objective, from_axes, from_rotation).total <= initial.total;
+  if (warm_fits) {
     // No restarts: the warm kernel already is the best of its own fit's restarts (restarting where the
     // energy doubled was measured: no lower mean energy on Blunt Fin, 5 % more iterations).
     minimum = minimize_lm(objective, from_axes, from_rotation, settings.tolerance, settings.max_iterations,
                           kLmWarmDamping);
   } else if (settings.method == Method::Lm)
-    minimum = minimize_lm_restarts(objective, from_axes, from_rotation, settings);
+    minimum = minimize_lm_restarts(objective, start_axes, guess.rotation, settings);
   else if (settings.method == Method::Praxis)
     minimum = minimize_praxis(objective, from_axes, from_rotation, settings.tolerance,
                               100 * settings.max_iterations, seed);
