@@ -237,8 +237,11 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   // LM keeps a warm kernel only if it still fits the (moved) guide points at least as well as the PCA
   // guess does; where the points moved a lot (boundary cells) LM took 20-65 trials from the stale kernel
   // against 6-23 from the fresh guess, so such a point is fitted as if cold.
+  // (The check leaves the root hints alone, so that a point fitted as if cold is fitted exactly so.)
+  Objective without_hints = objective;
+  without_hints.root_hints = nullptr;
   const bool warm_fits = settings.method == Method::Lm && warm_started &&
-                         energy(objective, from_axes, from_rotation).total <= initial.total;
+                         energy(without_hints, from_axes, from_rotation).total <= initial.total;
   if (warm_fits) {
     // No restarts: the warm kernel already is the best of its own fit's restarts (restarting where the
     // energy doubled was measured: no lower mean energy on Blunt Fin, 5 % more iterations).

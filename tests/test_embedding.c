@@ -143,6 +143,19 @@ static void test_warm_start_grid(void** state) {
   cold = fit_grid(moved, NULL, NX, NY, NZ, NULL, NULL, 0);
   warm = fit_grid(moved, NULL, NX, NY, NZ, NULL, first, 0);
   compare_warm("curvilinear grid 24x20x16, random jitter", first, cold, warm);
+  egk_ensemble_release(cold), egk_ensemble_release(warm);
+  /* A stale warm start (the kernels of the grid scaled by 3, so every warm kernel is 3x too large) fits
+   * every point worse than its PCA guess: each point is fitted as if cold, bit for bit. */
+  for (size_t v = 0; v < 3 * N; ++v) moved[v] = 3.0 * xyz[v];
+  egk_ensemble stale = fit_grid(moved, NULL, NX, NY, NZ, NULL, NULL, 0);
+  cold = fit_grid(xyz, NULL, NX, NY, NZ, NULL, NULL, 0);
+  warm = fit_grid(xyz, NULL, NX, NY, NZ, NULL, stale, 0);
+  for (size_t i = 0; i < N; ++i) {
+    const egk_kernel a = kernel_at(cold, i), b = kernel_at(warm, i);
+    assert_memory_equal(&a, &b, sizeof a);
+  }
+  assert_int_equal(stats_of(cold).iterations, stats_of(warm).iterations);
+  egk_ensemble_release(stale);
   /* a warm start with another point count is refused */
   egk_context context = NULL;
   CHECK_OK(egk_context_create(&context));
