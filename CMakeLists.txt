@@ -61,7 +61,8 @@ target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL NLopt::nl
 target_compile_options(egk_impl PRIVATE -Wall -Wextra)
 # The batched distance solver must round exactly like the one-query path (tested bit for bit): no fused
 # multiply-adds that either path might get and the other not (GCC contracts by default where FMA exists).
-set_source_files_properties(impl/ellipsoid_distance.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# -Wno-psabi: its 32-byte vectors never cross a function boundary (all inlined into the AVX2 clone).
+set_source_files_properties(impl/ellipsoid_distance.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-psabi")
 
 # --- capi/: libegk.so, the stable C ABI ------------------------------------------------------------
 add_library(egk SHARED capi/egk_capi.cpp capi/errors.cpp plugins/loader.cpp)

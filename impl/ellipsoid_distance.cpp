@@ -156,27 +156,28 @@ ClosestPoint generic_closest(const PreparedAxes& axes, const Vec3& query, const 
 constexpr int kBatch = 16;          // queries solved side by side
 constexpr int kLockstepSweeps = 4;  // Halley steps taken in lockstep before a query goes the scalar way
 
-// Two lanes of doubles (GCC/clang vector extensions: one SSE2 register on the x86-64 baseline) and their
-// comparison masks (all bits set = true). Four lanes were measured no faster than scalar code on the
-// baseline (GCC splits them and spills); two halve Blunt Fin's fit time against the scalar lockstep.
-constexpr int kWidth = 2, kVectors = kBatch / kWidth;
-using Lanes = double __attribute__((vector_size(16)));
-using Mask = long __attribute__((vector_size(16)));
+// W lanes of doubles (GCC/clang vector extensions) and their comparison masks (all bits set = true): W = 2
+// is one SSE2 register (the x86-64 baseline), W = 4 one AVX2 register, used where the CPU has AVX2. On the
+// baseline four lanes were no faster than scalar code (GCC splits and spills them).
+template <int W>
+struct Vectors {
+  typedef double Lanes __attribute__((vector_size(8 * W)));
+  typedef long Mask __attribute__((vector_size(8 * W)));
+};
 
+template <class Lanes, class Mask>
 [[gnu::always_inline]] inline Lanes select(const Mask& condition, const Lanes& if_true,
                                            const Lanes& if_false) {
   return Lanes((Mask(if_true) & condition) | (Mask(if_false) & ~condition));
 }
-[[gnu::always_inline]] inline Lanes broadcast(double x) {
-  return Lanes{x, x};
-}
 
-// One lockstep Halley step of largest_root for two queries, with largest_root's arithmetic in its order
-// (so each lane's root is bit-identical to the scalar's); finished lanes keep their root.
+// One lockstep Halley step of largest_root for W queries, with largest_root's arithmetic in its order (so
+// each lane's root is bit-identical to the scalar's); finished lanes keep their root.
+template <int W, class Lanes = typename Vectors<W>::Lanes, class Mask = typename Vectors<W>::Mask>
 [[gnu::always_inline]] inline void halley_sweep(Lanes& u, Lanes& lo, Lanes& hi, Mask& done, const Lanes& k0,
                                                 const Lanes& k1, const Lanes& k2, double shift0,
                                                 double shift1) {
-  const Lanes one = broadcast(1.0);
+  const Lanes one = Lanes{} + 1.0;
   const Lanes inverse0 = one / (u + shift0), inverse1 = one / (u + shift1), inverse2 = one / u;
   const Lanes r0 = (k0 * inverse0) * (k0 * inverse0), r1 = (k1 * inverse1) * (k1 * inverse1),
               r2 = (k2 * inverse2) * (k2 * inverse2);
@@ -186,7 +187,7 @@ using Mask = long __attribute__((vector_size(16)));
   const Mask above = sum > one;
   const Lanes new_lo = select(above, u, lo), new_hi = select(above, hi, u);
   Lanes root = sum;
-  for (int l = 0; l < kWidth; ++l) root[l] = std::sqrt(sum[l]);
+  for (int l = 0; l < W; ++l) root[l] = std::sqrt(sum[l]);
   const Lanes p = one / root, f = p - one;
   const Lanes p2_slope2 = p * p * slope * slope;
   const Lanes next = u - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
@@ -202,10 +203,12 @@ using Mask = long __attribute__((vector_size(16)));
   done = done | exact | converged | collapsed;
 }
 
-}  // namespace
-
-void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, std::size_t count,
-                                 double* t_hints, ClosestPoint* out) {
+template <int W>
+[[gnu::always_inline]] inline void solve_in_lockstep(const PreparedAxes& axes, const Vec3* queries,
+                                                     std::size_t count, double* t_hints, ClosestPoint* out) {
+  using Lanes = typename Vectors<W>::Lanes;
+  using Mask = typename Vectors<W>::Mask;
+  constexpr int kVectors = kBatch / W;
   const double* e = axes.sorted;
   const double e_last2 = e[2] * e[2];
   const double shift0 = e[0] * e[0] - e_last2, shift1 = e[1] * e[1] - e_last2;
@@ -217,8 +220,8 @@ void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, 
     Lanes k0[kVectors], k1[kVectors], k2[kVectors], u[kVectors], lo[kVectors], hi[kVectors];
     Mask done[kVectors];
     for (int v = 0; v < kVectors; ++v) {
-      k0[v] = k1[v] = k2[v] = u[v] = lo[v] = hi[v] = broadcast(1.0);
-      done[v] = Mask{-1, -1};
+      k0[v] = k1[v] = k2[v] = u[v] = lo[v] = hi[v] = Lanes{} + 1.0;
+      done[v] = Mask{} - 1;
     }
     for (int j = 0; j < m; ++j) {
       const Vec3& q = queries[start + j];
@@ -228,28 +231,64 @@ void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, 
       generic[j] = y[j][0] > 0.0 && y[j][1] > 0.0 && y[j][2] > 0.0 && upper > lower;
       const double* hint = t_hints ? &t_hints[start + j] : nullptr;
       const double guess = hint && std::isfinite(*hint) ? *hint + e_last2 : -1.0;
-      const int v = j / kWidth, l = j % kWidth;
+      const int v = j / W, l = j % W;
       k0[v][l] = kj0, k1[v][l] = kj1, k2[v][l] = kj2, lo[v][l] = lower, hi[v][l] = upper;
       u[v][l] = guess > lower && guess < upper ? guess : lower;
       done[v][l] = generic[j] ? 0 : -1;
     }
-    const int vectors = (m + kWidth - 1) / kWidth;
+    const int vectors = (m + W - 1) / W;
     for (int sweep = 0; sweep < kLockstepSweeps; ++sweep) {
-      Mask pending = Mask{0, 0};
+      Mask pending = Mask{};
       for (int v = 0; v < vectors; ++v) {
-        halley_sweep(u[v], lo[v], hi[v], done[v], k0[v], k1[v], k2[v], shift0, shift1);
+        halley_sweep<W>(u[v], lo[v], hi[v], done[v], k0[v], k1[v], k2[v], shift0, shift1);
         pending |= ~done[v];
       }
-      if (!(pending[0] | pending[1])) break;
+      long any = 0;
+      for (int l = 0; l < W; ++l) any |= pending[l];
+      if (!any) break;
     }
     for (int j = 0; j < m; ++j) {
       double* hint = t_hints ? &t_hints[start + j] : nullptr;
       const Vec3& q = queries[start + j];
-      const int v = j / kWidth, l = j % kWidth;
+      const int v = j / W, l = j % W;
       out[start + j] = generic[j] && done[v][l] ? generic_closest(axes, q, y[j], u[v][l], hint)
                                                 : closest_point_on_ellipsoid(axes, q, hint);
     }
   }
+}
+
+void solve_two_lanes(const PreparedAxes& axes, const Vec3* queries, std::size_t count, double* t_hints,
+                     ClosestPoint* out) {
+  solve_in_lockstep<2>(axes, queries, count, t_hints, out);
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define EGK_HAVE_AVX2_PATH 1
+__attribute__((target("avx2"))) void solve_four_lanes(const PreparedAxes& axes, const Vec3* queries,
+                                                      std::size_t count, double* t_hints, ClosestPoint* out) {
+  solve_in_lockstep<4>(axes, queries, count, t_hints, out);
+}
+#endif
+
+}  // namespace
+
+bool closest_points_have_four_lanes() {
+#ifdef EGK_HAVE_AVX2_PATH
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  return avx2;
+#else
+  return false;
+#endif
+}
+
+void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, std::size_t count,
+                                 double* t_hints, ClosestPoint* out, int lanes) {
+#ifdef EGK_HAVE_AVX2_PATH
+  if (lanes == 4 || (lanes == 0 && closest_points_have_four_lanes()))
+    return solve_four_lanes(axes, queries, count, t_hints, out);
+#endif
+  (void)lanes;
+  solve_two_lanes(axes, queries, count, t_hints, out);
 }
 
 ClosestPoint closest_point_on_ellipsoid(const Vec3& axes, const Vec3& query, double* t_hint) {

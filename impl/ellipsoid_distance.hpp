@@ -35,7 +35,10 @@ ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& qu
 // The same for `count` queries (t_hints: null or one per query), bit-identical to calling the above for
 // each: the common case (no zero component) is solved side by side, 16 queries at a time, so that their
 // latencies overlap; the rest, and a query not converged after 4 steps, take the one-query path.
+// lanes: 0 = the widest the CPU has (4 with AVX2, else 2); 2 or 4 to choose (tests; 4 needs AVX2).
 void closest_points_on_ellipsoid(const PreparedAxes& axes, const Vec3* queries, std::size_t count,
-                                 double* t_hints, ClosestPoint* out);
+                                 double* t_hints, ClosestPoint* out, int lanes = 0);
+// True if this build and CPU solve four queries per vector (x86-64 with AVX2).
+bool closest_points_have_four_lanes();
 
 }  // namespace egk

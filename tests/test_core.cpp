@@ -158,8 +158,11 @@ void test_batched_distance_is_bit_identical(void**) {
     const PreparedAxes prepared(axes);
     std::vector<double> hints(queries.size(), std::numeric_limits<double>::quiet_NaN()), single_hints = hints;
     std::vector<ClosestPoint> batch(queries.size());
+    // Each lane width this CPU runs (two always; four with AVX2) against the one-query path.
+    const int lanes = set % 2 == 0 || !closest_points_have_four_lanes() ? 2 : 4;
     for (int pass = 0; pass < 2; ++pass) {  // cold, then warm-started from the first pass's hints
-      closest_points_on_ellipsoid(prepared, queries.data(), queries.size(), hints.data(), batch.data());
+      closest_points_on_ellipsoid(prepared, queries.data(), queries.size(), hints.data(), batch.data(),
+                                  lanes);
       for (std::size_t i = 0; i < queries.size(); ++i, ++compared) {
         const ClosestPoint one = closest_point_on_ellipsoid(axes, queries[i], &single_hints[i]);
         assert_true(one.distance == batch[i].distance);
@@ -169,7 +172,8 @@ void test_batched_distance_is_bit_identical(void**) {
       for (Vec3& q : queries) q *= 1.01;
     }
   }
-  print_message("%zu batched closest points compared\n", compared);
+  print_message("%zu batched closest points compared (four lanes: %s)\n", compared,
+                closest_points_have_four_lanes() ? "yes" : "no, this CPU has no AVX2");
 }
 
 void test_solid_angles(void**) {
