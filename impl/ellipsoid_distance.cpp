@@ -120,13 +120,10 @@ PreparedAxes::PreparedAxes(const Vec3& axes) {
   inverse_squared = axes.cwiseInverse().cwiseAbs2();
 }
 
-ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& query, double* t_hint) {
-  double e[3], y[3], x[3];
-  for (int k = 0; k < 3; ++k) {
-    e[k] = axes.sorted[k];
-    y[k] = std::abs(query[axes.order[k]]);
-  }
-  const double distance = closest_sorted(3, e, y, x, t_hint);
+namespace {
+
+// The closest point in the query's frame from the sorted-frame one x >= 0 and the unsigned distance.
+ClosestPoint in_query_frame(const PreparedAxes& axes, const Vec3& query, const double* x, double distance) {
   ClosestPoint result;
   for (int k = 0; k < 3; ++k) result.point[axes.order[k]] = std::copysign(x[k], query[axes.order[k]]);
   const double level = query.cwiseAbs2().dot(axes.inverse_squared);
@@ -134,10 +131,21 @@ ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& qu
   return result;
 }
 
+}  // namespace
+
+ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& query, double* t_hint) {
+  double e[3], y[3], x[3];
+  for (int k = 0; k < 3; ++k) {
+    e[k] = axes.sorted[k];
+    y[k] = std::abs(query[axes.order[k]]);
+  }
+  return in_query_frame(axes, query, x, closest_sorted(3, e, y, x, t_hint));
+}
+
 namespace {
 
 // The closest point of the generic case (every |query| component > 0) once its root u is known: the same
-// arithmetic as closest_sorted and closest_point_on_ellipsoid, so the result is bit-identical to theirs.
+// arithmetic as closest_sorted, so the result is bit-identical to closest_point_on_ellipsoid's.
 ClosestPoint generic_closest(const PreparedAxes& axes, const Vec3& query, const double* y, double u,
                              double* t_hint) {
   const double* e = axes.sorted;
@@ -146,11 +154,7 @@ ClosestPoint generic_closest(const PreparedAxes& axes, const Vec3& query, const 
   double x[3], d2 = 0.0;
   for (int k = 0; k < 3; ++k) x[k] = e[k] * e[k] * y[k] / (u + (e[k] * e[k] - e_last2));
   for (int k = 0; k < 3; ++k) d2 += (x[k] - y[k]) * (x[k] - y[k]);
-  ClosestPoint result;
-  for (int k = 0; k < 3; ++k) result.point[axes.order[k]] = std::copysign(x[k], query[axes.order[k]]);
-  const double level = query.cwiseAbs2().dot(axes.inverse_squared);
-  result.distance = level > 1.0 ? std::sqrt(d2) : -std::sqrt(d2);
-  return result;
+  return in_query_frame(axes, query, x, std::sqrt(d2));
 }
 
 constexpr int kBatch = 16;          // queries solved side by side

@@ -34,15 +34,15 @@ struct EnergyValue {
 
 EnergyValue energy(const Objective& objective, const Vec3& log_axes, const Mat3& rotation);
 
-// The same, plus the Gauss-Newton normal equations J^T J and J^T r of the residuals
-// r_i = sqrt(w_i) d_i (and sqrt(P) (s_j - s_ref_j)) with respect to (s, omega), where the rotation is
-// perturbed as R exp([omega]x) around omega = 0. The distance derivative follows from the implicit
-// surface F(y) = y^T D y - 1, D = diag(exp(-2 s)), at the closest point y*: dd/dtheta = F_theta/|grad F|,
-// i.e. dd/ds_j = -(y*_j^2 / e_j^2)/|D y*| and dd/domega = (D y* x y*)/|D y*|.
 // The unweighted derivative rows dd_i/d(s, omega) of one evaluation, one per guide point (zero where
 // the closest point has no normal), which LM keeps for its secant term.
 using JacobianRows = std::vector<Vec6>;
 
+// energy(), plus the Gauss-Newton normal equations J^T J and J^T r of the residuals
+// r_i = sqrt(w_i) d_i (and sqrt(P) (s_j - s_ref_j)) with respect to (s, omega), where the rotation is
+// perturbed as R exp([omega]x) around omega = 0. The distance derivative follows from the implicit
+// surface F(y) = y^T D y - 1, D = diag(exp(-2 s)), at the closest point y*: dd/dtheta = F_theta/|grad F|,
+// i.e. dd/ds_j = -(y*_j^2 / e_j^2)/|D y*| and dd/domega = (D y* x y*)/|D y*|.
 EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                                     Mat6& jtj, Vec6& jtr);
 // The same, also writing this evaluation's rows to `rows` (resized) and, given the rows of an earlier

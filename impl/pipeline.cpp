@@ -189,6 +189,21 @@ bool warm_guess(const Kernel* warm, const Objective& objective, Vec3& log_axes, 
   return true;
 }
 
+namespace {
+
+// LM keeps a warm kernel only if it still fits the (moved) guide points at least as well as the PCA guess
+// (`guess`) does; where the points moved a lot (boundary cells) LM took 20-65 trials from the stale kernel
+// against 6-23 from the fresh guess, so such a point is fitted as if cold. The check leaves the root hints
+// alone, so that a point fitted as if cold is fitted exactly so.
+bool fits_as_well(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                  const EnergyValue& guess) {
+  Objective without_hints = objective;
+  without_hints.root_hints = nullptr;
+  return energy(without_hints, log_axes, rotation).total <= guess.total;
+}
+
+}  // namespace
+
 Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
                             unsigned long seed, const Kernel* warm) {
   Kernel kernel;
@@ -234,14 +249,8 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   const bool warm_started = warm_guess(warm, objective, from_axes, from_rotation);
 
   Minimum minimum{start_axes, guess.rotation, initial, 0};
-  // LM keeps a warm kernel only if it still fits the (moved) guide points at least as well as the PCA
-  // guess does; where the points moved a lot (boundary cells) LM took 20-65 trials from the stale kernel
-  // against 6-23 from the fresh guess, so such a point is fitted as if cold.
-  // (The check leaves the root hints alone, so that a point fitted as if cold is fitted exactly so.)
-  Objective without_hints = objective;
-  without_hints.root_hints = nullptr;
   const bool warm_fits = settings.method == Method::Lm && warm_started &&
-                         energy(without_hints, from_axes, from_rotation).total <= initial.total;
+                         fits_as_well(objective, from_axes, from_rotation, initial);
   if (warm_fits) {
     // No restarts: the warm kernel already is the best of its own fit's restarts (restarting where the
     // energy doubled was measured: no lower mean energy on Blunt Fin, 5 % more iterations).
