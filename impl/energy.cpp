@@ -17,6 +17,15 @@ struct Derivatives {
   Vec6* earlier_jtr = nullptr;
 };
 
+// jtj's lower half += w row row^T, in the order of Eigen's rankUpdate (column c: (w row_c) row_r), which
+// it replaces: as an out-of-line call per guide point that took 12 % of a scattered fit.
+inline void add_lower_rank_one(Mat6& jtj, const Vec6& row, double w) {
+  for (int c = 0; c < 6; ++c) {
+    const double scaled = w * row[c];
+    for (int r = c; r < 6; ++r) jtj(r, c) += scaled * row[r];
+  }
+}
+
 template <bool kWithDerivatives>
 EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                      const Derivatives& out) {
@@ -55,7 +64,7 @@ EnergyValue evaluate(const Objective& objective, const Vec3& log_axes, const Mat
           const double inverse_norm = 1.0 / norm;
           row.head<3>() = -(y.cwiseProduct(gradient)) * inverse_norm;  // y_j^2 / e_j^2 = y_j * (D y)_j
           row.tail<3>() = gradient.cross(y) * inverse_norm;
-          out.jtj->template selfadjointView<Eigen::Lower>().rankUpdate(row, w);  // the lower half only
+          add_lower_rank_one(*out.jtj, row, w);
           *out.jtr += w * distance * row;
         }
         if (out.rows) (*out.rows)[i] = row;
