@@ -31,32 +31,37 @@ void secant_update(Mat6& second_order, const Vec6& dx, const Vec6& y, const Vec6
 
 }  // namespace
 
-Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
-                    int max_iterations, double initial_damping) {
-  Minimum current{clamp_log_axes(objective, log_axes), rotation, {}, 0};
-  Mat6 jtj, trial_jtj;
-  Vec6 jtr, trial_jtr, earlier_jtr;
-  JacobianRows rows, trial_rows;
-  current.value = energy_normal_equations(objective, current.log_axes, current.rotation, jtj, jtr, rows,
-                                          nullptr, nullptr);
+void start_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, LmRun& run,
+              double initial_damping) {
+  run.current = Minimum{clamp_log_axes(objective, log_axes), rotation, {}, 0};
+  run.current.value = energy_normal_equations(objective, run.current.log_axes, run.current.rotation, run.jtj,
+                                              run.jtr, run.rows, nullptr, nullptr);
+  run.second_order.setZero();
+  run.damping = initial_damping;
+}
+
+void continue_lm(const Objective& objective, LmRun& run, double tolerance, int max_iterations) {
+  Minimum& current = run.current;
+  Mat6 trial_jtj;
+  Vec6 trial_jtr, earlier_jtr;
   // The model Hessian of E/2 is J^T J + S. The guide points do not lie on any ellipsoid (large residuals),
   // where Gauss-Newton alone converges only linearly: S recovers the missing curvature from the gradients.
-  Mat6 second_order = Mat6::Zero();
-  double damping = initial_damping;
+  Mat6& second_order = run.second_order;
+  double& damping = run.damping;
   const double scale =
       objective.guides->weight_sum * objective.guides->max_radius * objective.guides->max_radius;
   while (current.iterations < max_iterations && current.value.total > 1e-28 * scale) {
-    const Mat6 model = jtj + second_order;
+    const Mat6 model = run.jtj + second_order;
     Mat6 system = model;
-    for (int j = 0; j < 6; ++j) system(j, j) += damping * jtj(j, j) + 1e-15 * scale;
-    const Vec6 step = system.ldlt().solve(-jtr);
+    for (int j = 0; j < 6; ++j) system(j, j) += damping * run.jtj(j, j) + 1e-15 * scale;
+    const Vec6 step = system.ldlt().solve(-run.jtr);
     if (!step.allFinite()) break;
     // The model of the energy: E(s) ~ E + 2 s.J^T r + s.(J^T J + S) s. When the step it proposes promises
     // less than the tolerance (or S made it no descent direction), retry once with the Gauss-Newton
     // model alone, which then decides convergence: stop rather than let rounding-level failed trials
     // raise the damping to its limit (which took ~20 extra iterations per point).
-    const double predicted = -2.0 * step.dot(jtr) - step.dot(model * step);
-    if (predicted <= tolerance * current.value.total || !(step.dot(jtr) < 0.0)) {
+    const double predicted = -2.0 * step.dot(run.jtr) - step.dot(model * step);
+    if (predicted <= tolerance * current.value.total || !(step.dot(run.jtr) < 0.0)) {
       if (!second_order.isZero(0.0)) {
         second_order.setZero();
         continue;
@@ -67,19 +72,19 @@ Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3
     const Vec3 trial_axes = clamp_log_axes(objective, current.log_axes + step.head<3>());
     const Mat3 trial_rotation = current.rotation * rotation_exp(step.tail<3>());
     const EnergyValue trial = energy_normal_equations(objective, trial_axes, trial_rotation, trial_jtj,
-                                                      trial_jtr, trial_rows, &rows, &earlier_jtr);
+                                                      trial_jtr, run.trial_rows, &run.rows, &earlier_jtr);
     if (trial.total < current.value.total) {
       const double decrease = current.value.total - trial.total;
       const bool converged = decrease <= tolerance * current.value.total;
       Vec6 dx;
       dx << trial_axes - current.log_axes, step.tail<3>();
-      secant_update(second_order, dx, trial_jtr - jtr, trial_jtr - earlier_jtr);
+      secant_update(second_order, dx, trial_jtr - run.jtr, trial_jtr - earlier_jtr);
       current.log_axes = trial_axes;
       current.rotation = trial_rotation;
       current.value = trial;
-      jtj = trial_jtj;
-      jtr = trial_jtr;
-      rows.swap(trial_rows);
+      run.jtj = trial_jtj;
+      run.jtr = trial_jtr;
+      run.rows.swap(run.trial_rows);
       damping = std::max(damping * 0.3, 1e-12);
       if (converged) break;
     } else {
@@ -87,7 +92,14 @@ Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3
       if (damping > 1e12) break;
     }
   }
-  return current;
+}
+
+Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
+                    int max_iterations, double initial_damping) {
+  LmRun run;
+  start_lm(objective, log_axes, rotation, run, initial_damping);
+  continue_lm(objective, run, tolerance, max_iterations);
+  return run.current;
 }
 
 namespace {

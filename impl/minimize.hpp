@@ -21,6 +21,21 @@ constexpr double kLmWarmDamping = 1e-4;  // from a warm start (the previous time
 Minimum minimize_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, double tolerance,
                     int max_iterations, double initial_damping = kLmDamping);
 
+// minimize_lm in two parts, so that a run explored to a loose tolerance can be finished at a tight one
+// where it stopped (its normal equations, secant term and damping kept) without evaluating the point
+// again: start_lm evaluates the start, continue_lm iterates until `tolerance` or until the run has
+// taken max_iterations trials in all. A run object may be started again (its buffers are reused).
+struct LmRun {
+  Minimum current;
+  Mat6 jtj, second_order;
+  Vec6 jtr;
+  JacobianRows rows, trial_rows;
+  double damping = kLmDamping;
+};
+void start_lm(const Objective& objective, const Vec3& log_axes, const Mat3& rotation, LmRun& run,
+              double initial_damping = kLmDamping);
+void continue_lm(const Objective& objective, LmRun& run, double tolerance, int max_iterations);
+
 // NLopt LN_PRAXIS (Brent's modification of Powell's method) on (s, omega) with R = R0 exp([omega]x);
 // s is clamped to the bounds inside the objective. seed fixes NLopt's (thread-local) random numbers so
 // results do not depend on scheduling. Never returns a worse energy than the start.

@@ -135,14 +135,21 @@ bool mesh_has_volume(const std::vector<Vec3>& points, const std::vector<Tet>& te
   return false;
 }
 
-// LM from the PCA guess, then, where the result still misses its guides (normalised energy
-// E / (W rbar^2) above kRestartThreshold), up to settings.restarts further LM runs from the best result
-// rotated by kRestartAngle about its own axes (+x, +y, +z, -x, -y, -z): the orthogonal-distance energy
-// has several local minima over rotations, and on uniform random points these restarts find a lower
-// one for about 1 point in 8 (docs/fitting.md).
+// LM from the PCA guess; where the result still misses its guides (normalised energy E / (W rbar^2)
+// above kRestartThreshold) the orthogonal-distance energy may have a lower minimum elsewhere over the
+// rotations, and a global search follows (settings.restarts > 0):
+//  1. LM from a second, independent start, the algebraic fit (algebraic_guess). Where both runs end in
+//     the same minimum (energies within kAgreement) it is taken as the global one and the search stops;
+//     this is so for about 6 in 10 poor fits of uniform random points.
+//  2. Otherwise up to settings.restarts further LM runs from the best result rotated by kRestartAngle
+//     about its own axes (+x, +y, +z, -x, -y, -z).
+// On 10,000 uniform random points this takes 21 trials per point where the rotated restarts alone took
+// 39, and ends lower: mean energy 0.17 % above the best minimum found by every method together, against
+// 0.29 % (docs/fitting.md has the table).
 constexpr double kRestartThreshold = 3e-3;
 constexpr double kRestartAngle = 0.8;
 constexpr int kRestartBudget = 20;
+constexpr double kAgreement = 3e-3;
 
 // A restart only has to show whether its basin lies below the best, so it runs to a 1000x looser
 // tolerance (1e-3 at the default 1e-6; never looser than 1e-3 unless the tolerance itself is), and only
@@ -153,25 +160,45 @@ double restart_tolerance(double tolerance) {
   return std::max(tolerance, std::min(1e-3, 1e3 * tolerance));
 }
 
-Minimum minimize_lm_restarts(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
-                             const FitSettings& settings) {
+// One exploring LM run from a start, finished at the tolerance where it stopped if it went below `best`
+// (which it then replaces). Returns the explored energy; adds the run's trials to `iterations`.
+double explore(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+               const FitSettings& settings, LmRun& run, Minimum& best, int& iterations) {
+  start_lm(objective, log_axes, rotation, run);
+  continue_lm(objective, run, restart_tolerance(settings.tolerance),
+              std::min(kRestartBudget, settings.max_iterations));
+  const double explored = run.current.value.total;
+  if (explored < best.value.total) {
+    continue_lm(objective, run, settings.tolerance, settings.max_iterations);
+    best = run.current;
+  }
+  iterations += run.current.iterations;
+  return explored;
+}
+
+Minimum minimize_lm_global(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
+                           const FitSettings& settings) {
   Minimum best = minimize_lm(objective, log_axes, rotation, settings.tolerance, settings.max_iterations);
   const double scale = objective.guides->weight_sum > 0.0 ? mean_square_radius(*objective.guides) : 0.0;
-  if (!(best.value.total > kRestartThreshold * scale)) return best;
+  if (settings.restarts == 0 || !(best.value.total > kRestartThreshold * scale)) return best;
   int iterations = best.iterations;  // every run counts, kept or not
-  // Each restart gets kRestartBudget iterations; only one that has gone below the best is polished.
+  LmRun run;
+  Ellipsoid algebraic;
+  if (algebraic_guess(*objective.guides, algebraic)) {
+    const double first = best.value.total;
+    const Vec3 algebraic_log_axes =
+        algebraic.axes.array().log().cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
+    const double explored =
+        explore(objective, algebraic_log_axes, algebraic.rotation, settings, run, best, iterations);
+    if (std::abs(explored - first) <= kAgreement * first) {
+      best.iterations = iterations;
+      return best;
+    }
+  }
   for (int k = 0; k < settings.restarts; ++k) {
     Vec3 axis = Vec3::Zero();
     axis[k % 3] = (k / 3) % 2 == 0 ? kRestartAngle : -kRestartAngle;
-    Minimum other =
-        minimize_lm(objective, best.log_axes, best.rotation * rotation_exp(axis),
-                    restart_tolerance(settings.tolerance), std::min(kRestartBudget, settings.max_iterations));
-    iterations += other.iterations;
-    if (!(other.value.total < best.value.total)) continue;
-    other =
-        minimize_lm(objective, other.log_axes, other.rotation, settings.tolerance, settings.max_iterations);
-    iterations += other.iterations;
-    best = other;
+    explore(objective, best.log_axes, best.rotation * rotation_exp(axis), settings, run, best, iterations);
   }
   best.iterations = iterations;
   return best;
@@ -257,7 +284,7 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
     minimum = minimize_lm(objective, from_axes, from_rotation, settings.tolerance, settings.max_iterations,
                           kLmWarmDamping);
   } else if (settings.method == Method::Lm)
-    minimum = minimize_lm_restarts(objective, start_axes, guess.rotation, settings);
+    minimum = minimize_lm_global(objective, start_axes, guess.rotation, settings);
   else if (settings.method == Method::Praxis)
     minimum = minimize_praxis(objective, from_axes, from_rotation, settings.tolerance,
                               100 * settings.max_iterations, seed);
