@@ -48,6 +48,8 @@ set(EGK_PLUGIN_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib/egk/plugins)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(CGAL REQUIRED)
+find_package(TBB REQUIRED)  # CGAL's parallel Delaunay insertion (impl/triangulation.cpp)
+include(CGAL_TBB_support)
 find_package(NLopt REQUIRED)
 find_package(Threads REQUIRED)
 
@@ -57,7 +59,7 @@ add_library(egk_impl STATIC
   impl/pca.cpp impl/energy.cpp impl/minimize.cpp impl/parallel.cpp impl/pipeline.cpp impl/ghosts.cpp
   impl/evaluate.cpp impl/refine.cpp impl/render.cpp impl/transfer.cpp)
 target_include_directories(egk_impl PUBLIC ${CMAKE_SOURCE_DIR}/impl)
-target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL NLopt::nlopt Threads::Threads)
+target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL CGAL::TBB_support NLopt::nlopt Threads::Threads)
 target_compile_options(egk_impl PRIVATE -Wall -Wextra)
 # The batched distance solver must round exactly like the one-query path (tested bit for bit): no fused
 # multiply-adds that either path might get and the other not (GCC contracts by default where FMA exists).

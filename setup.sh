@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-packages=(build-essential cmake pkg-config libcgal-dev libgmp-dev libmpfr-dev libboost-dev
+packages=(build-essential cmake pkg-config libcgal-dev libtbb-dev libgmp-dev libmpfr-dev libboost-dev
           libeigen3-dev libnlopt-dev libcmocka-dev libpng-dev libopenvdb-dev libboost-iostreams-dev
           libtinygltf-dev libstb-dev nlohmann-json3-dev blender python3-numpy
           gfortran libopenmpi-dev openmpi-bin

@@ -113,10 +113,17 @@ void sort_axes(Kernel& kernel) {
   kernel.axes = axes;
 }
 
-std::vector<Tet> build_mesh(const FitInput& input, Topology topology, const UniquePoints& unique) {
+// CGAL's parallel insertion pays from about 10,000 points on 2 cores (10 k uniform: 0.058-0.073 s
+// sequential, 0.052-0.055 s parallel; 1 M: 7.8 -> 5.0 s; Blunt Fin's grid 0.74-1.05 -> 0.58-0.81 s for
+// the whole Delaunay fit), and gives the same tetrahedra.
+constexpr std::size_t kParallelDelaunayMinPoints = 10000;
+
+std::vector<Tet> build_mesh(const FitInput& input, Topology topology, const UniquePoints& unique,
+                            unsigned threads) {
   std::vector<Tet> tets;
   if (topology == Topology::Delaunay) {
-    if (delaunay_tetrahedra(input.points, unique, tets) < 3)
+    const unsigned triangulation_threads = unique.unique_count >= kParallelDelaunayMinPoints ? threads : 1;
+    if (delaunay_tetrahedra(input.points, unique, tets, triangulation_threads) < 3)
       throw Error(ErrorCode::Degenerate, "the points span no volume (all coplanar or collinear)");
     return tets;
   }
@@ -372,7 +379,7 @@ FitResult triangulate(const FitInput& input, const FitSettings& settings) {
   if (unique.unique_count < 4)
     throw Error(ErrorCode::TooFewPoints,
                 "need at least 4 distinct points, got " + std::to_string(unique.unique_count));
-  result.tets = build_mesh(input, settings.topology, unique);
+  result.tets = build_mesh(input, settings.topology, unique, settings.threads);
   if (!mesh_has_volume(input.points, result.tets))
     throw Error(ErrorCode::Degenerate, "every tetrahedron is flat: the mesh spans no volume");
   stats.tetrahedra = result.tets.size();

@@ -3,6 +3,9 @@
 #include <CGAL/Delaunay_triangulation_3.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Triangulation_vertex_base_with_info_3.h>
+#include <tbb/info.h>
+#include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <numeric>
@@ -35,24 +38,22 @@ UniquePoints find_unique_points(const std::vector<Vec3>& points) {
   return unique;
 }
 
-int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets) {
-  using K = CGAL::Exact_predicates_inexact_constructions_kernel;
-  using Vb = CGAL::Triangulation_vertex_base_with_info_3<Index, K>;
-  using Tds = CGAL::Triangulation_data_structure_3<Vb>;
-  using Delaunay = CGAL::Delaunay_triangulation_3<K, Tds>;
+namespace {
 
-  std::vector<std::pair<K::Point_3, Index>> input;
-  input.reserve(unique.unique_count);
-  for (std::size_t i = 0; i < points.size(); ++i)
-    if (unique.representative[i] == static_cast<Index>(i))
-      input.emplace_back(K::Point_3(points[i].x(), points[i].y(), points[i].z()), Index(i));
-  const Delaunay triangulation(input.begin(), input.end());  // spatially sorted insertion
+using Kernel3 = CGAL::Exact_predicates_inexact_constructions_kernel;
+using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<Index, Kernel3>;
+using CellBase = CGAL::Delaunay_triangulation_cell_base_3<Kernel3>;
+using SequentialDelaunay =
+    CGAL::Delaunay_triangulation_3<Kernel3, CGAL::Triangulation_data_structure_3<VertexBase, CellBase>>;
+using ParallelDelaunay = CGAL::Delaunay_triangulation_3<
+    Kernel3, CGAL::Triangulation_data_structure_3<VertexBase, CellBase, CGAL::Parallel_tag>>;
+using InputPoints = std::vector<std::pair<Kernel3::Point_3, Index>>;
 
+// Each tetrahedron's vertices sorted: the list is sorted afterwards, once CGAL is done.
+template <class Triangulation>
+int collect_tetrahedra(const Triangulation& triangulation, std::vector<Tet>& tets) {
   tets.clear();
   if (triangulation.dimension() < 3) return triangulation.dimension();
-  // Each tetrahedron's vertices sorted and the list sorted: the Delaunay triangulation is unique (CGAL's
-  // symbolic perturbation settles cospherical points independently of the insertion order), so this
-  // list does not depend on how CGAL built it.
   tets.reserve(triangulation.number_of_finite_cells());
   for (auto cell = triangulation.finite_cells_begin(); cell != triangulation.finite_cells_end(); ++cell) {
     Tet tet{cell->vertex(0)->info(), cell->vertex(1)->info(), cell->vertex(2)->info(),
@@ -60,8 +61,48 @@ int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& uni
     std::sort(tet.begin(), tet.end());
     tets.push_back(tet);
   }
-  std::sort(tets.begin(), tets.end());
   return 3;
+}
+
+// CGAL's parallel insertion (TBB) locks a grid of kLockCells^3 boxes over the bounding box.
+constexpr int kLockCells = 50;
+
+int parallel_delaunay(const InputPoints& input, unsigned threads, std::vector<Tet>& tets) {
+  CGAL::Bbox_3 box = input.front().first.bbox();
+  for (const auto& point : input) box += point.first.bbox();
+  int dimension = 0;
+  // No more threads than TBB allows (it warns on stderr when asked for more; the result is the same).
+  tbb::task_arena arena(std::min(int(std::min(threads, 256u)), tbb::info::default_concurrency()));
+  arena.execute([&] {
+    ParallelDelaunay::Lock_data_structure locks(box, kLockCells);
+    const ParallelDelaunay triangulation(input.begin(), input.end(), &locks);
+    dimension = collect_tetrahedra(triangulation, tets);
+    tbb::parallel_sort(tets.begin(), tets.end());
+  });
+  return dimension;
+}
+
+}  // namespace
+
+int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets,
+                        unsigned threads) {
+  InputPoints input;
+  input.reserve(unique.unique_count);
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (unique.representative[i] == static_cast<Index>(i))
+      input.emplace_back(Kernel3::Point_3(points[i].x(), points[i].y(), points[i].z()), Index(i));
+  if (input.empty()) {
+    tets.clear();
+    return -1;
+  }
+  // The Delaunay triangulation is unique (CGAL's symbolic perturbation settles cospherical points
+  // independently of the insertion order), so with each tetrahedron sorted and the list sorted the result
+  // does not depend on how, or on how many threads, CGAL built it.
+  if (threads > 1) return parallel_delaunay(input, threads, tets);
+  const SequentialDelaunay triangulation(input.begin(), input.end());  // spatially sorted insertion
+  const int dimension = collect_tetrahedra(triangulation, tets);
+  std::sort(tets.begin(), tets.end());
+  return dimension;
 }
 
 std::vector<Tet> structured_tetrahedra(std::size_t nx, std::size_t ny, std::size_t nz) {

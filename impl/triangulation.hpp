@@ -20,7 +20,9 @@ UniquePoints find_unique_points(const std::vector<Vec3>& points);
 // CGAL Delaunay_triangulation_3 (exact predicates) of the representative points; the tetrahedra refer
 // to representative indices, each sorted, in sorted order (the triangulation is unique, so the list does
 // not depend on the insertion order). Returns the dimension of the triangulation (< 3: the points are flat).
-int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets);
+// threads > 1: CGAL's parallel insertion (Parallel_tag, TBB) on that many threads, same tetrahedra.
+int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets,
+                        unsigned threads = 1);
 
 // Structured grid nx*ny*nz (i fastest): each hexahedron split into 5 tetrahedra, the split alternating
 // with the parity of i+j+k so that neighbouring cells share face diagonals (conforming mesh).

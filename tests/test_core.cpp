@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <vector>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
@@ -324,6 +325,78 @@ void test_energy_derivatives(void**) {
   }
 }
 
+// CGAL's parallel insertion gives the same sorted tetrahedra as the sequential one: random points, a
+// cospherical lattice (every cube's 8 corners on one sphere, settled by the symbolic perturbation) and
+// duplicates (left to their representative).
+void test_parallel_delaunay_identical(void**) {
+  const int random_count = std::getenv("EGK_UNDER_VALGRIND") ? 2000 : 12000;
+  std::mt19937_64 rng(2024);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::vector<Vec3> random_points(random_count), lattice;
+  for (Vec3& p : random_points) p = Vec3(uniform(rng), uniform(rng), uniform(rng));
+  for (int k = 0; k < 11; ++k)
+    for (int j = 0; j < 11; ++j)
+      for (int i = 0; i < 11; ++i) lattice.emplace_back(i, j, 0.5 * k);
+  lattice.push_back(lattice[17]);
+  lattice.push_back(lattice[500]);
+  for (const std::vector<Vec3>* points : {&random_points, &lattice}) {
+    const UniquePoints unique = find_unique_points(*points);
+    std::vector<Tet> sequential, parallel;
+    assert_int_equal(delaunay_tetrahedra(*points, unique, sequential, 1), 3);
+    assert_true(sequential.size() > points->size());
+    for (unsigned threads : {2u, 3u}) {
+      assert_int_equal(delaunay_tetrahedra(*points, unique, parallel, threads), 3);
+      assert_true(parallel == sequential);
+    }
+  }
+}
+
+// The algebraic fit is exact for guides on an ellipsoid, at any scale; it refuses a hyperboloid (M not
+// positive definite), flat guides and fewer than 6 guides.
+void test_algebraic_guess(void**) {
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  const Vec3 axes(2.0, 1.0, 0.3);
+  for (double scale : {1.0, 1e-30, 1e30}) {
+    const Mat3 rotation = rotation_exp(Vec3(normal(rng), normal(rng), normal(rng)));
+    GuideSet guides;
+    for (int i = 0; i < 40; ++i) {
+      const Vec3 direction = Vec3(normal(rng), normal(rng), normal(rng)).normalized();
+      guides.offsets.push_back(scale * (rotation * axes.cwiseProduct(direction)));
+      guides.weights.push_back(0.1 + std::abs(normal(rng)));
+      guides.weight_sum += guides.weights.back();
+      guides.max_radius = std::max(guides.max_radius, guides.offsets.back().norm());
+    }
+    Ellipsoid guess;
+    assert_true(algebraic_guess(guides, guess));
+    for (int j = 0; j < 3; ++j) assert_true(std::abs(guess.axes[j] / (scale * axes[j]) - 1.0) < 1e-10);
+    // The same axes up to sign: |R_guess^T R| = identity.
+    const Mat3 overlap = (guess.rotation.transpose() * rotation).cwiseAbs();
+    assert_true((overlap - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-9);
+    assert_true(std::abs(guess.rotation.determinant() - 1.0) < 1e-12);
+  }
+  GuideSet hyperboloid;  // x^2 + y^2 - z^2 = 1
+  for (int i = 0; i < 30; ++i) {
+    const double t = 0.4 * i, z = std::sinh(0.1 * (i % 7) - 0.3);
+    hyperboloid.offsets.emplace_back(std::cosh(std::asinh(z)) * std::cos(t),
+                                     std::cosh(std::asinh(z)) * std::sin(t), z);
+    hyperboloid.weights.push_back(1.0);
+    hyperboloid.weight_sum += 1.0;
+    hyperboloid.max_radius = std::max(hyperboloid.max_radius, hyperboloid.offsets.back().norm());
+  }
+  Ellipsoid untouched;
+  untouched.axes = Vec3(7.0, 7.0, 7.0);
+  assert_false(algebraic_guess(hyperboloid, untouched));
+  assert_true(untouched.axes == Vec3(7.0, 7.0, 7.0));
+  GuideSet flat = hyperboloid;
+  for (Vec3& o : flat.offsets) o.z() = 0.0;
+  assert_false(algebraic_guess(flat, untouched));
+  GuideSet few = hyperboloid;
+  few.offsets.resize(5);
+  few.weights.resize(5);
+  assert_false(algebraic_guess(few, untouched));
+}
+
 void test_pca_box(void**) {
   // The eight corners of a box cell (half sides h), equal weights: a = sqrt(3) h along the box axes.
   const Vec3 h(0.5, 1.0, 2.0);
@@ -355,6 +428,8 @@ int main(void) {
       cmocka_unit_test(test_structured_tetrahedra),
       cmocka_unit_test(test_energy_derivatives),
       cmocka_unit_test(test_pca_box),
+      cmocka_unit_test(test_algebraic_guess),
+      cmocka_unit_test(test_parallel_delaunay_identical),
   };
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }
