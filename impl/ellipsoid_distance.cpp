@@ -144,19 +144,6 @@ ClosestPoint closest_point_on_ellipsoid(const PreparedAxes& axes, const Vec3& qu
 
 namespace {
 
-// The closest point of the generic case (every |query| component > 0) once its root u is known: the same
-// arithmetic as closest_sorted, so the result is bit-identical to closest_point_on_ellipsoid's.
-ClosestPoint generic_closest(const PreparedAxes& axes, const Vec3& query, const double* y, double u,
-                             double* t_hint) {
-  const double* e = axes.sorted;
-  const double e_last2 = e[2] * e[2];
-  if (t_hint) *t_hint = u - e_last2;
-  double x[3], d2 = 0.0;
-  for (int k = 0; k < 3; ++k) x[k] = e[k] * e[k] * y[k] / (u + (e[k] * e[k] - e_last2));
-  for (int k = 0; k < 3; ++k) d2 += (x[k] - y[k]) * (x[k] - y[k]);
-  return in_query_frame(axes, query, x, std::sqrt(d2));
-}
-
 constexpr int kBatch = 16;          // queries solved side by side
 constexpr int kLockstepSweeps = 4;  // Halley steps taken in lockstep before a query goes the scalar way
 
@@ -216,15 +203,17 @@ template <int W>
   const double* e = axes.sorted;
   const double e_last2 = e[2] * e[2];
   const double shift0 = e[0] * e[0] - e_last2, shift1 = e[1] * e[1] - e_last2;
+  const double e2[3] = {e[0] * e[0], e[1] * e[1], e_last2};
   for (std::size_t start = 0; start < count; start += kBatch) {
     const int m = int(std::min<std::size_t>(kBatch, count - start));
     double y[kBatch][3];
     bool generic[kBatch];
     // Lanes past m solve a harmless dummy (a unit sphere, done from the start).
     Lanes k0[kVectors], k1[kVectors], k2[kVectors], u[kVectors], lo[kVectors], hi[kVectors];
+    Lanes y0[kVectors], y1[kVectors], y2[kVectors];
     Mask done[kVectors];
     for (int v = 0; v < kVectors; ++v) {
-      k0[v] = k1[v] = k2[v] = u[v] = lo[v] = hi[v] = Lanes{} + 1.0;
+      k0[v] = k1[v] = k2[v] = u[v] = lo[v] = hi[v] = y0[v] = y1[v] = y2[v] = Lanes{} + 1.0;
       done[v] = Mask{} - 1;
     }
     for (int j = 0; j < m; ++j) {
@@ -237,6 +226,7 @@ template <int W>
       const double guess = hint && std::isfinite(*hint) ? *hint + e_last2 : -1.0;
       const int v = j / W, l = j % W;
       k0[v][l] = kj0, k1[v][l] = kj1, k2[v][l] = kj2, lo[v][l] = lower, hi[v][l] = upper;
+      y0[v][l] = y[j][0], y1[v][l] = y[j][1], y2[v][l] = y[j][2];
       u[v][l] = guess > lower && guess < upper ? guess : lower;
       done[v][l] = generic[j] ? 0 : -1;
     }
@@ -251,12 +241,28 @@ template <int W>
       for (int l = 0; l < W; ++l) any |= pending[l];
       if (!any) break;
     }
+    // The closest points x_k = e_k^2 y_k / (u + d_k) and distances of the solved lanes, with
+    // closest_sorted's arithmetic in its order (so bit-identical to it).
+    Lanes x0[kVectors], x1[kVectors], x2[kVectors], distance[kVectors];
+    for (int v = 0; v < vectors; ++v) {
+      x0[v] = e2[0] * y0[v] / (u[v] + shift0);
+      x1[v] = e2[1] * y1[v] / (u[v] + shift1);
+      x2[v] = e2[2] * y2[v] / (u[v] + 0.0);
+      const Lanes d2 = (x0[v] - y0[v]) * (x0[v] - y0[v]) + (x1[v] - y1[v]) * (x1[v] - y1[v]) +
+                       (x2[v] - y2[v]) * (x2[v] - y2[v]);
+      for (int l = 0; l < W; ++l) distance[v][l] = std::sqrt(d2[l]);
+    }
     for (int j = 0; j < m; ++j) {
       double* hint = t_hints ? &t_hints[start + j] : nullptr;
       const Vec3& q = queries[start + j];
       const int v = j / W, l = j % W;
-      out[start + j] = generic[j] && done[v][l] ? generic_closest(axes, q, y[j], u[v][l], hint)
-                                                : closest_point_on_ellipsoid(axes, q, hint);
+      if (!(generic[j] && done[v][l])) {
+        out[start + j] = closest_point_on_ellipsoid(axes, q, hint);
+        continue;
+      }
+      if (hint) *hint = u[v][l] - e_last2;
+      const double x[3] = {x0[v][l], x1[v][l], x2[v][l]};
+      out[start + j] = in_query_frame(axes, q, x, distance[v][l]);
     }
   }
 }
