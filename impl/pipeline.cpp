@@ -461,6 +461,7 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   work.reserve(stats.unique_points);
   for (std::size_t i = 0; i < input.points.size(); ++i)
     if (result.representative[i] == Index(i) && needed[i]) work.push_back(Index(i));
+  sort_along_z_curve(input.points, work);  // cache locality only: each point's fit is independent
   if (!report(Phase::Guides, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   stats.seconds_guides = seconds_since(guides_start);
 

@@ -325,6 +325,33 @@ void test_energy_derivatives(void**) {
   }
 }
 
+// The Z-order: a permutation; the 8 corners of a box come in the order x, then y, then z bit (x most
+// significant); a flat set (no extent in z) and one point are fine.
+void test_z_curve_order(void**) {
+  std::vector<Vec3> corners;
+  for (int c = 0; c < 8; ++c) corners.emplace_back(c & 4 ? 3.0 : -1.0, c & 2 ? 2.0 : 0.5, c & 1 ? 1.0 : 0.0);
+  std::vector<Index> order = {5, 2, 7, 0, 3, 6, 1, 4};
+  sort_along_z_curve(corners, order);
+  for (int c = 0; c < 8; ++c) assert_int_equal(order[c], c);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::vector<Vec3> flat(500);
+  for (Vec3& p : flat) p = Vec3(uniform(rng), uniform(rng), 0.25);
+  std::vector<Index> all(flat.size());
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = Index(i);
+  sort_along_z_curve(flat, all);
+  std::vector<Index> sorted = all;
+  std::sort(sorted.begin(), sorted.end());
+  for (std::size_t i = 0; i < sorted.size(); ++i) assert_int_equal(sorted[i], i);
+  // Consecutive points are near: the mean step is far below a random pair's mean distance (~0.52).
+  double step = 0.0;
+  for (std::size_t i = 1; i < all.size(); ++i) step += (flat[all[i]] - flat[all[i - 1]]).norm();
+  assert_true(step / double(all.size() - 1) < 0.15);
+  std::vector<Index> one = {3};
+  sort_along_z_curve(flat, one);
+  assert_int_equal(one[0], 3);
+}
+
 // CGAL's parallel insertion gives the same sorted tetrahedra as the sequential one: random points, a
 // cospherical lattice (every cube's 8 corners on one sphere, settled by the symbolic perturbation) and
 // duplicates (left to their representative).
@@ -429,6 +456,7 @@ int main(void) {
       cmocka_unit_test(test_energy_derivatives),
       cmocka_unit_test(test_pca_box),
       cmocka_unit_test(test_algebraic_guess),
+      cmocka_unit_test(test_z_curve_order),
       cmocka_unit_test(test_parallel_delaunay_identical),
   };
   return cmocka_run_group_tests(tests, nullptr, nullptr);
