@@ -114,8 +114,8 @@ void sort_axes(Kernel& kernel) {
 }
 
 // CGAL's parallel insertion pays from about 10,000 points on 2 cores (10 k uniform: 0.058-0.073 s
-// sequential, 0.052-0.055 s parallel; 1 M: 7.8 -> 5.0 s; Blunt Fin's grid 0.74-1.05 -> 0.58-0.81 s for
-// the whole Delaunay fit), and gives the same tetrahedra.
+// sequential, 0.052-0.055 s parallel; 1 M: 7.8 -> 5.0 s; Combustion 0.31 -> 0.20 s) where the points are
+// not crowded (delaunay_tetrahedra checks; Blunt Fin is), and gives the same tetrahedra.
 constexpr std::size_t kParallelDelaunayMinPoints = 10000;
 
 std::vector<Tet> build_mesh(const FitInput& input, Topology topology, const UniquePoints& unique,

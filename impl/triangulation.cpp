@@ -8,6 +8,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <numeric>
 
 namespace egk {
@@ -67,9 +68,39 @@ int collect_tetrahedra(const Triangulation& triangulation, std::vector<Tet>& tet
 // CGAL's parallel insertion (TBB) locks a grid of kLockCells^3 boxes over the bounding box.
 constexpr int kLockCells = 50;
 
-int parallel_delaunay(const InputPoints& input, unsigned threads, std::vector<Tet>& tets) {
+CGAL::Bbox_3 bounding_box(const InputPoints& input) {
   CGAL::Bbox_3 box = input.front().first.bbox();
   for (const auto& point : input) box += point.first.bbox();
+  return box;
+}
+
+// The number of lock cells the points effectively spread over, (sum n_c)^2 / sum n_c^2 (n_c: points in
+// cell c): the number of cells if they are equally full, about 1 if one cell holds nearly all.
+double effective_lock_cells(const InputPoints& input, const CGAL::Bbox_3& box) {
+  std::vector<std::uint32_t> counts(std::size_t(kLockCells) * kLockCells * kLockCells, 0);
+  auto cell = [&](double x, int axis) {
+    const double extent = box.max(axis) - box.min(axis);
+    const int c = extent > 0.0 ? int((x - box.min(axis)) / extent * kLockCells) : 0;
+    return std::clamp(c, 0, kLockCells - 1);
+  };
+  for (const auto& point : input) {
+    const Kernel3::Point_3& p = point.first;
+    ++counts[(std::size_t(cell(p.z(), 2)) * kLockCells + cell(p.y(), 1)) * kLockCells + cell(p.x(), 0)];
+  }
+  double sum_of_squares = 0.0;
+  for (std::uint32_t n : counts) sum_of_squares += double(n) * double(n);
+  const double n = double(input.size());
+  return n * n / sum_of_squares;
+}
+
+// Where the points crowd into a few lock cells the threads keep colliding: Blunt Fin's grid (boundary layer
+// 100x finer than the far field) spreads over 233 effective cells and took 0.75-1.9 s on 2 threads
+// against 0.50 s sequential; Combustion (33,590) 0.20 s against 0.31 s, 20 Gaussian blobs of 10 k-1 M
+// points (~3,000) and uniform points (> 9,000) also gain.
+constexpr double kMinEffectiveLockCells = 1000.0;
+
+int parallel_delaunay(const InputPoints& input, const CGAL::Bbox_3& box, unsigned threads,
+                      std::vector<Tet>& tets) {
   int dimension = 0;
   // No more threads than TBB allows (it warns on stderr when asked for more; the result is the same).
   tbb::task_arena arena(std::min(int(std::min(threads, 256u)), tbb::info::default_concurrency()));
@@ -82,15 +113,25 @@ int parallel_delaunay(const InputPoints& input, unsigned threads, std::vector<Te
   return dimension;
 }
 
-}  // namespace
-
-int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets,
-                        unsigned threads) {
+InputPoints representative_points(const std::vector<Vec3>& points, const UniquePoints& unique) {
   InputPoints input;
   input.reserve(unique.unique_count);
   for (std::size_t i = 0; i < points.size(); ++i)
     if (unique.representative[i] == static_cast<Index>(i))
       input.emplace_back(Kernel3::Point_3(points[i].x(), points[i].y(), points[i].z()), Index(i));
+  return input;
+}
+
+}  // namespace
+
+bool parallel_delaunay_pays(const std::vector<Vec3>& points, const UniquePoints& unique) {
+  const InputPoints input = representative_points(points, unique);
+  return !input.empty() && effective_lock_cells(input, bounding_box(input)) >= kMinEffectiveLockCells;
+}
+
+int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets,
+                        unsigned threads) {
+  const InputPoints input = representative_points(points, unique);
   if (input.empty()) {
     tets.clear();
     return -1;
@@ -98,7 +139,11 @@ int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& uni
   // The Delaunay triangulation is unique (CGAL's symbolic perturbation settles cospherical points
   // independently of the insertion order), so with each tetrahedron sorted and the list sorted the result
   // does not depend on how, or on how many threads, CGAL built it.
-  if (threads > 1) return parallel_delaunay(input, threads, tets);
+  if (threads > 1) {
+    const CGAL::Bbox_3 box = bounding_box(input);
+    if (effective_lock_cells(input, box) >= kMinEffectiveLockCells)
+      return parallel_delaunay(input, box, threads, tets);
+  }
   const SequentialDelaunay triangulation(input.begin(), input.end());  // spatially sorted insertion
   const int dimension = collect_tetrahedra(triangulation, tets);
   std::sort(tets.begin(), tets.end());

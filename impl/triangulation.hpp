@@ -17,10 +17,15 @@ struct UniquePoints {
 };
 UniquePoints find_unique_points(const std::vector<Vec3>& points);
 
+// True if the representative points spread over enough of the parallel insertion's lock grid (50^3
+// boxes over their bounding box; effectively >= 1000 of them) for its threads not to keep colliding.
+bool parallel_delaunay_pays(const std::vector<Vec3>& points, const UniquePoints& unique);
+
 // CGAL Delaunay_triangulation_3 (exact predicates) of the representative points; the tetrahedra refer
 // to representative indices, each sorted, in sorted order (the triangulation is unique, so the list does
 // not depend on the insertion order). Returns the dimension of the triangulation (< 3: the points are flat).
-// threads > 1: CGAL's parallel insertion (Parallel_tag, TBB) on that many threads, same tetrahedra.
+// threads > 1: CGAL's parallel insertion (Parallel_tag, TBB) on that many threads where it pays
+// (parallel_delaunay_pays), else the sequential one; the same tetrahedra either way.
 int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets,
                         unsigned threads = 1);
 

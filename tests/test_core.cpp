@@ -354,7 +354,7 @@ void test_z_curve_order(void**) {
 
 // CGAL's parallel insertion gives the same sorted tetrahedra as the sequential one: random points, a
 // cospherical lattice (every cube's 8 corners on one sphere, settled by the symbolic perturbation) and
-// duplicates (left to their representative).
+// duplicates (left to their representative); crowded points take the sequential path.
 void test_parallel_delaunay_identical(void**) {
   const int random_count = std::getenv("EGK_UNDER_VALGRIND") ? 2000 : 12000;
   std::mt19937_64 rng(2024);
@@ -366,7 +366,15 @@ void test_parallel_delaunay_identical(void**) {
       for (int i = 0; i < 11; ++i) lattice.emplace_back(i, j, 0.5 * k);
   lattice.push_back(lattice[17]);
   lattice.push_back(lattice[500]);
-  for (const std::vector<Vec3>* points : {&random_points, &lattice}) {
+  // Crowded: nearly all points in one corner box of the lock grid (as Blunt Fin's boundary layer), where
+  // the parallel insertion does not pay and the sequential one runs.
+  std::vector<Vec3> crowded(2000);
+  for (Vec3& p : crowded) p = 1e-3 * Vec3(uniform(rng), uniform(rng), uniform(rng));
+  for (int c = 0; c < 8; ++c) crowded.emplace_back(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+  assert_true(parallel_delaunay_pays(random_points, find_unique_points(random_points)));
+  assert_true(parallel_delaunay_pays(lattice, find_unique_points(lattice)));
+  assert_false(parallel_delaunay_pays(crowded, find_unique_points(crowded)));
+  for (const std::vector<Vec3>* points : {&random_points, &lattice, &crowded}) {
     const UniquePoints unique = find_unique_points(*points);
     std::vector<Tet> sequential, parallel;
     assert_int_equal(delaunay_tetrahedra(*points, unique, sequential, 1), 3);
