@@ -5,6 +5,11 @@
 #include <cmath>
 #include <limits>
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define EGK_X86_LANES 1
+#endif
+
 namespace egk {
 namespace {
 
@@ -156,6 +161,23 @@ struct Vectors {
   typedef long Mask __attribute__((vector_size(8 * W)));
 };
 
+// Square roots of all lanes, one instruction on x86-64 (correctly rounded as std::sqrt: bit-identical;
+// GCC does not vectorise the per-lane loop, and its lane shuffles took a tenth of the solver's time).
+#ifdef EGK_X86_LANES
+inline Vectors<2>::Lanes sqrt_lanes(Vectors<2>::Lanes x) {
+  return reinterpret_cast<Vectors<2>::Lanes>(_mm_sqrt_pd(reinterpret_cast<__m128d>(x)));
+}
+__attribute__((target("avx2"))) inline Vectors<4>::Lanes sqrt_lanes(Vectors<4>::Lanes x) {
+  return reinterpret_cast<Vectors<4>::Lanes>(_mm256_sqrt_pd(reinterpret_cast<__m256d>(x)));
+}
+#else
+template <class Lanes>
+inline Lanes sqrt_lanes(Lanes x) {
+  for (int l = 0; l < int(sizeof(Lanes) / sizeof(double)); ++l) x[l] = std::sqrt(x[l]);
+  return x;
+}
+#endif
+
 template <class Lanes, class Mask>
 [[gnu::always_inline]] inline Lanes select(const Mask& condition, const Lanes& if_true,
                                            const Lanes& if_false) {
@@ -177,9 +199,7 @@ template <int W, class Lanes = typename Vectors<W>::Lanes, class Mask = typename
   const Lanes bend = r0 * inverse0 * inverse0 + r1 * inverse1 * inverse1 + r2 * inverse2 * inverse2;
   const Mask above = sum > one;
   const Lanes new_lo = select(above, u, lo), new_hi = select(above, hi, u);
-  Lanes root = sum;
-  for (int l = 0; l < W; ++l) root[l] = std::sqrt(sum[l]);
-  const Lanes p = one / root, f = p - one;
+  const Lanes p = one / sqrt_lanes(sum), f = p - one;
   const Lanes p2_slope2 = p * p * slope * slope;
   const Lanes next = u - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
   const Lanes step = next - u;
@@ -250,7 +270,7 @@ template <int W>
       x2[v] = e2[2] * y2[v] / (u[v] + 0.0);
       const Lanes d2 = (x0[v] - y0[v]) * (x0[v] - y0[v]) + (x1[v] - y1[v]) * (x1[v] - y1[v]) +
                        (x2[v] - y2[v]) * (x2[v] - y2[v]);
-      for (int l = 0; l < W; ++l) distance[v][l] = std::sqrt(d2[l]);
+      distance[v] = sqrt_lanes(d2);
     }
     for (int j = 0; j < m; ++j) {
       double* hint = t_hints ? &t_hints[start + j] : nullptr;
@@ -272,7 +292,7 @@ void solve_two_lanes(const PreparedAxes& axes, const Vec3* queries, std::size_t 
   solve_in_lockstep<2>(axes, queries, count, t_hints, out);
 }
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#ifdef EGK_X86_LANES
 #define EGK_HAVE_AVX2_PATH 1
 __attribute__((target("avx2"))) void solve_four_lanes(const PreparedAxes& axes, const Vec3* queries,
                                                       std::size_t count, double* t_hints, ClosestPoint* out) {
