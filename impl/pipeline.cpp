@@ -286,8 +286,8 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   const bool warm_fits = settings.method == Method::Lm && warm_started &&
                          fits_as_well(objective, from_axes, from_rotation, initial);
   if (warm_fits) {
-    // No restarts: the warm kernel already is the best of its own fit's restarts (restarting where the
-    // energy doubled was measured: no lower mean energy on Blunt Fin, 5 % more iterations).
+    // No global search: the warm kernel already is the best its own fit's search found (restarting where
+    // the energy doubled was measured: no lower mean energy on Blunt Fin, 5 % more iterations).
     minimum = minimize_lm(objective, from_axes, from_rotation, settings.tolerance, settings.max_iterations,
                           kLmWarmDamping);
   } else if (settings.method == Method::Lm)

@@ -152,8 +152,12 @@ def scipy_run():
     return values
 
 
-seconds, values = timed(scipy_run)
-rows.append(("SciPy LinearNDInterpolator (Delaunay, linear; inside points only)", seconds, *score(values)))
+# SciPy takes minutes per run; EGK_PEERS_SKIP_SCIPY=1 leaves its row out (e.g. to re-time egk and VTK).
+import os  # noqa: E402
+
+if os.environ.get("EGK_PEERS_SKIP_SCIPY") != "1":
+    seconds, values = timed(scipy_run)
+    rows.append(("SciPy LinearNDInterpolator (Delaunay, linear; inside points only)", seconds, *score(values)))
 
 print(f"Blunt Fin, {len(xyz)} points, wave field, {dims[0]}x{dims[1]}x{dims[2]} grid, {int(inside.sum())} grid "
       f"points inside the mesh; typical spacing h = {h:.4g}; median of {repeats} runs")

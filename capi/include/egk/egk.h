@@ -161,9 +161,10 @@ typedef struct egk_fit_options {
   double penalty;                 /* mu of the default energy's penalty; default 0.05; ignored for PAPER */
   double tolerance;               /* relative energy change that ends the minimisation; default 1e-6 */
   int max_iterations;             /* LM iterations (PRAXIS: evaluations / 100); default 100 */
-  int restarts;                   /* LM only: up to this many extra LM runs from the result rotated by 0.8 rad
-                                     about its axes, where the normalised energy stays above 3e-3 (local
-                                     minima); default 4, 0 = off, at most 6 */
+  int restarts;                   /* LM only, where the normalised energy stays above 3e-3 (local minima):
+                                     a second LM run from the algebraic ellipsoid fit, and where the two
+                                     end in different minima up to this many more from the result rotated
+                                     by 0.8 rad about its axes; default 4, 0 = no search, at most 6 */
   egk_progress_callback progress; /* may be NULL */
   void* progress_user_data;
   int ghosts;              /* 1: ghost splats, mirrored tetrahedra across the mesh boundary close the
