@@ -20,7 +20,7 @@ bool pca_guess(const GuideSet& guides, Ellipsoid& guess);
 // sum_i w_i (u_i^T M u_i - 1)^2 (linear least squares in M's 6 entries), then M = R diag(a^-2) R^T.
 // Exact when the guides lie on an ellipsoid; otherwise it weights the residuals differently from the
 // orthogonal distances of eq. 6, and so often starts LM in another basin than the PCA guess does.
-// Returns false (`guess` untouched) when M is not positive definite (about 1 random Delaunay point in 9)
+// Returns false (`guess` untouched) when M is not positive definite (about 1 random Delaunay point in 8)
 // or the guides do not determine it.
 bool algebraic_guess(const GuideSet& guides, Ellipsoid& guess);
 

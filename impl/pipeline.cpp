@@ -147,12 +147,12 @@ bool mesh_has_volume(const std::vector<Vec3>& points, const std::vector<Tet>& te
 // rotations, and a global search follows (settings.restarts > 0):
 //  1. LM from a second, independent start, the algebraic fit (algebraic_guess). Where both runs end in
 //     the same minimum (energies within kAgreement) it is taken as the global one and the search stops;
-//     this is so for about 6 in 10 poor fits of uniform random points.
+//     this is so for about 3 in 4 poor fits of random points.
 //  2. Otherwise up to settings.restarts further LM runs from the best result rotated by kRestartAngle
 //     about its own axes (+x, +y, +z, -x, -y, -z).
-// On 10,000 uniform random points this takes 21 trials per point where the rotated restarts alone took
-// 39, and ends lower: mean energy 0.17 % above the best minimum found by every method together, against
-// 0.29 % (docs/fitting.md has the table).
+// On 10,000 uniform random points this takes 20.8 trials per point where the rotated restarts alone took
+// 38.5, and ends lower: mean energy 0.06 % above the per-point best of every method, against 0.22 %
+// (docs/fitting.md has the table).
 constexpr double kRestartThreshold = 3e-3;
 constexpr double kRestartAngle = 0.8;
 constexpr int kRestartBudget = 20;
