@@ -163,18 +163,19 @@ struct Vectors {
 
 // Square roots of all lanes, one instruction on x86-64 (correctly rounded as std::sqrt: bit-identical;
 // GCC does not vectorise the per-lane loop, and its lane shuffles took a tenth of the solver's time).
+// (In place, by reference: a 32-byte vector passed by value between functions compiled for different
+// instruction sets would change the calling convention, which clang refuses.)
 #ifdef EGK_X86_LANES
-inline Vectors<2>::Lanes sqrt_lanes(Vectors<2>::Lanes x) {
-  return reinterpret_cast<Vectors<2>::Lanes>(_mm_sqrt_pd(reinterpret_cast<__m128d>(x)));
+inline void sqrt_lanes(Vectors<2>::Lanes& x) {
+  x = reinterpret_cast<Vectors<2>::Lanes>(_mm_sqrt_pd(reinterpret_cast<__m128d>(x)));
 }
-__attribute__((target("avx2"))) inline Vectors<4>::Lanes sqrt_lanes(Vectors<4>::Lanes x) {
-  return reinterpret_cast<Vectors<4>::Lanes>(_mm256_sqrt_pd(reinterpret_cast<__m256d>(x)));
+__attribute__((target("avx2"))) inline void sqrt_lanes(Vectors<4>::Lanes& x) {
+  x = reinterpret_cast<Vectors<4>::Lanes>(_mm256_sqrt_pd(reinterpret_cast<__m256d>(x)));
 }
 #else
 template <class Lanes>
-inline Lanes sqrt_lanes(Lanes x) {
+inline void sqrt_lanes(Lanes& x) {
   for (int l = 0; l < int(sizeof(Lanes) / sizeof(double)); ++l) x[l] = std::sqrt(x[l]);
-  return x;
 }
 #endif
 
@@ -199,7 +200,9 @@ template <int W, class Lanes = typename Vectors<W>::Lanes, class Mask = typename
   const Lanes bend = r0 * inverse0 * inverse0 + r1 * inverse1 * inverse1 + r2 * inverse2 * inverse2;
   const Mask above = sum > one;
   const Lanes new_lo = select(above, u, lo), new_hi = select(above, hi, u);
-  const Lanes p = one / sqrt_lanes(sum), f = p - one;
+  Lanes root = sum;
+  sqrt_lanes(root);
+  const Lanes p = one / root, f = p - one;
   const Lanes p2_slope2 = p * p * slope * slope;
   const Lanes next = u - 2.0 * f * slope / (2.0 * p * p2_slope2 - 3.0 * f * (p2_slope2 - bend));
   const Lanes step = next - u;
@@ -270,7 +273,8 @@ template <int W>
       x2[v] = e2[2] * y2[v] / (u[v] + 0.0);
       const Lanes d2 = (x0[v] - y0[v]) * (x0[v] - y0[v]) + (x1[v] - y1[v]) * (x1[v] - y1[v]) +
                        (x2[v] - y2[v]) * (x2[v] - y2[v]);
-      distance[v] = sqrt_lanes(d2);
+      distance[v] = d2;
+      sqrt_lanes(distance[v]);
     }
     for (int j = 0; j < m; ++j) {
       double* hint = t_hints ? &t_hints[start + j] : nullptr;
