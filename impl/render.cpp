@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <thread>
 
 namespace egk {
@@ -280,8 +281,10 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   const std::size_t chunk =
       std::clamp<std::size_t>((std::size_t(8) << 20) / std::max<std::size_t>(pixels, 1), 1, 32);
   const double reach = std::sqrt(m2_max);
-  std::vector<double> weight(chunk * pixels), value(chunk * pixels), normalised(pixels),
-      previous(pixels, 0.0);
+  // Left uninitialised here: each worker zeroes its own rows' slots before each chunk, so that the
+  // 2 x 67 MB of a 512² image's chunk are first touched (and cleared) in parallel.
+  const std::unique_ptr<double[]> weight(new double[chunk * pixels]), value(new double[chunk * pixels]);
+  std::vector<double> previous(pixels, 0.0);
   std::vector<double> color(3 * pixels, 0.0), alpha(pixels, 0.0);
   const unsigned threads = std::max(1u, std::min<unsigned>(settings.threads, unsigned(camera.height)));
   const double exponent = thickness / transfer.opacity_length;
@@ -289,11 +292,15 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   for (int first = 0; first < sheets; first += int(chunk)) {
     const int count = std::min(int(chunk), sheets - first);
     const double c0 = depth_lo + first * thickness, c1 = c0 + count * thickness;
-    std::fill(weight.begin(), weight.end(), 0.0);
-    std::fill(value.begin(), value.end(), 0.0);
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t) {
       pool.emplace_back([&, t] {
+        const std::size_t row_slots = std::size_t(camera.width) * chunk;
+        for (int j = 0; j < camera.height; ++j)
+          if (owns_row(j, t, threads)) {
+            std::fill_n(&weight[std::size_t(j) * row_slots], row_slots, 0.0);
+            std::fill_n(&value[std::size_t(j) * row_slots], row_slots, 0.0);
+          }
         for (const Projected& k : slabs) {
           if (k.depth_lo > c1) break;  // sorted by depth_lo
           if (k.depth_hi < c0) continue;
