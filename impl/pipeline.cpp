@@ -191,18 +191,14 @@ Minimum minimize_lm_global(const Objective& objective, const Vec3& log_axes, con
   int iterations = best.iterations;  // every run counts, kept or not
   LmRun run;
   Ellipsoid algebraic;
-  if (algebraic_guess(*objective.guides, algebraic)) {
+  bool agreed = false;
+  if (algebraic_guess(*objective.guides, algebraic)) {  // start_lm clamps its axes to the bounds
     const double first = best.value.total;
-    const Vec3 algebraic_log_axes =
-        algebraic.axes.array().log().cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
     const double explored =
-        explore(objective, algebraic_log_axes, algebraic.rotation, settings, run, best, iterations);
-    if (std::abs(explored - first) <= kAgreement * first) {
-      best.iterations = iterations;
-      return best;
-    }
+        explore(objective, algebraic.axes.array().log(), algebraic.rotation, settings, run, best, iterations);
+    agreed = std::abs(explored - first) <= kAgreement * first;
   }
-  for (int k = 0; k < settings.restarts; ++k) {
+  for (int k = 0; !agreed && k < settings.restarts; ++k) {
     Vec3 axis = Vec3::Zero();
     axis[k % 3] = (k / 3) % 2 == 0 ? kRestartAngle : -kRestartAngle;
     explore(objective, best.log_axes, best.rotation * rotation_exp(axis), settings, run, best, iterations);

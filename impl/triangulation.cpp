@@ -99,6 +99,10 @@ double effective_lock_cells(const InputPoints& input, const CGAL::Bbox_3& box) {
 // points (~3,000) and uniform points (> 9,000) also gain.
 constexpr double kMinEffectiveLockCells = 1000.0;
 
+bool spread_over_locks(const InputPoints& input, const CGAL::Bbox_3& box) {
+  return effective_lock_cells(input, box) >= kMinEffectiveLockCells;
+}
+
 int parallel_delaunay(const InputPoints& input, const CGAL::Bbox_3& box, unsigned threads,
                       std::vector<Tet>& tets) {
   int dimension = 0;
@@ -126,7 +130,7 @@ InputPoints representative_points(const std::vector<Vec3>& points, const UniqueP
 
 bool parallel_delaunay_pays(const std::vector<Vec3>& points, const UniquePoints& unique) {
   const InputPoints input = representative_points(points, unique);
-  return !input.empty() && effective_lock_cells(input, bounding_box(input)) >= kMinEffectiveLockCells;
+  return !input.empty() && spread_over_locks(input, bounding_box(input));
 }
 
 int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& unique, std::vector<Tet>& tets,
@@ -141,8 +145,7 @@ int delaunay_tetrahedra(const std::vector<Vec3>& points, const UniquePoints& uni
   // does not depend on how, or on how many threads, CGAL built it.
   if (threads > 1) {
     const CGAL::Bbox_3 box = bounding_box(input);
-    if (effective_lock_cells(input, box) >= kMinEffectiveLockCells)
-      return parallel_delaunay(input, box, threads, tets);
+    if (spread_over_locks(input, box)) return parallel_delaunay(input, box, threads, tets);
   }
   const SequentialDelaunay triangulation(input.begin(), input.end());  // spatially sorted insertion
   const int dimension = collect_tetrahedra(triangulation, tets);
