@@ -1,7 +1,10 @@
 // The extern "C" layer: check handles and arguments, call the C++ core, fence every exception.
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <memory>
 #include <thread>
@@ -11,6 +14,7 @@
 
 #include "../plugins/loader.hpp"
 #include "egk/egk_plugin.h"
+#include "../impl/output_file.hpp"
 #include "../impl/refine.hpp"
 #include "../impl/transfer.hpp"
 #include "handles.hpp"
@@ -107,6 +111,20 @@ egk_status options_or_defaults(const Options*& options, Options& defaults,
     if (egk_status_ != EGK_OK) return egk_status_; \
   } while (0)
 
+// count * factor, or false where the product does not fit a size_t (nor the address space: arrays
+// larger than PTRDIFF_MAX bytes cannot exist).
+bool checked_product(std::size_t count, std::size_t factor, std::size_t& product) {
+  if (factor != 0 && count > std::size_t(PTRDIFF_MAX) / factor) return false;
+  product = count * factor;
+  return true;
+}
+
+egk_status too_large(const char* what, std::size_t count, std::size_t bytes_each) {
+  return fail(EGK_ERROR_INVALID_ARGUMENT, std::string(what) + ": count " + std::to_string(count) + " x " +
+                                              std::to_string(bytes_each) +
+                                              " bytes is beyond the address space");
+}
+
 // Element i of a strided array of doubles (stride in bytes).
 double strided(const double* base, std::size_t i, std::size_t stride) {
   return *reinterpret_cast<const double*>(reinterpret_cast<const char*>(base) + i * stride);
@@ -197,6 +215,8 @@ egk_status set_point_array(const egk_context_t& context, const T* data, std::siz
   if (step % alignof(T) != 0)
     return fail(EGK_ERROR_INVALID_ARGUMENT,
                 "stride_bytes must be a multiple of " + std::to_string(alignof(T)) + " for " + what);
+  std::size_t span = 0;
+  if (!checked_product(count, step, span)) return too_large(what, count, step);
   const auto* bytes = reinterpret_cast<const char*>(data);
   if (mode == EGK_ARRAY_COPY) {
     std::vector<T> copy(count);
@@ -241,6 +261,10 @@ egk_status egk_context_set_points(egk_context context, const double* x, const do
     const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
     if (stride % alignof(double) != 0)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
+    std::size_t span = 0, copied = 0;
+    if (!checked_product(count, stride, span)) return too_large("points", count, stride);
+    if (!checked_product(count, 3 * sizeof(double), copied))
+      return too_large("points", count, 3 * sizeof(double));
     std::vector<double> owned;
     if (mode == EGK_ARRAY_COPY) {
       owned.resize(3 * count);
@@ -297,6 +321,9 @@ egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indice
     if (tet_count > 0 && !indices) return fail(EGK_ERROR_NULL_POINTER, "indices is NULL");
     if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+    std::size_t bytes = 0;
+    if (!checked_product(tet_count, 4 * sizeof(std::int64_t), bytes))
+      return too_large("tetrahedra", tet_count, 4 * sizeof(std::int64_t));
     for (std::size_t k = 0; k < 4 * tet_count; ++k)
       if (indices[k] < 0 || std::size_t(indices[k]) >= context->count)
         return fail(EGK_ERROR_OUT_OF_RANGE, "tetrahedron " + std::to_string(k / 4) + " has vertex index " +
@@ -386,9 +413,12 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
     if (options->ghosts != 0 && options->ghosts != 1)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.ghosts must be 0 or 1");
     settings.ghosts = options->ghosts == 1;
+    // The warm-start kernels are copied: the progress callback may release that ensemble mid-fit.
+    std::vector<egk::Kernel> warm_kernels;
     if (options->warm_start) {
       EGK_TRY(check_handle(options->warm_start, "options.warm_start"));
-      settings.warm_start = &options->warm_start->result.kernels;
+      warm_kernels = options->warm_start->result.kernels;
+      settings.warm_start = &warm_kernels;
     }
     if (options->progress) {
       const egk_progress_callback callback = options->progress;
@@ -398,9 +428,9 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
       };
     }
     auto ensemble = std::make_unique<egk_ensemble_t>();
-    ensemble->result = egk::fit(gather_input(*context), settings);
-    ensemble->method = options->method;
+    ensemble->method = options->method;  // before the fit: its callback may free the caller's options
     ensemble->energy = options->energy;
+    ensemble->result = egk::fit(gather_input(*context), settings);
     register_handle(ensemble.get());
     *out_ensemble = ensemble.release();
     return EGK_OK;
@@ -495,6 +525,9 @@ egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options*
     EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
     if (count > 0 && !kernels) return fail(EGK_ERROR_NULL_POINTER, "kernels is NULL");
+    std::size_t bytes = 0;
+    if (!checked_product(count, sizeof(egk_kernel), bytes))
+      return too_large("kernels", count, sizeof(egk_kernel));
     if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
     std::vector<egk::Kernel> given(count);
@@ -864,6 +897,8 @@ egk_status egk_image_copy_rgba8(egk_image image, unsigned char* out, size_t stri
     const std::size_t stride = stride_bytes ? stride_bytes : 4 * std::size_t(width);
     if (stride < 4 * std::size_t(width))
       return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes is below 4 * width");
+    std::size_t bytes = 0;
+    if (!checked_product(std::size_t(height), stride, bytes)) return too_large("image rows", height, stride);
     auto byte = [](double x) {
       return static_cast<unsigned char>(std::lround(255.0 * std::clamp(x, 0.0, 1.0)));
     };
@@ -958,6 +993,9 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_read_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_read_options_default));
+    struct stat status_of_path;
+    if (stat(path, &status_of_path) == 0 && S_ISDIR(status_of_path.st_mode))
+      return fail(EGK_ERROR_IO, std::string(path) + " is a folder, not a file");
     const auto* entry = egk::plugins::find(EGK_PLUGIN_READER, options->format, path);
     if (!entry)
       return fail(EGK_ERROR_NOT_FOUND,
@@ -1003,6 +1041,10 @@ egk_status egk_merge_files(const char* const* inputs, size_t input_count, const 
     if (!inputs) return fail(EGK_ERROR_NULL_POINTER, "inputs is NULL");
     for (std::size_t i = 0; i < input_count; ++i)
       if (!inputs[i]) return fail(EGK_ERROR_NULL_POINTER, "inputs[" + std::to_string(i) + "] is NULL");
+    for (std::size_t i = 0; i < input_count; ++i)
+      if (egk::same_file(inputs[i], path))
+        return fail(EGK_ERROR_INVALID_ARGUMENT, std::string("the output ") + path + " is the input " +
+                                                    inputs[i] + ": egk never overwrites an input");
     egk_export_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
     EGK_TRY(check_export_options(*options));
@@ -1016,6 +1058,31 @@ egk_status egk_merge_files(const char* const* inputs, size_t input_count, const 
     if (status != EGK_OK && egk_last_error_message()[0] == '\0')
       fail(status, std::string("merging with exporter '") + entry->name + "' failed");
     return status;
+  });
+}
+
+/* ---- output files ---------------------------------------------------------------------------- */
+
+egk_status egk_write_file(const char* path, egk_write_fn write, void* user_data) {
+  return fenced([&] {
+    if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
+    if (!write) return fail(EGK_ERROR_NULL_POINTER, "write is NULL");
+    egk_status written = EGK_OK;
+    egk::write_atomically(path, [&](const std::string& temporary) {
+      written = write(user_data, temporary.c_str());
+      return written == EGK_OK;
+    });
+    if (written != EGK_OK && egk_last_error_message()[0] == '\0')
+      fail(written, std::string("writing ") + path + " failed");
+    return written;
+  });
+}
+
+egk_status egk_check_output(const char* path) {
+  return fenced([&] {
+    if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
+    egk::resolve_output(path);
+    return EGK_OK;
   });
 }
 

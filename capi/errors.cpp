@@ -16,9 +16,37 @@ void* error_callback_data = nullptr;
 
 }  // namespace
 
+// Bytes of a message that a terminal or log could misread (control characters, invalid UTF-8) are
+// written as \xNN: messages may quote paths and file content.
+std::string printable(const std::string& text) {
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    std::size_t length = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+    bool valid = length > 0 && i + length <= text.size() && !(length == 1 && (c < 0x20 || c == 0x7F));
+    for (std::size_t k = 1; valid && k < length; ++k)
+      valid = (static_cast<unsigned char>(text[i + k]) & 0xC0) == 0x80;
+    if (valid) {
+      out.append(text, i, length);
+      i += length;
+    } else {
+      char escaped[5];
+      std::snprintf(escaped, sizeof escaped, "\\x%02X", c);
+      out += escaped;
+      ++i;
+    }
+  }
+  return out;
+}
+
 egk_status fail(egk_status status, const std::string& message) {
+  // The callback may call egk, which may fail and call it again: it is not re-entered on this thread.
+  thread_local bool in_callback = false;
+  std::string recorded;
   try {
-    last_error = message;
+    recorded = printable(message);
+    last_error = recorded;
   } catch (...) {
     // keep the old message rather than throw
   }
@@ -29,7 +57,15 @@ egk_status fail(egk_status status, const std::string& message) {
     callback = error_callback;
     data = error_callback_data;
   }
-  if (callback) callback(data, status, message.c_str());
+  if (callback && !in_callback) {
+    in_callback = true;
+    callback(data, status, recorded.c_str());
+    in_callback = false;
+    try {
+      last_error = recorded;  // egk calls made by the callback do not replace this failure's message
+    } catch (...) {
+    }
+  }
   return status;
 }
 
@@ -96,7 +132,7 @@ const char* egk_status_string(egk_status status) {
     case EGK_ERROR_NOT_FOUND:
       return "not found";
     case EGK_ERROR_OUT_OF_RANGE:
-      return "index out of range";
+      return "index or magnitude out of range";
     case EGK_ERROR_INTERNAL:
       return "internal error";
   }

@@ -403,6 +403,10 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
     if (!(k.axes.minCoeff() > 0.0) || !(k.amplitude >= 0.0))
       throw Error(ErrorCode::InvalidArgument,
                   "kernel " + std::to_string(i) + " has a semi-axis <= 0 or amplitude < 0");
+    // Q = R diag(1/a^2, ...) R^T and the covariance R diag(a^2, ...) R^T stay finite and non-zero.
+    if (k.axes.minCoeff() < 1.0 / kMagnitudeLimit || k.axes.maxCoeff() > kMagnitudeLimit)
+      throw Error(ErrorCode::OutOfRange,
+                  "kernel " + std::to_string(i) + " has a semi-axis outside [1e-100, 1e100]");
     if ((k.rotation.transpose() * k.rotation - Mat3::Identity()).cwiseAbs().maxCoeff() > 1e-6)
       throw Error(ErrorCode::InvalidArgument, "kernel " + std::to_string(i) + ": R is not orthonormal");
     if ((k.center - input.points[i]).norm() > tolerance)

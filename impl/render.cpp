@@ -1,7 +1,10 @@
 #include "render.hpp"
 
+#include "errors.hpp"
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <thread>
 
@@ -243,6 +246,46 @@ class NormalCdfTable {
 
 }  // namespace
 
+namespace {
+
+// The composite's work, counted before it is done: every kernel visits each pixel of its clipped
+// footprint box once per chunk of sheets it overlaps, and there the sheets within its depth reach; every
+// sheet is cleared and composited over the whole image. Past kMaxCompositeWork (a minute or more on one
+// core, where most of the work is sheet updates) the render is refused with the number of sheets that would
+// fit, instead of running for minutes.
+constexpr double kMaxCompositeWork = double(1ull << 32);
+
+double composite_work(const std::vector<Projected>& slabs, const Camera& camera, int sheets, double thickness,
+                      double reach) {
+  double work = 4.0 * double(sheets) * double(camera.width) * double(camera.height);
+  for (const Projected& k : slabs) {
+    const double columns = std::clamp(2.0 * k.half_column + 1.0, 1.0, double(camera.width));
+    const double rows = std::clamp(2.0 * k.half_row + 1.0, 1.0, double(camera.height));
+    const double reached =
+        thickness > 0.0 ? std::min(double(sheets), 2.0 * reach * k.depth_sigma / thickness + 1.0) : 1.0;
+    work += columns * rows * (reached + 1.0);
+  }
+  return work;
+}
+
+void check_composite_work(const std::vector<Projected>& slabs, const Camera& camera, int sheets,
+                          double thickness, double reach) {
+  const double work = composite_work(slabs, camera, sheets, thickness, reach);
+  if (work <= kMaxCompositeWork) return;
+  int fitting = sheets;
+  while (fitting > 1 &&
+         composite_work(slabs, camera, fitting, thickness * sheets / fitting, reach) > kMaxCompositeWork)
+    fitting /= 2;
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "composite: %d sheets of %d x %d pixels would take %.3g pixel-sheet updates (the limit is "
+                "%.3g): use at most %d sheets or a smaller image",
+                sheets, camera.width, camera.height, work, kMaxCompositeWork, fitting);
+  throw Error(ErrorCode::InvalidArgument, text);
+}
+
+}  // namespace
+
 CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                                 const Camera& camera, const TransferFunction& transfer,
                                 const CompositeSettings& settings) {
@@ -271,6 +314,7 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   const int sheets = std::max(1, settings.sheets);
   const double thickness = (depth_hi - depth_lo) / sheets;
   image.sheet_thickness = thickness;
+  check_composite_work(slabs, camera, sheets, thickness, std::sqrt(m2_max));
 
   // The chunk's buffers hold a pixel's sheets next to each other (slot v * chunk + sheet): a kernel
   // writes a few consecutive sheets of each pixel, so this keeps its writes in one cache line (a

@@ -71,6 +71,43 @@ bool registered(const Registry& registry, egk_plugin_kind kind, const char* name
   return false;
 }
 
+// What a descriptor says that the loader must not act on: a count without its array, a count no plugin
+// needs (a garbage value would walk through memory), a name that is missing, empty or not printable.
+constexpr std::size_t kMaxPluginEntries = 64;
+constexpr std::size_t kMaxNameLength = 64, kMaxTextLength = 1024;
+
+bool printable_text(const char* text, std::size_t max_length, bool may_be_empty) {
+  if (!text) return may_be_empty;
+  const std::size_t length = strnlen(text, max_length + 1);
+  if (length > max_length || (length == 0 && !may_be_empty)) return false;
+  for (std::size_t i = 0; i < length; ++i)
+    if (static_cast<unsigned char>(text[i]) < 0x20 || text[i] == 0x7F) return false;
+  return true;
+}
+
+template <class Desc>
+std::string list_problem(const char* what, std::size_t count, const Desc* list) {
+  if (count > kMaxPluginEntries)
+    return std::string(what) + "_count " + std::to_string(count) + " is above " +
+           std::to_string(kMaxPluginEntries);
+  if (count > 0 && !list)
+    return std::string(what) + "_count is " + std::to_string(count) + " but " + what + "s is NULL";
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::string at = std::string(what) + " " + std::to_string(i);
+    if (!printable_text(list[i].name, kMaxNameLength, false)) return at + " has no printable name";
+    if (!printable_text(list[i].extensions, kMaxTextLength, true) ||
+        !printable_text(list[i].description, kMaxTextLength, true))
+      return at + " has an extension list or description that is not printable text";
+  }
+  return "";
+}
+
+std::string descriptor_problem(const egk_plugin_desc& desc) {
+  std::string problem = list_problem("reader", desc.reader_count, desc.readers);
+  if (problem.empty()) problem = list_problem("exporter", desc.exporter_count, desc.exporters);
+  return problem.empty() ? "" : "descriptor refused: " + problem;
+}
+
 void load_one(Registry& registry, const std::string& file) {
   auto refuse = [&](const std::string& why) {
     registry.problems.push_back(file + ": " + why);
@@ -85,6 +122,7 @@ void load_one(Registry& registry, const std::string& file) {
   if (desc->abi_version != EGK_PLUGIN_ABI_VERSION)
     return refuse("plugin ABI version " + std::to_string(desc->abi_version) + ", this library needs " +
                   std::to_string(EGK_PLUGIN_ABI_VERSION));
+  if (const std::string problem = descriptor_problem(*desc); !problem.empty()) return refuse(problem);
   for (std::size_t i = 0; i < desc->reader_count; ++i) {
     const egk_reader_desc& r = desc->readers[i];
     if (!r.name || !r.read) continue;
@@ -153,9 +191,13 @@ const Entry* find(egk_plugin_kind kind, const char* format, const char* path) {
 
 std::string not_found_message(egk_plugin_kind kind, const char* format, const char* path) {
   const char* what = kind == EGK_PLUGIN_READER ? "reader" : "exporter";
-  std::string message = format ? std::string("no ") + what + " named '" + format + "'"
-                               : std::string("no ") + what + " for the extension '." + extension_of(path) +
-                                     "' of " + (path ? path : "");
+  const std::string extension = extension_of(path);
+  std::string message =
+      format ? std::string("no ") + what + " named '" + format + "'"
+      : extension.empty()
+          ? std::string(path ? path : "") + " has no extension: name the " + what + " (--" +
+                (kind == EGK_PLUGIN_READER ? "input-" : "") + "format NAME, options.format)"
+          : std::string("no ") + what + " for the extension '." + extension + "' of " + (path ? path : "");
   std::string names;
   for (const Entry& e : registry().entries)
     if (e.kind == kind) names += (names.empty() ? "" : ", ") + std::string(e.name);

@@ -51,11 +51,19 @@ foreach(kind good bad)
   target_link_libraries(egk_plugin_dummy_${kind} PRIVATE egk)
   set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_${kind})
 endforeach()
+# Descriptors that lie (a count without an array, a garbage count) sit beside the wrong-ABI plugin.
+foreach(kind nullreaders hugecount)
+  add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)
+  target_compile_definitions(egk_plugin_dummy_${kind} PRIVATE DUMMY_$<UPPER_CASE:${kind}>)
+  target_link_libraries(egk_plugin_dummy_${kind} PRIVATE egk)
+  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad)
+endforeach()
 # The wrong-ABI plugin's folder comes first: were it not refused, its "dummy" reader would shadow the good one.
 egk_add_test(test_plugin_abi test_plugin_abi.c ENVIRONMENT
   "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad:${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_good")
 target_link_libraries(test_plugin_abi PRIVATE egk)
-add_dependencies(test_plugin_abi egk_plugin_dummy_good egk_plugin_dummy_bad)
+add_dependencies(test_plugin_abi egk_plugin_dummy_good egk_plugin_dummy_bad egk_plugin_dummy_nullreaders
+                 egk_plugin_dummy_hugecount)
 
 find_package(PNG REQUIRED)
 egk_add_test(test_eval test_eval.c)
@@ -145,7 +153,7 @@ endif()
 egk_add_test(test_errors test_errors.c ENVIRONMENT
   "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad" "EGK_ERRORS_DOC=${CMAKE_SOURCE_DIR}/docs/errors.md")
 target_link_libraries(test_errors PRIVATE egk m)
-add_dependencies(test_errors egk_plugin_dummy_bad)
+add_dependencies(test_errors egk_plugin_dummy_bad egk_plugin_dummy_nullreaders egk_plugin_dummy_hugecount)
 
 # Two contexts fitting concurrently from two threads (check.sh also runs it under ThreadSanitizer).
 egk_add_test(test_threads test_threads.c)

@@ -28,7 +28,7 @@ typedef struct {
   char message[1024];
 } Outcome;
 
-static Outcome outcomes[96];
+static Outcome outcomes[160];
 static int outcome_count;
 
 /* Records the status of the call just made and the thread's last error message. */
@@ -362,10 +362,8 @@ static int leftover_temporaries(const char* name) {
   DIR* dir = opendir(tmp_dir);
   assert_non_null(dir);
   int found = 0;
-  char prefix[256];
-  snprintf(prefix, sizeof prefix, "%s.tmp", name);
-  for (struct dirent* entry; (entry = readdir(dir));)
-    found += strncmp(entry->d_name, prefix, strlen(prefix)) == 0;
+  (void)name; /* egk's temporary files are ".egk-XXXXXX.tmp" whatever the target's name */
+  for (struct dirent* entry; (entry = readdir(dir));) found += strncmp(entry->d_name, ".egk-", 5) == 0;
   closedir(dir);
   return found;
 }
@@ -434,6 +432,265 @@ static void test_atomic_exports(void** state) {
   egk_ensemble_release(ensemble);
 }
 
+/* ---- sizes that do not fit, descriptors that lie, magnitudes ------------------------------------- */
+
+static void test_size_overflow(void** state) {
+  (void)state;
+  double xyz[3 * 8] = {0};
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  /* 3 * count wraps: the copy would write far out of bounds */
+  record("E46", egk_context_set_points(context, xyz, xyz + 1, xyz + 2, SIZE_MAX / 3 + 2, 0, EGK_ARRAY_COPY));
+  /* count * stride beyond the address space (borrowed: never read) */
+  record("E47", egk_context_set_points(context, xyz, xyz + 1, xyz + 2, (size_t)1 << 40, (size_t)1 << 30,
+                                       EGK_ARRAY_BORROW));
+  size_t points = 99;
+  CHECK_OK(egk_context_get_info(context, &points, NULL, NULL));
+  assert_int_equal(points, 0); /* refused calls left the context as it was */
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 8, 3 * sizeof(double), EGK_ARRAY_BORROW));
+  const int64_t cells[4] = {0, 1, 2, 3};
+  /* 4 * tet_count wraps: the index check would look at 0 indices and keep 2^62 tetrahedra */
+  record("E48", egk_context_set_tetrahedra(context, cells, (size_t)1 << 62, EGK_ARRAY_COPY));
+  const double values[8] = {0};
+  record("E49", egk_context_set_values(context, values, 8, (SIZE_MAX / 4) & ~(size_t)7, EGK_ARRAY_COPY));
+  int has_values = 9, has_cells = 9;
+  CHECK_OK(egk_context_get_info(context, &points, &has_values, &has_cells));
+  assert_int_equal(points, 8);
+  assert_int_equal(has_values, 0);
+  assert_int_equal(has_cells, 0);
+  egk_ensemble ensemble = (egk_ensemble)(uintptr_t)1;
+  egk_kernel kernel;
+  memset(&kernel, 0, sizeof kernel);
+  kernel.struct_size = sizeof kernel;
+  record("E50", egk_ensemble_from_kernels(context, NULL, &kernel, SIZE_MAX / 8, &ensemble));
+  assert_null(ensemble);
+  egk_context_release(context);
+}
+
+/* Plugins whose descriptors lie sit on the plugin path (tests/CMakeLists.txt): listing and lookups go on,
+ * and a failed lookup names each refused plugin and why. */
+static void test_plugin_descriptors(void** state) {
+  (void)state;
+  size_t count = 99;
+  CHECK_OK(egk_plugin_count(&count));
+  for (size_t i = 0; i < count; ++i) {
+    egk_plugin_info info;
+    info.struct_size = sizeof info;
+    CHECK_OK(egk_plugin_get_info(i, &info));
+    assert_null(strstr(info.path, "dummy_nullreaders"));
+    assert_null(strstr(info.path, "dummy_hugecount"));
+  }
+  write_text(tmp_path("points.lying"), "x,y,z\n");
+  expect_read_refused("E51", tmp_path("points.lying"), "lying", NULL);
+  expect_read_refused("E52", tmp_path("points.lying"), "lying", NULL);
+}
+
+/* The kernels of a jittered 4x4x4 grid, with its points in a context. */
+static egk_context grid_context_and_kernels(egk_kernel** kernels) {
+  double* xyz = grid_points(4, 4, 4);
+  egk_context context = context_with(xyz, 64);
+  free(xyz);
+  egk_ensemble ensemble = small_ensemble();
+  *kernels = malloc(64 * sizeof **kernels);
+  for (size_t i = 0; i < 64; ++i) (*kernels)[i] = test_kernel(ensemble, i);
+  egk_ensemble_release(ensemble);
+  return context;
+}
+
+static void test_kernel_magnitudes(void** state) {
+  (void)state;
+  egk_kernel* kernels = NULL;
+  egk_context context = grid_context_and_kernels(&kernels);
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_ensemble_from_kernels(context, NULL, kernels, 64, &ensemble)); /* as fitted: accepted */
+  egk_ensemble_release(ensemble);
+  const double saved = kernels[5].axes[0];
+  kernels[5].axes[0] = 1e300; /* its quadric entry 1e-600 is 0: the kernel would fill everything */
+  ensemble = (egk_ensemble)(uintptr_t)1;
+  record("E53", egk_ensemble_from_kernels(context, NULL, kernels, 64, &ensemble));
+  assert_null(ensemble);
+  kernels[5].axes[0] = saved;
+  kernels[9].axes[2] = 1e-300; /* 1/a^2 = inf */
+  ensemble = (egk_ensemble)(uintptr_t)1;
+  record("E54", egk_ensemble_from_kernels(context, NULL, kernels, 64, &ensemble));
+  assert_null(ensemble);
+  free(kernels);
+  egk_context_release(context);
+  /* the status text fits both its uses: a bad index and a magnitude beyond the documented limit */
+  assert_non_null(strstr(egk_status_string(EGK_ERROR_OUT_OF_RANGE), "magnitude"));
+}
+
+/* ---- paths: what egk reads and what it may replace ---------------------------------------------- */
+
+static egk_ensemble grid_ensemble_and_vdb(const char* vdb_path) {
+  egk_ensemble ensemble = small_ensemble();
+  egk_export_options options;
+  CHECK_OK(egk_export_options_default(&options));
+  options.voxel_size = 0.25;
+  if (vdb_path) CHECK_OK(egk_export_file(ensemble, vdb_path, &options));
+  return ensemble;
+}
+
+static void test_paths(void** state) {
+  (void)state;
+  write_text(tmp_path("no_extension"), "x,y,z\n0,0,0\n");
+  expect_read_refused("E55", tmp_path("no_extension"), NULL, NULL);
+  mkdir(tmp_path("a_folder.csv"), 0777);
+  expect_read_refused("E56", tmp_path("a_folder.csv"), NULL, NULL);
+
+  egk_ensemble ensemble = grid_ensemble_and_vdb(tmp_path("part.vdb"));
+  unlink(tmp_path("dangling.csv"));
+  assert_int_equal(symlink(tmp_path("missing/target.csv"), tmp_path("dangling.csv")), 0);
+  record("E57", egk_export_file(ensemble, tmp_path("dangling.csv"), NULL));
+  unlink(tmp_path("fifo.csv"));
+  assert_int_equal(mkfifo(tmp_path("fifo.csv"), 0666), 0);
+  record("E58", egk_export_file(ensemble, tmp_path("fifo.csv"), NULL));
+  mkdir(tmp_path("folder.csv"), 0777);
+  record("E59", egk_export_file(ensemble, tmp_path("folder.csv"), NULL));
+  write_text(tmp_path("readonly.csv"), "precious\n");
+  assert_int_equal(chmod(tmp_path("readonly.csv"), 0444), 0);
+  record("E60", egk_export_file(ensemble, tmp_path("readonly.csv"), NULL));
+  assert_true(file_is(tmp_path("readonly.csv"), "precious\n"));
+  record("E61", egk_check_output("/dev/null")); /* a device is never replaced (nor written) */
+
+  /* merging a file into itself would read what it is replacing */
+  struct stat before, after;
+  assert_int_equal(stat(tmp_path("part.vdb"), &before), 0);
+  const char* const parts[2] = {tmp_path("part.vdb"), tmp_path("part.vdb")};
+  record("E62", egk_merge_files(parts, 2, tmp_path("part.vdb"), NULL));
+  assert_int_equal(stat(tmp_path("part.vdb"), &after), 0);
+  assert_true(before.st_ino == after.st_ino && before.st_mtime == after.st_mtime);
+  /* a control byte in a name is shown as \x01, never written raw into a message */
+  egk_export_options options;
+  CHECK_OK(egk_export_options_default(&options));
+  options.format = "nonesuch\x01";
+  record("E63", egk_export_file(ensemble, tmp_path("kernels.csv"), &options));
+  assert_int_equal(leftover_temporaries(NULL), 0);
+  egk_ensemble_release(ensemble);
+}
+
+/* Writing through a link replaces the link's target and keeps the link; a replaced file keeps its mode;
+ * a name of 255 bytes (the longest most file systems allow) works. */
+static void test_output_rules(void** state) {
+  (void)state;
+  egk_ensemble ensemble = small_ensemble();
+  write_text(tmp_path("target.csv"), "old\n");
+  unlink(tmp_path("link.csv"));
+  assert_int_equal(symlink("target.csv", tmp_path("link.csv")), 0);
+  CHECK_OK(egk_export_file(ensemble, tmp_path("link.csv"), NULL));
+  struct stat link_status;
+  assert_int_equal(lstat(tmp_path("link.csv"), &link_status), 0);
+  assert_true(S_ISLNK(link_status.st_mode));
+  assert_false(file_is(tmp_path("target.csv"), "old\n"));
+
+  write_text(tmp_path("mode.csv"), "old\n");
+  assert_int_equal(chmod(tmp_path("mode.csv"), 0640), 0);
+  CHECK_OK(egk_export_file(ensemble, tmp_path("mode.csv"), NULL));
+  struct stat mode_status;
+  assert_int_equal(stat(tmp_path("mode.csv"), &mode_status), 0);
+  assert_int_equal(mode_status.st_mode & 07777, 0640);
+  assert_false(file_is(tmp_path("mode.csv"), "old\n"));
+
+  for (size_t length = 245; length <= 255; length += 5) {
+    char name[256];
+    memset(name, 'k', length - 4);
+    memcpy(name + length - 4, ".csv", 5);
+    CHECK_OK(egk_export_file(ensemble, tmp_path(name), NULL));
+    struct stat written;
+    assert_int_equal(stat(tmp_path(name), &written), 0);
+    assert_true(written.st_size > 100);
+    unlink(tmp_path(name));
+  }
+  assert_int_equal(leftover_temporaries(NULL), 0);
+  egk_ensemble_release(ensemble);
+}
+
+/* ---- callbacks that call back ------------------------------------------------------------------- */
+
+typedef struct {
+  egk_ensemble warm;
+  egk_context context;
+  int calls;
+} ReleasingCallback;
+
+/* Releases the warm-start ensemble and the context on its first call, while egk_fit still runs. */
+static int release_mid_fit(void* user, egk_phase phase, double fraction) {
+  (void)phase;
+  (void)fraction;
+  ReleasingCallback* r = user;
+  if (r->calls++ == 0) {
+    egk_ensemble_release(r->warm);
+    egk_context_release(r->context);
+  }
+  return 0;
+}
+
+static void test_release_in_progress(void** state) {
+  (void)state;
+  double* xyz = grid_points(4, 4, 4);
+  egk_fit_options options;
+  CHECK_OK(egk_fit_options_default(&options));
+  options.threads = 1;
+  egk_ensemble warm = small_ensemble();
+  options.warm_start = warm;
+  egk_context context = context_with(xyz, 64);
+  CHECK_OK(egk_context_set_structured(context, 4, 4, 4));
+  egk_ensemble reference = NULL;
+  CHECK_OK(egk_fit(context, &options, &reference)); /* the same fit, nothing released */
+  ReleasingCallback releasing = {warm, context, 0};
+  options.progress = release_mid_fit;
+  options.progress_user_data = &releasing;
+  egk_ensemble fitted = NULL;
+  CHECK_OK(egk_fit(context, &options, &fitted));
+  assert_true(releasing.calls > 0);
+  for (size_t i = 0; i < 64; ++i) {
+    const egk_kernel a = test_kernel(reference, i), b = test_kernel(fitted, i);
+    assert_memory_equal(a.axes, b.axes, sizeof a.axes);
+    assert_memory_equal(a.rotation, b.rotation, sizeof a.rotation);
+  }
+  egk_ensemble_release(fitted);
+  egk_ensemble_release(reference);
+  free(xyz);
+}
+
+static int error_callback_calls;
+/* Fails again from inside the callback: the callback must not be re-entered. */
+static void failing_error_callback(void* user, egk_status status, const char* message) {
+  (void)user;
+  (void)status;
+  (void)message;
+  ++error_callback_calls;
+  size_t count = 0;
+  egk_ensemble_count(NULL, &count);
+}
+
+static void test_error_callback_reentry(void** state) {
+  (void)state;
+  CHECK_OK(egk_set_error_callback(failing_error_callback, NULL));
+  error_callback_calls = 0;
+  egk_context context = NULL;
+  assert_int_equal(egk_context_get_info(context, NULL, NULL, NULL), EGK_ERROR_NULL_POINTER);
+  assert_int_equal(error_callback_calls, 1);
+  /* the failing call's message survives what the callback did */
+  assert_string_equal(egk_last_error_message(), "context is NULL");
+  assert_int_equal(egk_ensemble_count(NULL, NULL), EGK_ERROR_NULL_POINTER);
+  assert_int_equal(error_callback_calls, 2);
+  CHECK_OK(egk_set_error_callback(NULL, NULL));
+}
+
+static void test_render_work(void** state) {
+  (void)state;
+  egk_ensemble ensemble = small_ensemble();
+  egk_render_options options;
+  CHECK_OK(egk_render_options_default(&options));
+  options.mode = EGK_RENDER_COMPOSITE;
+  options.sheets = 100000;
+  egk_image image = (egk_image)(uintptr_t)1;
+  record("E64", egk_render(ensemble, &options, &image));
+  assert_null(image);
+  egk_ensemble_release(ensemble);
+}
+
 /* ---- numeric guards ----------------------------------------------------------------------------- */
 
 /* The guard every emitted kernel keeps (docs/errors.md, docs/fitting.md): finite, R orthonormal with
@@ -469,8 +726,8 @@ static int guard_failures(egk_ensemble ensemble, double axis_bound, size_t* dege
     }
     *degenerate += (k.flags & EGK_KERNEL_DEGENERATE) != 0;
     if (!ok && ++failures <= 3)
-      print_message("kernel %zu breaks the guard: axes %g %g %g r %g flags %u det %g\n", i, k.axes[0], k.axes[1],
-                    k.axes[2], r, k.flags, det);
+      print_message("kernel %zu breaks the guard: axes %g %g %g r %g flags %u det %g\n", i, k.axes[0],
+                    k.axes[1], k.axes[2], r, k.flags, det);
   }
   return failures;
 }
@@ -500,7 +757,8 @@ static void test_numeric_guards(void** state) {
    * multiplies the points by the power of two that brings the largest |coordinate| into [0.5, 1), here
    * exactly back to the unit points; without that, 2^300 gave 400 degenerate kernels of radius 0). */
   const double p300 = ldexp(1.0, 300), m300 = ldexp(1.0, -300);
-  const double scales[5][3] = {{1, 1, 1}, {m300, m300, m300}, {p300, p300, p300}, {1, 1, 1e-7}, {1e6, 1e-6, 1}};
+  const double scales[5][3] = {
+      {1, 1, 1}, {m300, m300, m300}, {p300, p300, p300}, {1, 1, 1e-7}, {1e6, 1e-6, 1}};
   enum { n = 400 };
   static double points[3 * n];
   static egk_kernel unit[3][n];
@@ -525,8 +783,9 @@ static void test_numeric_guards(void** state) {
         for (int j = 0; j < 3; ++j) same = same && k.axes[j] == u->axes[j] * scales[s][0];
         unequal += !same;
       }
-      print_message("scale %g %g %g, method %d: %d guard failures, %zu degenerate of %d, %d not equivariant\n",
-                    scales[s][0], scales[s][1], scales[s][2], method, failures, degenerate, n, unequal);
+      print_message(
+          "scale %g %g %g, method %d: %d guard failures, %zu degenerate of %d, %d not equivariant\n",
+          scales[s][0], scales[s][1], scales[s][2], method, failures, degenerate, n, unequal);
       assert_int_equal(failures, 0);
       assert_int_equal(unequal, 0);
       egk_ensemble_release(ensemble);
@@ -546,7 +805,7 @@ static void test_table_matches(void** state) {
   assert_non_null(file);
   char line[2048];
   int rows = 0, failures = 0;
-  int seen[96] = {0};
+  int seen[160] = {0};
   while (fgets(line, sizeof line, file)) {
     if (strncmp(line, "| E", 3) != 0) continue;
     char id[8] = {0}, status[64] = {0};
@@ -594,7 +853,11 @@ int main(void) {
   mkdir(tmp_dir, 0777);
   DIR* dir = opendir(tmp_dir); /* start empty: an interrupted earlier run may have left files */
   for (struct dirent* entry; dir && (entry = readdir(dir));)
-    if (entry->d_name[0] != '.') unlink(tmp_path(entry->d_name));
+    if (strcmp(entry->d_name, ".") != 0 && strcmp(entry->d_name, "..") != 0) {
+      const char* path = tmp_path(entry->d_name);
+      chmod(path, 0666);
+      if (unlink(path) != 0) rmdir(path);
+    }
   if (dir) closedir(dir);
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_points_and_values),
@@ -605,6 +868,14 @@ int main(void) {
       cmocka_unit_test(test_unwritable_path),
       cmocka_unit_test(test_atomic_exports),
       cmocka_unit_test(test_numeric_guards),
+      cmocka_unit_test(test_size_overflow),
+      cmocka_unit_test(test_plugin_descriptors),
+      cmocka_unit_test(test_kernel_magnitudes),
+      cmocka_unit_test(test_paths),
+      cmocka_unit_test(test_output_rules),
+      cmocka_unit_test(test_release_in_progress),
+      cmocka_unit_test(test_error_callback_reentry),
+      cmocka_unit_test(test_render_work),
       cmocka_unit_test(test_table_matches),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -3,9 +3,11 @@
 #define _POSIX_C_SOURCE 200809L
 #include <egk/egk.h>
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -73,10 +75,11 @@ static int parse_choice(const char* value, const char* const* names, int count, 
   return 0;
 }
 
+/* A finite number and nothing else: "nan", "inf" and overflowing numbers are refused. */
 static int parse_number(const char* value, double* out) {
   char* end = NULL;
   *out = strtod(value, &end);
-  return end != value && *end == '\0';
+  return end != value && *end == '\0' && isfinite(*out);
 }
 
 /* "A:B" (n = 1) or "A0,A1,A2:B0,B1,B2" (n = 3): numbers with lo[i] <= hi[i]. */
@@ -87,7 +90,7 @@ static int parse_range(const char* text, int n, double* lo, double* hi) {
       char* end = NULL;
       const double v = strtod(p, &end);
       const char expected = i + 1 < n ? ',' : side == 0 ? ':' : '\0';
-      if (end == p || *end != expected || isnan(v)) return 0;
+      if (end == p || *end != expected || !isfinite(v)) return 0;
       (side == 0 ? lo : hi)[i] = v;
       p = end + (expected != '\0');
     }
@@ -353,7 +356,10 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
   }
 }
 
+/* Every output is attempted, each one written whole or not at all (egk_export_file is atomic); each
+ * failure is reported, and any failure makes the exit code 1. */
 int export_outputs(egk_ensemble ensemble, const cli_args* args) {
+  int failures = 0;
   for (int k = 0; k < args->output_count; ++k) {
     egk_export_options options = args->export_options;
     options.format = args->output_formats[k];
@@ -363,10 +369,15 @@ int export_outputs(egk_ensemble ensemble, const cli_args* args) {
     if (status != EGK_OK) {
       fprintf(stderr, "egk: export to %s failed: %s (%s)\n", args->outputs[k], egk_last_error_message(),
               egk_status_string(status));
-      return 1;
+      ++failures;
+    } else if (failures > 0 || k + 1 < args->output_count) {
+      fprintf(stderr, "egk: wrote %s\n", args->outputs[k]);
     }
   }
-  return 0;
+  if (failures > 0)
+    fprintf(stderr, "egk: %d of %d outputs failed (each output is written whole or not at all)\n", failures,
+            args->output_count);
+  return failures > 0;
 }
 
 static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
@@ -489,7 +500,51 @@ static int command_merge(const cli_args* args) {
   return 0;
 }
 
+/* ---- files: no output may be an input, name another output, or be unwritable ------------------- */
+static int same_existing_file(const char* a, const char* b) {
+  struct stat sa, sb;
+  return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+}
+
+/* Checked before any work, so that a bad output costs nothing and never destroys an input. */
+static int check_files(const cli_args* args) {
+  const char* inputs[MAX_INPUTS + 3];
+  int input_count = 0;
+  for (int k = 0; k < args->input_count; ++k) inputs[input_count++] = args->inputs[k];
+  if (args->q_path) inputs[input_count++] = args->q_path;
+  if (args->kernels_path) inputs[input_count++] = args->kernels_path;
+  if (args->transfer) inputs[input_count++] = args->transfer; /* a --tf FILE (names match no file) */
+  const char* outputs[MAX_OUTPUTS + 2];
+  int output_count = 0;
+  for (int k = 0; k < args->output_count; ++k) outputs[output_count++] = args->outputs[k];
+  if (args->png_weight) outputs[output_count++] = args->png_weight;
+  if (args->png_density) outputs[output_count++] = args->png_density;
+  for (int o = 0; o < output_count; ++o) {
+    for (int i = 0; i < input_count; ++i)
+      if (strcmp(outputs[o], inputs[i]) == 0 || same_existing_file(outputs[o], inputs[i])) {
+        fprintf(stderr, "egk: the output %s is the input %s: egk never overwrites an input\n", outputs[o],
+                inputs[i]);
+        return 2;
+      }
+    for (int p = 0; p < o; ++p)
+      if (strcmp(outputs[o], outputs[p]) == 0 || same_existing_file(outputs[o], outputs[p])) {
+        fprintf(stderr, "egk: %s is named twice as an output\n", outputs[o]);
+        return 2;
+      }
+    const egk_status status = egk_check_output(outputs[o]);
+    if (status != EGK_OK) {
+      fprintf(stderr, "egk: cannot write %s: %s (%s)\n", outputs[o], egk_last_error_message(),
+              egk_status_string(status));
+      return 1;
+    }
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  /* A write past the file size limit then fails with EFBIG, and the output is left as it was, instead of
+   * the process being killed half-way with a temporary file behind. */
+  signal(SIGXFSZ, SIG_IGN);
   if (argc < 2) return usage_error("no command", NULL);
   if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "help") == 0) {
     fputs(kUsage, stdout);
@@ -502,6 +557,8 @@ int main(int argc, char** argv) {
   cli_args args;
   const int parse = parse_args(argc, argv, &args);
   if (parse != 0) return parse;
+  const int files = check_files(&args);
+  if (files != 0) return files;
   if (strcmp(args.command, "fit") == 0) return command_fit(&args);
   if (strcmp(args.command, "demo") == 0) return command_demo(&args);
   if (strcmp(args.command, "plugins") == 0) return command_plugins();

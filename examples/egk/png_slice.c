@@ -1,5 +1,7 @@
 #include "png_slice.h"
 
+#include <egk/egk_plugin.h>
+#include <errno.h>
 #include <math.h>
 #include <png.h>
 #include <stdio.h>
@@ -80,36 +82,51 @@ static void text(canvas* c, int x, int y, const char* s, int scale) {
   }
 }
 
-/* Writes rows of 8-bit pixels (3 or 4 channels, row 0 at the top) with optional text chunks; removes
- * the file on failure. 0 or -1 with a message. */
-static int write_png(const char* path, const unsigned char* pixels, int width, int height, int channels,
-                     png_text* texts, int text_count, char* errbuf, int errlen) {
-  FILE* file = fopen(path, "wb");
-  if (!file) {
-    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
-    return -1;
-  }
+typedef struct png_job {
+  const unsigned char* pixels;
+  int width, height, channels;
+  png_text* texts;
+  int text_count;
+} png_job;
+
+/* egk_write_fn: the PNG into the temporary file egk_write_file gives (renamed over the target only if
+ * every byte was written). */
+static egk_status write_png_file(void* user, const char* temporary) {
+  const png_job* job = (const png_job*)user;
+  FILE* file = fopen(temporary, "wb");
+  if (!file) return egk_plugin_error(EGK_ERROR_IO, "cannot write %s: %s", temporary, strerror(errno));
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
   png_infop info = png ? png_create_info_struct(png) : NULL;
   if (!png || !info || setjmp(png_jmpbuf(png))) {
-    snprintf(errbuf, (size_t)errlen, "libpng failed writing %s", path);
     png_destroy_write_struct(&png, &info);
+    const int error = errno;
     fclose(file);
-    remove(path);
-    return -1;
+    return egk_plugin_error(EGK_ERROR_IO, "libpng failed writing the image: %s", strerror(error));
   }
   png_init_io(png, file);
-  png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8,
-               channels == 4 ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+  png_set_IHDR(png, info, (png_uint_32)job->width, (png_uint_32)job->height, 8,
+               job->channels == 4 ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
                PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-  if (text_count > 0) png_set_text(png, info, texts, text_count);
+  if (job->text_count > 0) png_set_text(png, info, job->texts, job->text_count);
   png_write_info(png, info);
-  for (int y = 0; y < height; ++y) png_write_row(png, (png_bytep)(pixels + (size_t)channels * y * width));
+  for (int y = 0; y < job->height; ++y)
+    png_write_row(png, (png_bytep)(job->pixels + (size_t)job->channels * y * job->width));
   png_write_end(png, NULL);
   png_destroy_write_struct(&png, &info);
-  if (fclose(file) != 0) {
-    snprintf(errbuf, (size_t)errlen, "cannot write %s", path);
-    remove(path);
+  const int failed = fflush(file) != 0 || ferror(file);
+  const int error = errno;
+  if (fclose(file) != 0 || failed)
+    return egk_plugin_error(EGK_ERROR_IO, "writing the image failed: %s", strerror(failed ? error : errno));
+  return EGK_OK;
+}
+
+/* Writes rows of 8-bit pixels (3 or 4 channels, row 0 at the top) with optional text chunks, atomically
+ * (egk_write_file: on failure an existing file keeps its content). 0 or -1 with a message. */
+static int write_png(const char* path, const unsigned char* pixels, int width, int height, int channels,
+                     png_text* texts, int text_count, char* errbuf, int errlen) {
+  png_job job = {pixels, width, height, channels, texts, text_count};
+  if (egk_write_file(path, write_png_file, &job) != EGK_OK) {
+    snprintf(errbuf, (size_t)errlen, "%s: %s", path, egk_last_error_message());
     return -1;
   }
   return 0;

@@ -63,7 +63,9 @@ EGK_API const char* egk_status_string(egk_status status);
  * egk call on this thread. */
 EGK_API const char* egk_last_error_message(void);
 
-/* Optional: called (on the failing thread) with every error status and message. NULL removes it. */
+/* Optional: called (on the failing thread) with every error status and message. NULL removes it. The
+ * callback may call egk; a call of it that fails does not call the callback again (no re-entry on one
+ * thread), and the failing call's message stays the thread's last error. */
 typedef void (*egk_error_callback)(void* user_data, egk_status status, const char* message);
 EGK_API egk_status egk_set_error_callback(egk_error_callback callback, void* user_data);
 
@@ -144,7 +146,8 @@ typedef enum egk_topology {
 typedef enum egk_phase { EGK_PHASE_TRIANGULATE = 0, EGK_PHASE_GUIDES = 1, EGK_PHASE_FIT = 2 } egk_phase;
 
 /* Progress: called on the thread that called egk_fit, fraction in [0,1] within the phase. Return
- * non-zero to cancel: egk_fit then returns EGK_ERROR_CANCELLED and no ensemble. */
+ * non-zero to cancel: egk_fit then returns EGK_ERROR_CANCELLED and no ensemble. egk_fit holds copies of
+ * the context's arrays and of the warm-start kernels, so the callback may release or change those. */
 typedef int (*egk_progress_callback)(void* user_data, egk_phase phase, double fraction);
 
 typedef struct egk_fit_options {
@@ -461,9 +464,30 @@ EGK_API egk_status egk_export_file(egk_ensemble ensemble, const char* path,
  * are summed voxel by voxel and density = value / weight where the summed weight exceeds
  * options->threshold. The exporter is options->format or the one of path's extension; it must support
  * merging (vdb does), else EGK_ERROR_NOT_FOUND. Inputs that differ in voxel size or lack a grid are
- * EGK_ERROR_FORMAT. On failure path is untouched. */
+ * EGK_ERROR_FORMAT. An output that is one of the inputs (the same file by device and inode, links
+ * followed) is EGK_ERROR_INVALID_ARGUMENT before anything is read. On failure path is untouched. */
 EGK_API egk_status egk_merge_files(const char* const* inputs, size_t input_count, const char* path,
                                    const egk_export_options* options);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Output files. Every file egk writes follows these rules (docs/errors.md, "Output files"), and so can  */
+/* a plugin's or an application's own files.                                                        */
+
+/* Writes the whole file under temporary_path (a new, empty file in the target's folder; write it by
+ * name, or fopen it) and returns EGK_OK, or another status (after egk_plugin_error) to abandon it. */
+typedef egk_status (*egk_write_fn)(void* user_data, const char* temporary_path);
+
+/* Writes path atomically: write() fills a temporary file (".egk-XXXXXX.tmp" in path's folder, a name of
+ * fixed length); on EGK_OK it is flushed to disk and renamed over path, which keeps its permission bits.
+ * A symbolic link is followed (its target is replaced, the link stays). Refused before write() is
+ * called, with EGK_ERROR_IO: a folder, device, FIFO or socket; a file without write permission (a file
+ * with no write bit at all, even for root); a link to a missing file; a folder that does not exist. On
+ * any failure the temporary file is removed and path is untouched. A write past RLIMIT_FSIZE fails with
+ * "File too large" only where the process ignores SIGXFSZ (egk never changes signal dispositions). */
+EGK_API egk_status egk_write_file(const char* path, egk_write_fn write, void* user_data);
+
+/* The checks of egk_write_file alone: EGK_OK where path could be written now; nothing is written. */
+EGK_API egk_status egk_check_output(const char* path);
 
 #ifdef __cplusplus
 }
