@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <sys/stat.h>
+
 #include "errors.hpp"
 
 namespace egk {
@@ -14,6 +16,25 @@ namespace {
 const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
                                 {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
                                 {181, 222, 43}, {253, 231, 37}};
+
+// A transfer-function file is small: a regular file of at most kMaxTransferBytes (a FIFO or device would
+// be read forever).
+constexpr std::size_t kMaxTransferBytes = 1 << 20;
+
+std::ifstream open_transfer_file(const std::string& spec) {
+  struct stat status;
+  if (stat(spec.c_str(), &status) != 0)
+    throw Error(ErrorCode::Io,
+                "transfer '" + spec + "' is no preset (viridis, grey, step:V) and no readable file");
+  if (!S_ISREG(status.st_mode))
+    throw Error(ErrorCode::Io, "transfer '" + spec + "' is not a regular file (a folder, device or FIFO)");
+  if (std::size_t(status.st_size) > kMaxTransferBytes)
+    throw Error(ErrorCode::Format, "transfer '" + spec + "' has " + std::to_string(status.st_size) +
+                                       " bytes: a transfer function file has at most 1 MiB");
+  std::ifstream file(spec);
+  if (!file) throw Error(ErrorCode::Io, "transfer '" + spec + "' cannot be read");
+  return file;
+}
 
 }  // namespace
 
@@ -50,10 +71,7 @@ TransferFunction transfer_from_spec(const std::string& spec, double value_lo, do
     tf.points = {{level, 1, 1, 1, 0.0}, {level, 1, 1, 1, 1.0}};
     return tf;
   }
-  std::ifstream file(spec);
-  if (!file)
-    throw Error(ErrorCode::Io,
-                "transfer '" + spec + "' is no preset (viridis, grey, step:V) and no readable file");
+  std::ifstream file = open_transfer_file(spec);
   std::string line;
   int number = 0;
   while (std::getline(file, line)) {
@@ -65,13 +83,13 @@ TransferFunction transfer_from_spec(const std::string& spec, double value_lo, do
     if (!(in >> first)) continue;
     const std::string where = spec + ": line " + std::to_string(number);
     if (first == "opacity_length") {
-      if (!(in >> tf.opacity_length) || !(tf.opacity_length > 0))
-        throw Error(ErrorCode::Format, where + ": opacity_length needs a number > 0");
+      if (!(in >> tf.opacity_length) || !(tf.opacity_length > 0) || !std::isfinite(tf.opacity_length))
+        throw Error(ErrorCode::Format, where + ": opacity_length needs a finite number > 0");
       continue;
     }
     TransferFunction::Point p;
     std::istringstream value(first);
-    if (!(value >> p.value) || !(in >> p.r >> p.g >> p.b >> p.a))
+    if (!(value >> p.value) || !std::isfinite(p.value) || !(in >> p.r >> p.g >> p.b >> p.a))
       throw Error(ErrorCode::Format, where + ": expected 'VALUE R G B A'");
     for (double c : {p.r, p.g, p.b, p.a})
       if (!(c >= 0.0 && c <= 1.0)) throw Error(ErrorCode::Format, where + ": R G B A must be in [0, 1]");

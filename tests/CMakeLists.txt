@@ -44,6 +44,23 @@ egk_add_test(test_cli test_cli.c)
 target_link_libraries(test_cli PRIVATE m)
 add_dependencies(test_cli egk_cli)
 
+# The egk program against bad input (tests/cli_bad_inputs.sh): each case under a 10 s and 1 GiB cap. The
+# sanitizers' shadow memory needs far more address space, so those builds keep the time cap only.
+set(cli_bad_inputs_caps "")
+if(EGK_SANITIZE)
+  set(cli_bad_inputs_caps "EGK_CAP_SECONDS=60;EGK_CAP_MEMORY_KB=0")
+endif()
+add_test(NAME test_cli_bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_inputs.sh $<TARGET_FILE:egk_cli>
+                                          ${CMAKE_CURRENT_BINARY_DIR}/test_cli_bad_inputs.tmp)
+set_tests_properties(test_cli_bad_inputs PROPERTIES ENVIRONMENT "${cli_bad_inputs_caps}" LABELS cli)
+if(EGK_VALGRIND AND NOT EGK_SANITIZE)
+  add_test(NAME memcheck_cli_bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_inputs.sh $<TARGET_FILE:egk_cli>
+                                                ${CMAKE_CURRENT_BINARY_DIR}/memcheck_cli_bad_inputs.tmp)
+  set(wrapper "${EGK_VALGRIND} -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite --show-leak-kinds=definite --suppressions=${CMAKE_CURRENT_SOURCE_DIR}/sanitizers/valgrind.supp")
+  set_tests_properties(memcheck_cli_bad_inputs PROPERTIES
+    ENVIRONMENT "EGK_CLI_WRAPPER=${wrapper};EGK_CAP_SECONDS=300;EGK_CAP_MEMORY_KB=0" LABELS valgrind TIMEOUT 3600)
+endif()
+
 # The plugin ABI check: a good and a wrong-ABI dummy plugin in their own folder.
 foreach(kind good bad)
   add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)

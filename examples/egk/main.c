@@ -1,7 +1,8 @@
 /* egk — command-line program over the public C API: fit, eval, render, demo, plugins (see kUsage and
  * docs/cli.md). */
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700 /* realpath, SIGXFSZ */
 #include <egk/egk.h>
+#include <limits.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -357,27 +358,29 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
 }
 
 /* Every output is attempted, each one written whole or not at all (egk_export_file is atomic); each
- * failure is reported, and any failure makes the exit code 1. */
+ * failure is reported, then which outputs were written, and any failure makes the exit code 1. */
 int export_outputs(egk_ensemble ensemble, const cli_args* args) {
-  int failures = 0;
+  int failures = 0, written[MAX_OUTPUTS] = {0};
   for (int k = 0; k < args->output_count; ++k) {
     egk_export_options options = args->export_options;
     options.format = args->output_formats[k];
     options.cutoff = args->cutoff;
     options.threads = args->fit.threads;
     const egk_status status = egk_export_file(ensemble, args->outputs[k], &options);
+    written[k] = status == EGK_OK;
     if (status != EGK_OK) {
       fprintf(stderr, "egk: export to %s failed: %s (%s)\n", args->outputs[k], egk_last_error_message(),
               egk_status_string(status));
       ++failures;
-    } else if (failures > 0 || k + 1 < args->output_count) {
-      fprintf(stderr, "egk: wrote %s\n", args->outputs[k]);
     }
   }
-  if (failures > 0)
-    fprintf(stderr, "egk: %d of %d outputs failed (each output is written whole or not at all)\n", failures,
-            args->output_count);
-  return failures > 0;
+  if (failures == 0) return 0;
+  fprintf(stderr, "egk: %d of %d outputs failed and were left as they were; written:", failures,
+          args->output_count);
+  for (int k = 0; k < args->output_count; ++k)
+    if (written[k]) fprintf(stderr, " %s", args->outputs[k]);
+  fprintf(stderr, failures == args->output_count ? " none\n" : "\n");
+  return 1;
 }
 
 static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
@@ -506,6 +509,21 @@ static int same_existing_file(const char* a, const char* b) {
   return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }
 
+/* The same name for two outputs that may not exist yet: their folders resolved, then the names. */
+static int same_output_name(const char* a, const char* b) {
+  char folders[2][PATH_MAX], resolved[2][PATH_MAX];
+  const char* names[2] = {a, b};
+  for (int k = 0; k < 2; ++k) {
+    const char* slash = strrchr(names[k], '/');
+    const size_t length = slash ? (size_t)(slash - names[k]) : 0;
+    snprintf(folders[k], sizeof folders[k], "%.*s", (int)length, names[k]);
+    if (!realpath(slash ? (length ? folders[k] : "/") : ".", resolved[k])) return strcmp(a, b) == 0;
+    const size_t used = strlen(resolved[k]);
+    snprintf(resolved[k] + used, sizeof resolved[k] - used, "/%s", slash ? slash + 1 : names[k]);
+  }
+  return strcmp(resolved[0], resolved[1]) == 0;
+}
+
 /* Checked before any work, so that a bad output costs nothing and never destroys an input. */
 static int check_files(const cli_args* args) {
   const char* inputs[MAX_INPUTS + 3];
@@ -527,7 +545,7 @@ static int check_files(const cli_args* args) {
         return 2;
       }
     for (int p = 0; p < o; ++p)
-      if (strcmp(outputs[o], outputs[p]) == 0 || same_existing_file(outputs[o], outputs[p])) {
+      if (same_output_name(outputs[o], outputs[p]) || same_existing_file(outputs[o], outputs[p])) {
         fprintf(stderr, "egk: %s is named twice as an output\n", outputs[o]);
         return 2;
       }
