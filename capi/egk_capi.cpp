@@ -16,6 +16,7 @@
 #include "egk/egk_plugin.h"
 #include "../impl/output_file.hpp"
 #include "../impl/refine.hpp"
+#include "../impl/settings.hpp"
 #include "../impl/transfer.hpp"
 #include "handles.hpp"
 #include "status.hpp"
@@ -165,10 +166,6 @@ std::vector<char> twin_mask(const egk::FitResult& result) {
   return twins;
 }
 
-unsigned worker_threads(unsigned requested) {
-  return requested ? requested : std::max(1u, std::thread::hardware_concurrency());
-}
-
 void clear_cells(egk_context_t& context) {
   context.tets = nullptr;
   context.tet_count = 0;
@@ -176,25 +173,62 @@ void clear_cells(egk_context_t& context) {
   context.nx = context.ny = context.nz = 0;
 }
 
-// Every export option is checked here, once, so that the exporter plugins can rely on them.
+// The export options as the core checks them (egk::check(ExportSettings)); the 0/1 flags are checked
+// here, where the C ints become bools.
 egk_status check_export_options(const egk_export_options& o) {
-  auto bad = [](const std::string& message) {
-    return fail(EGK_ERROR_INVALID_ARGUMENT, "options." + message);
-  };
-  if (!(std::isfinite(o.voxel_size) && o.voxel_size >= 0.0))
-    return bad("voxel_size must be 0 (automatic) or a positive number");
-  if (!(std::isfinite(o.threshold) && o.threshold >= 0.0)) return bad("threshold must be a number >= 0");
-  if (!(o.cutoff > 0.0 && o.cutoff < 1.0)) return bad("cutoff must lie in (0, 1)");
-  if (o.inside_only != 0 && o.inside_only != 1) return bad("inside_only must be 0 or 1");
-  if (o.gltf_instancing != 0 && o.gltf_instancing != 1) return bad("gltf_instancing must be 0 or 1");
-  if (std::isnan(o.value_min) || std::isnan(o.value_max) || o.value_min > o.value_max)
-    return bad("value_min must not exceed value_max (and neither may be NaN)");
+  if (o.inside_only != 0 && o.inside_only != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.inside_only must be 0 or 1");
+  if (o.gltf_instancing != 0 && o.gltf_instancing != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.gltf_instancing must be 0 or 1");
+  egk::ExportSettings settings;
+  settings.voxel_size = o.voxel_size;
+  settings.threshold = o.threshold;
+  settings.cutoff = o.cutoff;
+  settings.inside_only = o.inside_only == 1;
+  settings.gltf_instancing = o.gltf_instancing == 1;
+  settings.value_min = o.value_min;
+  settings.value_max = o.value_max;
   for (int a = 0; a < 3; ++a)
-    if (std::isnan(o.region_min[a]) || std::isnan(o.region_max[a]) || o.region_min[a] > o.region_max[a])
-      return bad("region_min must not exceed region_max on any axis (and neither may be NaN)");
-  if (o.sphere_rings < 2 || o.sphere_rings > 64) return bad("sphere_rings must lie in 2..64");
-  if (o.sphere_segments < 3 || o.sphere_segments > 128) return bad("sphere_segments must lie in 3..128");
-  if (!(o.iso_level > 0.0 && o.iso_level < 1.0)) return bad("iso_level must lie in (0, 1)");
+    settings.region_min[a] = o.region_min[a], settings.region_max[a] = o.region_max[a];
+  settings.sphere_rings = o.sphere_rings;
+  settings.sphere_segments = o.sphere_segments;
+  settings.iso_level = o.iso_level;
+  egk::check(settings);
+  return EGK_OK;
+}
+
+// The plugin for options' format, or else for the path's extension; NOT_FOUND naming what is known and
+// what was refused.
+egk_status find_plugin(egk_plugin_kind kind, const char* format, const char* path,
+                       const egk::plugins::Entry*& entry) {
+  entry = egk::plugins::find(kind, format, path);
+  if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::plugins::not_found_message(kind, format, path));
+  return EGK_OK;
+}
+
+// A plugin's failure that left no message of its own gets one naming the plugin.
+egk_status plugin_status(egk_status status, const char* what, const egk::plugins::Entry& entry) {
+  if (status != EGK_OK && egk_last_error_message()[0] == '\0')
+    fail(status, std::string(what) + " '" + entry.name + "' failed");
+  return status;
+}
+
+egk_status check_mode(egk_array_mode mode) {
+  if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+  return EGK_OK;
+}
+
+// The byte step of a strided array of count elements of T (stride_bytes 0 = packed): a multiple of T's
+// alignment, and count * step within the address space.
+template <class T>
+egk_status array_step(std::size_t count, std::size_t stride_bytes, const char* what, std::size_t& step) {
+  step = stride_bytes ? stride_bytes : sizeof(T);
+  if (step % alignof(T) != 0)
+    return fail(EGK_ERROR_INVALID_ARGUMENT,
+                "stride_bytes must be a multiple of " + std::to_string(alignof(T)) + " for " + what);
+  std::size_t span = 0;
+  if (!checked_product(count, step, span)) return too_large(what, count, step);
   return EGK_OK;
 }
 
@@ -209,14 +243,9 @@ egk_status set_point_array(const egk_context_t& context, const T* data, std::siz
                                                 " differs from the point count " +
                                                 std::to_string(context.count));
   if (count > 0 && !data) return fail(EGK_ERROR_NULL_POINTER, std::string(what) + " is NULL");
-  if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
-    return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
-  const std::size_t step = stride_bytes ? stride_bytes : sizeof(T);
-  if (step % alignof(T) != 0)
-    return fail(EGK_ERROR_INVALID_ARGUMENT,
-                "stride_bytes must be a multiple of " + std::to_string(alignof(T)) + " for " + what);
-  std::size_t span = 0;
-  if (!checked_product(count, step, span)) return too_large(what, count, step);
+  EGK_TRY(check_mode(mode));
+  std::size_t step = 0;
+  EGK_TRY(array_step<T>(count, stride_bytes, what, step));
   const auto* bytes = reinterpret_cast<const char*>(data);
   if (mode == EGK_ARRAY_COPY) {
     std::vector<T> copy(count);
@@ -256,13 +285,9 @@ egk_status egk_context_set_points(egk_context context, const double* x, const do
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     if (count > 0 && (!x || !y || !z)) return fail(EGK_ERROR_NULL_POINTER, "x, y or z is NULL");
-    if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
-    const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
-    if (stride % alignof(double) != 0)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
-    std::size_t span = 0, copied = 0;
-    if (!checked_product(count, stride, span)) return too_large("points", count, stride);
+    EGK_TRY(check_mode(mode));
+    std::size_t stride = 0, copied = 0;
+    EGK_TRY(array_step<double>(count, stride_bytes, "points", stride));
     if (!checked_product(count, 3 * sizeof(double), copied))
       return too_large("points", count, 3 * sizeof(double));
     std::vector<double> owned;
@@ -319,16 +344,11 @@ egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indice
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     if (tet_count > 0 && !indices) return fail(EGK_ERROR_NULL_POINTER, "indices is NULL");
-    if (enum_bits(mode) != EGK_ARRAY_BORROW && enum_bits(mode) != EGK_ARRAY_COPY)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "mode must be EGK_ARRAY_BORROW or EGK_ARRAY_COPY");
+    EGK_TRY(check_mode(mode));
     std::size_t bytes = 0;
     if (!checked_product(tet_count, 4 * sizeof(std::int64_t), bytes))
       return too_large("tetrahedra", tet_count, 4 * sizeof(std::int64_t));
-    for (std::size_t k = 0; k < 4 * tet_count; ++k)
-      if (indices[k] < 0 || std::size_t(indices[k]) >= context->count)
-        return fail(EGK_ERROR_OUT_OF_RANGE, "tetrahedron " + std::to_string(k / 4) + " has vertex index " +
-                                                std::to_string(indices[k]) + " outside [0, " +
-                                                std::to_string(context->count) + ")");
+    for (std::size_t k = 0; k < 4 * tet_count; ++k) egk::check_cell_vertex(k / 4, indices[k], context->count);
     std::vector<std::int64_t> owned;
     if (mode == EGK_ARRAY_COPY) owned.assign(indices, indices + 4 * tet_count);
     clear_cells(*context);
@@ -342,12 +362,7 @@ egk_status egk_context_set_tetrahedra(egk_context context, const int64_t* indice
 egk_status egk_context_set_structured(egk_context context, size_t nx, size_t ny, size_t nz) {
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
-    if (nx < 2 || ny < 2 || nz < 2)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "structured dimensions must each be >= 2");
-    if ((unsigned __int128)nx * ny * nz != context->count)  // 128 bits: the product cannot wrap
-      return fail(EGK_ERROR_INVALID_ARGUMENT,
-                  "structured dimensions " + std::to_string(nx) + "x" + std::to_string(ny) + "x" +
-                      std::to_string(nz) + " do not match the point count " + std::to_string(context->count));
+    egk::check_structured(nx, ny, nz, context->count);
     clear_cells(*context);
     context->nx = nx;
     context->ny = ny;
@@ -397,7 +412,6 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.energy is not an egk_energy");
     if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
-    if (options->threads > 4096) return fail(EGK_ERROR_INVALID_ARGUMENT, "options.threads is above 4096");
 
     egk::FitSettings settings;
     settings.method = static_cast<egk::Method>(options->method);
@@ -574,12 +588,9 @@ egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, 
                                                   " differs from the kernel count " +
                                                   std::to_string(kernels.size()));
     if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
-    const std::size_t stride = stride_bytes ? stride_bytes : sizeof(double);
-    if (stride % alignof(double) != 0)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes must be a multiple of sizeof(double)");
-    for (std::size_t i = 0; i < count; ++i)
-      if (!std::isfinite(strided(values, i, stride)))
-        return fail(EGK_ERROR_NONFINITE, "value " + std::to_string(i) + " is NaN or infinite");
+    std::size_t stride = 0;
+    EGK_TRY(array_step<double>(count, stride_bytes, "values", stride));
+    for (std::size_t i = 0; i < count; ++i) egk::check_value(i, strided(values, i, stride));
     for (std::size_t i = 0; i < count; ++i) kernels[i].value = strided(values, i, stride);
     return EGK_OK;
   });
@@ -587,11 +598,13 @@ egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, 
 
 egk_status egk_refine_options_default(egk_refine_options* options) {
   if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  const egk::RefineSettings defaults;
   *options = egk_refine_options{};
   options->struct_size = sizeof(egk_refine_options);
-  options->cutoff = 1e-3;
-  options->max_iterations = 100;
-  options->outside_weight = 0.0;
+  options->cutoff = defaults.cutoff;
+  options->max_iterations = defaults.max_iterations;
+  options->threads = defaults.threads;
+  options->outside_weight = defaults.outside_weight;
   return EGK_OK;
 }
 
@@ -602,20 +615,13 @@ egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* 
     egk_refine_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_refine_options_default));
     if (out) EGK_TRY(check_struct(out, out->struct_size, sizeof(egk_refine_stats), "stats"));
-    if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
-    if (options->max_iterations < 0)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.max_iterations must be >= 0");
-    if (!(options->outside_weight >= 0.0) || !std::isfinite(options->outside_weight))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.outside_weight must be finite and >= 0");
-    auto& result = ensemble->result;
-    const std::vector<char> twins = twin_mask(result);
-    for (auto& k : result.kernels) k.amplitude = 1.0;
+    egk::RefineSettings settings;
+    settings.cutoff = options->cutoff;
+    settings.max_iterations = options->max_iterations;
+    settings.threads = options->threads;
+    settings.outside_weight = options->outside_weight;
     const egk::RefineStats stats =
-        egk::refine_amplitudes(result.kernels, twins, result.tets, options->cutoff, options->max_iterations,
-                               worker_threads(options->threads), options->outside_weight);
-    for (std::size_t i = 0; i < result.kernels.size(); ++i)
-      result.kernels[i].amplitude = result.kernels[result.representative[i]].amplitude;
+        egk::refine_ensemble(ensemble->result, twin_mask(ensemble->result), settings);
     ensemble->refined = true;
     if (out) {
       out->samples = stats.samples;
@@ -631,10 +637,13 @@ egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* 
 
 egk_status egk_eval_options_default(egk_eval_options* options) {
   if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  const egk::EvalSettings defaults;
   *options = egk_eval_options{};
   options->struct_size = sizeof(egk_eval_options);
-  options->grid = 64;
-  options->cutoff = 1e-3;
+  options->grid = defaults.grid;
+  options->cutoff = defaults.cutoff;
+  options->threads = defaults.threads;
+  options->density_only = defaults.density_only ? 1 : 0;
   return EGK_OK;
 }
 
@@ -645,44 +654,26 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
     egk_eval_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_eval_options_default));
     if (!out_volume) return fail(EGK_ERROR_NULL_POINTER, "out_volume is NULL");
-    if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
-    const auto start = std::chrono::steady_clock::now();
-    const auto& result = ensemble->result;
-    std::vector<egk::Vec3> centers(result.kernels.size());
-    std::vector<double> values(result.kernels.size());
-    for (std::size_t i = 0; i < centers.size(); ++i) {
-      centers[i] = result.kernels[i].center;
-      values[i] = result.kernels[i].value;
-    }
-    auto volume = std::make_unique<egk_volume_t>();
-    egk::Grid& grid = volume->volume.grid;
-    if (options->dims[0] != 0) {
-      for (int a = 0; a < 3; ++a) {
-        if (options->dims[a] < 1 || options->dims[a] > 4096)
-          return fail(EGK_ERROR_INVALID_ARGUMENT, "options.dims must each be in [1, 4096]");
-        if (!(options->spacing[a] > 0.0) || !std::isfinite(options->spacing[a]) ||
-            !std::isfinite(options->origin[a]))
-          return fail(EGK_ERROR_INVALID_ARGUMENT, "options.spacing must be finite and > 0, origin finite");
-        grid.dims[a] = options->dims[a];
-        grid.origin[a] = options->origin[a];
-        grid.spacing[a] = options->spacing[a];
-      }
-    } else {
-      if (options->grid < 2 || options->grid > 4096)
-        return fail(EGK_ERROR_INVALID_ARGUMENT, "options.grid must be in [2, 4096]");
-      grid = egk::grid_over_bounds(centers, options->grid);
-    }
-    const unsigned threads = worker_threads(options->threads);
     if (options->density_only != 0 && options->density_only != 1)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.density_only must be 0 or 1");
-    egk::splat_kernels(result.kernels, twin_mask(result), options->cutoff, threads, volume->volume);
-    volume->density_only = options->density_only == 1;
+    egk::EvalSettings settings;
+    settings.grid = options->grid;
+    for (int a = 0; a < 3; ++a) {
+      settings.dims[a] = options->dims[a];
+      settings.origin[a] = options->origin[a];
+      settings.spacing[a] = options->spacing[a];
+    }
+    settings.cutoff = options->cutoff;
+    settings.threads = options->threads;
+    settings.density_only = options->density_only == 1;
+    const auto start = std::chrono::steady_clock::now();
+    auto volume = std::make_unique<egk_volume_t>();
+    volume->volume = egk::evaluate_ensemble(ensemble->result, twin_mask(ensemble->result), settings);
+    volume->density_only = settings.density_only;
     if (volume->density_only) {
       const double nan = std::numeric_limits<double>::quiet_NaN();
       volume->stats = egk::VolumeStats{0, nan, nan, nan, nan, nan};
     } else {
-      egk::mark_inside(centers, values, result.tets, threads, volume->volume);
       volume->stats = egk::volume_stats(volume->volume);
     }
     volume->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -760,16 +751,23 @@ void egk_volume_release(egk_volume volume) {
 
 egk_status egk_render_options_default(egk_render_options* options) {
   if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  const egk::RenderSettings defaults;
   *options = egk_render_options{};
   options->struct_size = sizeof(egk_render_options);
-  options->mode = EGK_RENDER_XRAY;
-  options->width = options->height = 512;
-  options->azimuth = 30.0;
-  options->elevation = 20.0;
-  options->zoom = 1.0;
-  options->cutoff = 1e-4;
-  options->sheets = 128;
-  options->shading = 1;
+  options->mode = defaults.composite ? EGK_RENDER_COMPOSITE : EGK_RENDER_XRAY;
+  options->width = unsigned(defaults.width);
+  options->height = unsigned(defaults.height);
+  options->azimuth = defaults.azimuth;
+  options->elevation = defaults.elevation;
+  options->zoom = defaults.zoom;
+  options->extent = defaults.extent;
+  options->cutoff = defaults.cutoff;
+  options->threads = defaults.threads;
+  options->sheets = defaults.sheets;
+  options->opacity_length = defaults.opacity_length;
+  options->shading = defaults.shading ? 1 : 0;
+  options->fov = defaults.fov;
+  for (int c = 0; c < 3; ++c) options->background[c] = defaults.background[c];
   return EGK_OK;
 }
 
@@ -782,65 +780,28 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
     if (enum_bits(options->mode) != EGK_RENDER_XRAY && enum_bits(options->mode) != EGK_RENDER_COMPOSITE)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.mode is not an egk_render_mode");
-    if (options->mode == EGK_RENDER_COMPOSITE && (options->sheets < 1 || options->sheets > 100000))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.sheets must be in [1, 100000]");
-    if (!(options->opacity_length >= 0.0) || !std::isfinite(options->opacity_length))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.opacity_length must be finite and >= 0");
-    if (options->width < 1 || options->height < 1 || options->width > 16384 || options->height > 16384)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.width and height must be in [1, 16384]");
-    if (!(options->zoom > 0.0) || !std::isfinite(options->zoom) || !std::isfinite(options->extent) ||
-        !std::isfinite(options->azimuth) || !std::isfinite(options->elevation))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.zoom must be > 0; angles and extent finite");
-    if (!(options->cutoff > 0.0 && options->cutoff < 1.0))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.cutoff must be in (0, 1)");
+    egk::RenderSettings settings;
+    settings.composite = options->mode == EGK_RENDER_COMPOSITE;
+    // Sides beyond int are refused by the check as beyond the limit.
+    settings.width = int(std::min<unsigned>(options->width, unsigned(egk::kMaxImageSide) + 1));
+    settings.height = int(std::min<unsigned>(options->height, unsigned(egk::kMaxImageSide) + 1));
+    settings.azimuth = options->azimuth;
+    settings.elevation = options->elevation;
+    settings.zoom = options->zoom;
+    settings.extent = options->extent;
+    settings.use_target = options->use_target != 0;
+    settings.target = egk::Vec3(options->target[0], options->target[1], options->target[2]);
+    settings.cutoff = options->cutoff;
+    settings.threads = options->threads;
+    settings.sheets = options->sheets;
+    if (options->transfer) settings.transfer = options->transfer;
+    settings.opacity_length = options->opacity_length;
+    settings.shading = options->shading != 0;
+    settings.background = egk::Vec3(options->background[0], options->background[1], options->background[2]);
+    settings.fov = options->fov;
     const auto start = std::chrono::steady_clock::now();
-    const auto& result = ensemble->result;
-    std::vector<egk::Vec3> centers(result.kernels.size());
-    for (std::size_t i = 0; i < centers.size(); ++i) centers[i] = result.kernels[i].center;
     auto image = std::make_unique<egk_image_t>();
-    if (!(options->fov >= 0.0 && options->fov < 179.0))
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.fov must be in [0, 179) degrees");
-    egk::Camera& camera = image->camera;
-    camera = egk::orbit_camera(centers, options->azimuth, options->elevation, int(options->width),
-                               int(options->height), options->zoom, options->fov);
-    if (options->use_target) {
-      const egk::Vec3 target(options->target[0], options->target[1], options->target[2]);
-      camera.eye += target - camera.target;
-      camera.target = target;
-    }
-    if (options->extent > 0.0) {
-      camera.pixel_size = options->extent / double(std::min(options->width, options->height));
-      if (camera.perspective) camera.focal = (camera.eye - camera.target).norm() / camera.pixel_size;
-    }
-    const std::vector<char> twins = twin_mask(result);
-    if (options->mode == EGK_RENDER_XRAY) {
-      image->image = egk::render_xray(result.kernels, twins, image->camera, options->cutoff,
-                                      worker_threads(options->threads));
-    } else {
-      double lo = HUGE_VAL, hi = -HUGE_VAL;
-      egk::Vec3 box_lo = centers.empty() ? egk::Vec3::Zero() : centers[0], box_hi = box_lo;
-      for (std::size_t i = 0; i < centers.size(); ++i) {
-        lo = std::min(lo, result.kernels[i].value), hi = std::max(hi, result.kernels[i].value);
-        box_lo = box_lo.cwiseMin(centers[i]), box_hi = box_hi.cwiseMax(centers[i]);
-      }
-      const double length =
-          options->opacity_length > 0.0 ? options->opacity_length : (box_hi - box_lo).norm() / 64.0;
-      const egk::TransferFunction transfer =
-          egk::transfer_from_spec(options->transfer ? options->transfer : "viridis", lo, hi, length);
-      egk::CompositeSettings composite;
-      composite.sheets = options->sheets;
-      composite.cutoff = options->cutoff;
-      composite.shading = options->shading != 0;
-      composite.threads = worker_threads(options->threads);
-      image->composite = egk::render_composite(result.kernels, twins, image->camera, transfer, composite);
-      image->is_composite = true;
-      image->image.width = image->composite.width;
-      image->image.height = image->composite.height;
-      image->image.pixel_size = image->composite.pixel_size;
-      image->image.weight = image->composite.weight_sum;
-      image->image.value_sum.assign(image->image.weight.size(), 0.0);
-    }
-    for (int c = 0; c < 3; ++c) image->background[c] = std::clamp(options->background[c], 0.0, 1.0);
+    image->rendered = egk::render(ensemble->result.kernels, twin_mask(ensemble->result), settings);
     image->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     register_handle(image.get());
     *out_image = image.release();
@@ -853,12 +814,13 @@ egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
     EGK_TRY(check_handle(image, "image"));
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_image_info), "info"));
     zero_after_size(out);  // no stale padding bytes reach the caller
-    out->width = unsigned(image->image.width);
-    out->height = unsigned(image->image.height);
-    out->pixel_size = image->image.pixel_size;
+    const egk::RenderedImage& rendered = image->rendered;
+    out->width = unsigned(rendered.image.width);
+    out->height = unsigned(rendered.image.height);
+    out->pixel_size = rendered.image.pixel_size;
     for (int r = 0; r < 3; ++r) {
-      out->target[r] = image->camera.target[r];
-      for (int c = 0; c < 3; ++c) out->view[3 * r + c] = image->camera.view(r, c);
+      out->target[r] = rendered.camera.target[r];
+      for (int c = 0; c < 3; ++c) out->view[3 * r + c] = rendered.camera.view(r, c);
     }
     out->seconds = image->seconds;
     return EGK_OK;
@@ -868,7 +830,7 @@ egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
 egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, double* out, size_t count) {
   return fenced([&] {
     EGK_TRY(check_handle(image, "image"));
-    const egk::XrayImage& x = image->image;
+    const egk::XrayImage& x = image->rendered.image;
     if (count != x.weight.size())
       return fail(EGK_ERROR_INVALID_ARGUMENT, "count " + std::to_string(count) +
                                                   " differs from the pixel count " +
@@ -876,7 +838,7 @@ egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, do
     if (count > 0 && !out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
     if (unsigned(enum_bits(channel)) > EGK_IMAGE_NORMALISED)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "channel is not an egk_image_channel");
-    if (image->is_composite && channel != EGK_IMAGE_WEIGHT)
+    if (image->rendered.is_composite && channel != EGK_IMAGE_WEIGHT)
       return fail(EGK_ERROR_INVALID_ARGUMENT,
                   "a composited image has the weight channel only (use egk_image_copy_rgba8)");
     const double peak = count ? *std::max_element(x.weight.begin(), x.weight.end()) : 0.0;
@@ -893,42 +855,13 @@ egk_status egk_image_copy_rgba8(egk_image image, unsigned char* out, size_t stri
   return fenced([&] {
     EGK_TRY(check_handle(image, "image"));
     if (!out) return fail(EGK_ERROR_NULL_POINTER, "out is NULL");
-    const int width = image->image.width, height = image->image.height;
+    const int width = image->rendered.image.width, height = image->rendered.image.height;
     const std::size_t stride = stride_bytes ? stride_bytes : 4 * std::size_t(width);
     if (stride < 4 * std::size_t(width))
       return fail(EGK_ERROR_INVALID_ARGUMENT, "stride_bytes is below 4 * width");
     std::size_t bytes = 0;
     if (!checked_product(std::size_t(height), stride, bytes)) return too_large("image rows", height, stride);
-    auto byte = [](double x) {
-      return static_cast<unsigned char>(std::lround(255.0 * std::clamp(x, 0.0, 1.0)));
-    };
-    double peak = 0.0;
-    for (double w : image->image.weight) peak = std::max(peak, w);
-    double lo = HUGE_VAL, hi = -HUGE_VAL;
-    if (!image->is_composite)
-      for (std::size_t v = 0; v < image->image.weight.size(); ++v)
-        if (image->image.weight[v] > 1e-12 * peak) {
-          const double n = image->image.value_sum[v] / image->image.weight[v];
-          lo = std::min(lo, n), hi = std::max(hi, n);
-        }
-    for (int j = 0; j < height; ++j)
-      for (int i = 0; i < width; ++i) {
-        const std::size_t v = std::size_t(j) * std::size_t(width) + std::size_t(i);
-        unsigned char* p = out + std::size_t(j) * stride + 4 * std::size_t(i);
-        if (image->is_composite) {
-          const float* c = &image->composite.rgba[4 * v];
-          for (int k = 0; k < 3; ++k) p[k] = byte(c[k] + (1.0 - c[3]) * image->background[k]);
-          p[3] = byte(c[3]);
-        } else {
-          const double w = image->image.weight[v];
-          double t = 0.0;
-          if (w > 1e-12 * peak && hi > lo) t = (image->image.value_sum[v] / w - lo) / (hi - lo);
-          double rgb[3];
-          egk::viridis(t, rgb);
-          for (int k = 0; k < 3; ++k) p[k] = w > 1e-12 * peak ? byte(rgb[k]) : byte(image->background[k]);
-          p[3] = 255;
-        }
-      }
+    egk::copy_rgba8(image->rendered, out, stride);
     return EGK_OK;
   });
 }
@@ -974,16 +907,21 @@ egk_status egk_read_options_default(egk_read_options* options) {
 
 egk_status egk_export_options_default(egk_export_options* options) {
   if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  const egk::ExportSettings defaults;
   *options = egk_export_options{};
   options->struct_size = sizeof(egk_export_options);
-  options->threshold = 1e-3;
-  options->cutoff = 1e-3;
-  options->value_min = -HUGE_VAL;
-  options->value_max = HUGE_VAL;
-  for (int a = 0; a < 3; ++a) options->region_min[a] = -HUGE_VAL, options->region_max[a] = HUGE_VAL;
-  options->sphere_rings = 6;
-  options->sphere_segments = 8;
-  options->iso_level = 0.25;
+  options->voxel_size = defaults.voxel_size;
+  options->threshold = defaults.threshold;
+  options->cutoff = defaults.cutoff;
+  options->inside_only = defaults.inside_only ? 1 : 0;
+  options->gltf_instancing = defaults.gltf_instancing ? 1 : 0;
+  options->value_min = defaults.value_min;
+  options->value_max = defaults.value_max;
+  for (int a = 0; a < 3; ++a)
+    options->region_min[a] = defaults.region_min[a], options->region_max[a] = defaults.region_max[a];
+  options->sphere_rings = defaults.sphere_rings;
+  options->sphere_segments = defaults.sphere_segments;
+  options->iso_level = defaults.iso_level;
   return EGK_OK;
 }
 
@@ -996,20 +934,14 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     struct stat status_of_path;
     if (stat(path, &status_of_path) == 0 && S_ISDIR(status_of_path.st_mode))
       return fail(EGK_ERROR_IO, std::string(path) + " is a folder, not a file");
-    const auto* entry = egk::plugins::find(EGK_PLUGIN_READER, options->format, path);
-    if (!entry)
-      return fail(EGK_ERROR_NOT_FOUND,
-                  egk::plugins::not_found_message(EGK_PLUGIN_READER, options->format, path));
+    const egk::plugins::Entry* entry = nullptr;
+    EGK_TRY(find_plugin(EGK_PLUGIN_READER, options->format, path, entry));
     // Read into a scratch context so that a failing reader leaves the caller's context unchanged.
     auto scratch = std::make_unique<egk_context_t>();
     register_handle(scratch.get());
-    const egk_status status = entry->read(scratch.get(), path, options);
+    const egk_status status = plugin_status(entry->read(scratch.get(), path, options), "reader", *entry);
     unregister_handle(scratch.get());
-    if (status != EGK_OK) {
-      if (egk_last_error_message()[0] == '\0')
-        fail(status, std::string("reader '") + entry->name + "' failed");
-      return status;
-    }
+    if (status != EGK_OK) return status;
     *context = std::move(*scratch);
     return EGK_OK;
   });
@@ -1022,14 +954,9 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     egk_export_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
     EGK_TRY(check_export_options(*options));
-    const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
-    if (!entry)
-      return fail(EGK_ERROR_NOT_FOUND,
-                  egk::plugins::not_found_message(EGK_PLUGIN_EXPORTER, options->format, path));
-    const egk_status status = entry->write(ensemble, path, options);
-    if (status != EGK_OK && egk_last_error_message()[0] == '\0')
-      fail(status, std::string("exporter '") + entry->name + "' failed");
-    return status;
+    const egk::plugins::Entry* entry = nullptr;
+    EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
+    return plugin_status(entry->write(ensemble, path, options), "exporter", *entry);
   });
 }
 
@@ -1048,16 +975,11 @@ egk_status egk_merge_files(const char* const* inputs, size_t input_count, const 
     egk_export_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
     EGK_TRY(check_export_options(*options));
-    const auto* entry = egk::plugins::find(EGK_PLUGIN_EXPORTER, options->format, path);
-    if (!entry)
-      return fail(EGK_ERROR_NOT_FOUND,
-                  egk::plugins::not_found_message(EGK_PLUGIN_EXPORTER, options->format, path));
+    const egk::plugins::Entry* entry = nullptr;
+    EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
     if (!entry->merge)
       return fail(EGK_ERROR_NOT_FOUND, std::string("exporter '") + entry->name + "' cannot merge files");
-    const egk_status status = entry->merge(inputs, input_count, path, options);
-    if (status != EGK_OK && egk_last_error_message()[0] == '\0')
-      fail(status, std::string("merging with exporter '") + entry->name + "' failed");
-    return status;
+    return plugin_status(entry->merge(inputs, input_count, path, options), "merging with exporter", *entry);
   });
 }
 

@@ -46,10 +46,6 @@ struct egk_volume_t {
 };
 
 struct egk_image_t {
-  egk::XrayImage image;           // X-ray channels (composite: weight only)
-  egk::CompositeImage composite;  // composite mode
-  bool is_composite = false;
-  double background[3] = {0, 0, 0};
-  egk::Camera camera;
+  egk::RenderedImage rendered;
   double seconds = 0.0;
 };

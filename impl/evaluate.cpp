@@ -193,4 +193,27 @@ VolumeStats volume_stats(const Volume& volume) {
   return stats;
 }
 
+Volume evaluate_ensemble(const FitResult& result, const std::vector<char>& skip,
+                         const EvalSettings& settings) {
+  check(settings);
+  std::vector<Vec3> centers(result.kernels.size());
+  std::vector<double> values(result.kernels.size());
+  for (std::size_t i = 0; i < centers.size(); ++i) {
+    centers[i] = result.kernels[i].center;
+    values[i] = result.kernels[i].value;
+  }
+  Volume volume;
+  if (settings.dims[0] != 0) {
+    for (int a = 0; a < 3; ++a) volume.grid.dims[a] = settings.dims[a];
+    volume.grid.origin = settings.origin;
+    volume.grid.spacing = settings.spacing;
+  } else {
+    volume.grid = grid_over_bounds(centers, settings.grid);
+  }
+  const unsigned threads = worker_threads(settings.threads);
+  splat_kernels(result.kernels, skip, settings.cutoff, threads, volume);
+  if (!settings.density_only) mark_inside(centers, values, result.tets, threads, volume);
+  return volume;
+}
+
 }  // namespace egk

@@ -4,6 +4,8 @@
 #include <array>
 #include <vector>
 
+#include "pipeline.hpp"
+#include "settings.hpp"
 #include "triangulation.hpp"
 
 namespace egk {
@@ -56,5 +58,11 @@ struct VolumeStats {
   double leakage = 0.0;      // sum of C outside / sum of C everywhere
 };
 VolumeStats volume_stats(const Volume& volume);
+
+// egk_evaluate: checks the settings, resamples the kernels whose `skip` entry is false onto the grid of the
+// settings (explicit, or `grid` points per axis over the kernel centres' box) and, unless density_only,
+// marks the inside of the fit's mesh and interpolates the kernels' values linearly there.
+Volume evaluate_ensemble(const FitResult& result, const std::vector<char>& skip,
+                         const EvalSettings& settings);
 
 }  // namespace egk

@@ -16,6 +16,7 @@
 #include "minimize.hpp"
 #include "parallel.hpp"
 #include "pca.hpp"
+#include "settings.hpp"
 
 namespace egk {
 namespace {
@@ -35,11 +36,7 @@ std::pair<Vec3, Vec3> bounding_box(const std::vector<Vec3>& points) {
 void validate(const FitInput& input, const FitSettings& settings) {
   const std::size_t n = input.points.size();
   if (n < 4) throw Error(ErrorCode::TooFewPoints, "need at least 4 points, got " + std::to_string(n));
-  for (std::size_t i = 0; i < n; ++i)
-    if (!input.points[i].allFinite())
-      throw Error(ErrorCode::NonFinite, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
-    else if (input.points[i].cwiseAbs().maxCoeff() > kMagnitudeLimit)
-      throw Error(ErrorCode::OutOfRange, "point " + std::to_string(i) + " has a coordinate beyond +-1e100");
+  for (std::size_t i = 0; i < n; ++i) check_point(i, input.points[i]);
   const auto [lo, hi] = bounding_box(input.points);
   const double extent = (hi - lo).maxCoeff();  // 0: one position only, refused below as too few points
   if (extent > 0.0 && extent < kExtentLimit)
@@ -47,18 +44,10 @@ void validate(const FitInput& input, const FitSettings& settings) {
   if (!input.values.empty() && input.values.size() != n)
     throw Error(ErrorCode::InvalidArgument,
                 "values: expected " + std::to_string(n) + ", got " + std::to_string(input.values.size()));
-  for (std::size_t i = 0; i < input.values.size(); ++i)
-    if (!std::isfinite(input.values[i]))
-      throw Error(ErrorCode::NonFinite, "value " + std::to_string(i) + " is NaN or infinite");
-    else if (std::abs(input.values[i]) > kMagnitudeLimit)
-      throw Error(ErrorCode::OutOfRange, "value " + std::to_string(i) + " is beyond +-1e100");
+  for (std::size_t i = 0; i < input.values.size(); ++i) check_value(i, input.values[i]);
   for (std::size_t t = 0; t < input.cells.size(); ++t)
-    for (Index v : input.cells[t])
-      if (v < 0 || v >= Index(n))
-        throw Error(ErrorCode::OutOfRange, "tetrahedron " + std::to_string(t) + " has vertex index " +
-                                               std::to_string(v) + " outside [0, " + std::to_string(n) + ")");
-  if (input.nx > 0 && input.nx * input.ny * input.nz != n)
-    throw Error(ErrorCode::InvalidArgument, "structured dimensions do not match the point count");
+    for (Index v : input.cells[t]) check_cell_vertex(t, v, n);
+  if (input.nx > 0) check_structured(input.nx, input.ny, input.nz, n);
   if (settings.topology == Topology::Cells && !input.has_cells())
     throw Error(ErrorCode::InvalidArgument, "topology 'cells' needs tetrahedra or structured dimensions");
   if (!(settings.far_factor > 0.0) || !std::isfinite(settings.far_factor))
@@ -70,6 +59,8 @@ void validate(const FitInput& input, const FitSettings& settings) {
   if (!(settings.tolerance >= 0.0) || !std::isfinite(settings.tolerance))
     throw Error(ErrorCode::InvalidArgument, "tolerance must be a finite number >= 0");
   if (settings.max_iterations < 1) throw Error(ErrorCode::InvalidArgument, "max_iterations must be >= 1");
+  if (settings.threads > kMaxThreads)
+    throw Error(ErrorCode::InvalidArgument, "threads is above " + std::to_string(kMaxThreads));
   if (settings.restarts < 0 || settings.restarts > 6)
     throw Error(ErrorCode::InvalidArgument, "restarts must be in [0, 6]");
   if (!input.ghost_points.empty() && input.ghost_points.size() != n)
@@ -80,6 +71,40 @@ void validate(const FitInput& input, const FitSettings& settings) {
                                                 std::to_string(settings.warm_start->size()) +
                                                 " kernels, the input " + std::to_string(n) + " points");
 }
+
+}  // namespace
+
+void check_point(std::size_t index, const Vec3& point) {
+  if (!point.allFinite())
+    throw Error(ErrorCode::NonFinite, "point " + std::to_string(index) + " has a NaN or infinite coordinate");
+  if (point.cwiseAbs().maxCoeff() > kMagnitudeLimit)
+    throw Error(ErrorCode::OutOfRange, "point " + std::to_string(index) + " has a coordinate beyond +-1e100");
+}
+
+void check_value(std::size_t index, double value) {
+  if (!std::isfinite(value))
+    throw Error(ErrorCode::NonFinite, "value " + std::to_string(index) + " is NaN or infinite");
+  if (std::abs(value) > kMagnitudeLimit)
+    throw Error(ErrorCode::OutOfRange, "value " + std::to_string(index) + " is beyond +-1e100");
+}
+
+void check_cell_vertex(std::size_t tet, long long vertex, std::size_t point_count) {
+  if (vertex < 0 || static_cast<unsigned long long>(vertex) >= point_count)
+    throw Error(ErrorCode::OutOfRange, "tetrahedron " + std::to_string(tet) + " has vertex index " +
+                                           std::to_string(vertex) + " outside [0, " +
+                                           std::to_string(point_count) + ")");
+}
+
+void check_structured(std::size_t nx, std::size_t ny, std::size_t nz, std::size_t point_count) {
+  if (nx < 2 || ny < 2 || nz < 2)
+    throw Error(ErrorCode::InvalidArgument, "structured dimensions must each be >= 2");
+  if ((unsigned __int128)nx * ny * nz != point_count)  // 128 bits: the product cannot wrap
+    throw Error(ErrorCode::InvalidArgument,
+                "structured dimensions " + std::to_string(nx) + "x" + std::to_string(ny) + "x" +
+                    std::to_string(nz) + " do not match the point count " + std::to_string(point_count));
+}
+
+namespace {
 
 // W rbar^2 = sum_i w_i |u_i|^2: the scale of the energy.
 double mean_square_radius(const GuideSet& guides) {
@@ -207,8 +232,6 @@ Minimum minimize_lm_global(const Objective& objective, const Vec3& log_axes, con
   return best;
 }
 
-}  // namespace
-
 // The warm start's axes (clamped to the bounds) and rotation (made proper), if it is usable.
 bool warm_guess(const Kernel* warm, const Objective& objective, Vec3& log_axes, Mat3& rotation) {
   if (!warm || !(warm->axes.minCoeff() > 0.0) || !warm->axes.allFinite() || !warm->rotation.allFinite())
@@ -218,8 +241,6 @@ bool warm_guess(const Kernel* warm, const Objective& objective, Vec3& log_axes, 
   if (rotation.determinant() < 0.0) rotation.col(2) = -rotation.col(2);
   return true;
 }
-
-namespace {
 
 // LM keeps a warm kernel only if it still fits the (moved) guide points at least as well as the PCA guess
 // (`guess`) does; where the points moved a lot (boundary cells) LM took 20-65 trials from the stale kernel
@@ -231,8 +252,6 @@ bool fits_as_well(const Objective& objective, const Vec3& log_axes, const Mat3& 
   without_hints.root_hints = nullptr;
   return energy(without_hints, log_axes, rotation).total <= guess.total;
 }
-
-}  // namespace
 
 Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
                             unsigned long seed, const Kernel* warm) {
@@ -309,6 +328,8 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   sort_axes(kernel);
   return kernel;
 }
+
+}  // namespace
 
 // The numeric guard: a kernel whose semi-axes or rotation came out non-finite or not positive (guide
 // points at extreme scales) becomes the documented fallback, a sphere of fallback_radius flagged

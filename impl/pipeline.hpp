@@ -49,6 +49,13 @@ constexpr double kAxisLowerBound = 1e-3;
 constexpr double kMagnitudeLimit = 1e100;
 constexpr double kExtentLimit = 1e-100;
 
+// The checks of each part of an input, made once here wherever the part arrives (egk_context_set_*,
+// egk_ensemble_set_values, fit()): each throws Error with the message the caller sees.
+void check_point(std::size_t index, const Vec3& point);
+void check_value(std::size_t index, double value);
+void check_cell_vertex(std::size_t tet, long long vertex, std::size_t point_count);
+void check_structured(std::size_t nx, std::size_t ny, std::size_t nz, std::size_t point_count);
+
 struct FitStats {
   std::size_t points = 0, unique_points = 0, tetrahedra = 0;
   Topology topology = Topology::Delaunay;
@@ -75,7 +82,7 @@ FitResult fit(const FitInput& input, const FitSettings& settings);
 // mesh, for evaluation. Throws Error if a kernel is invalid or not centred on its point.
 FitResult with_kernels(const FitInput& input, const FitSettings& settings, std::vector<Kernel> kernels);
 
-// Fits the kernel of one point from its guide set (exposed for tests).
+// Fits the kernel of one point from its guide set (fit() calls it per point; tests call it directly).
 // warm: the kernel to start from instead of the PCA guess (may be null).
 Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
                   unsigned long seed, const Kernel* warm = nullptr);

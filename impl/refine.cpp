@@ -169,4 +169,16 @@ RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<ch
   return stats;
 }
 
+RefineStats refine_ensemble(FitResult& result, const std::vector<char>& skip,
+                            const RefineSettings& settings) {
+  check(settings);
+  for (Kernel& k : result.kernels) k.amplitude = 1.0;
+  const RefineStats stats =
+      refine_amplitudes(result.kernels, skip, result.tets, settings.cutoff, settings.max_iterations,
+                        worker_threads(settings.threads), settings.outside_weight);
+  for (std::size_t i = 0; i < result.kernels.size(); ++i)
+    result.kernels[i].amplitude = result.kernels[result.representative[i]].amplitude;
+  return stats;
+}
+
 }  // namespace egk

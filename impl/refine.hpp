@@ -2,6 +2,8 @@
 #pragma once
 #include <vector>
 
+#include "pipeline.hpp"
+#include "settings.hpp"
 #include "triangulation.hpp"
 
 namespace egk {
@@ -26,5 +28,9 @@ struct RefineStats {
 RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const std::vector<Tet>& tets, double cutoff, int max_iterations,
                               unsigned threads, double outside_weight);
+
+// egk_ensemble_refine: checks the settings, resets every amplitude to 1, refines the data kernels on the
+// fit's mesh and gives each twin its representative's amplitude.
+RefineStats refine_ensemble(FitResult& result, const std::vector<char>& skip, const RefineSettings& settings);
 
 }  // namespace egk

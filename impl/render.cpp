@@ -1,6 +1,8 @@
 #include "render.hpp"
 
 #include "errors.hpp"
+#include "settings.hpp"
+#include "transfer.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -436,6 +438,101 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
     image.rgba[4 * v + 3] = float(alpha[v]);
   }
   return image;
+}
+
+namespace {
+
+Camera camera_of(const std::vector<Vec3>& centers, const RenderSettings& s) {
+  Camera camera = orbit_camera(centers, s.azimuth, s.elevation, s.width, s.height, s.zoom, s.fov);
+  if (s.use_target) {
+    camera.eye += s.target - camera.target;
+    camera.target = s.target;
+  }
+  if (s.extent > 0.0) {
+    camera.pixel_size = s.extent / double(std::min(s.width, s.height));
+    if (camera.perspective) camera.focal = (camera.eye - camera.target).norm() / camera.pixel_size;
+  }
+  return camera;
+}
+
+// The transfer function over the kernels' value range; its opacity length defaults to 1/64 of the
+// kernel centres' box diagonal.
+TransferFunction transfer_of(const std::vector<Kernel>& kernels, const RenderSettings& s) {
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  Vec3 box_lo = kernels.empty() ? Vec3::Zero() : kernels[0].center, box_hi = box_lo;
+  for (const Kernel& k : kernels) {
+    lo = std::min(lo, k.value), hi = std::max(hi, k.value);
+    box_lo = box_lo.cwiseMin(k.center), box_hi = box_hi.cwiseMax(k.center);
+  }
+  const double length = s.opacity_length > 0.0 ? s.opacity_length : (box_hi - box_lo).norm() / 64.0;
+  return transfer_from_spec(s.transfer, lo, hi, length);
+}
+
+unsigned char to_byte(double x) {
+  return static_cast<unsigned char>(std::lround(255.0 * std::clamp(x, 0.0, 1.0)));
+}
+
+}  // namespace
+
+RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                     const RenderSettings& s) {
+  check(s);
+  std::vector<Vec3> centers(kernels.size());
+  for (std::size_t i = 0; i < centers.size(); ++i) centers[i] = kernels[i].center;
+  RenderedImage rendered;
+  rendered.camera = camera_of(centers, s);
+  const unsigned threads = worker_threads(s.threads);
+  if (!s.composite) {
+    rendered.image = render_xray(kernels, skip, rendered.camera, s.cutoff, threads);
+  } else {
+    CompositeSettings composite;
+    composite.sheets = s.sheets;
+    composite.cutoff = s.cutoff;
+    composite.shading = s.shading;
+    composite.threads = threads;
+    rendered.composite = render_composite(kernels, skip, rendered.camera, transfer_of(kernels, s), composite);
+    rendered.is_composite = true;
+    XrayImage& image = rendered.image;
+    image.width = rendered.composite.width;
+    image.height = rendered.composite.height;
+    image.pixel_size = rendered.composite.pixel_size;
+    image.weight = rendered.composite.weight_sum;
+    image.value_sum.assign(image.weight.size(), 0.0);
+  }
+  for (int c = 0; c < 3; ++c) rendered.background[c] = std::clamp(s.background[c], 0.0, 1.0);
+  return rendered;
+}
+
+void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t stride) {
+  const XrayImage& image = rendered.image;
+  double peak = 0.0;
+  for (double w : image.weight) peak = std::max(peak, w);
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  if (!rendered.is_composite)
+    for (std::size_t v = 0; v < image.weight.size(); ++v)
+      if (image.weight[v] > 1e-12 * peak) {
+        const double n = image.value_sum[v] / image.weight[v];
+        lo = std::min(lo, n), hi = std::max(hi, n);
+      }
+  for (int j = 0; j < image.height; ++j)
+    for (int i = 0; i < image.width; ++i) {
+      const std::size_t v = std::size_t(j) * std::size_t(image.width) + std::size_t(i);
+      unsigned char* p = out + std::size_t(j) * stride + 4 * std::size_t(i);
+      if (rendered.is_composite) {
+        const float* c = &rendered.composite.rgba[4 * v];
+        for (int k = 0; k < 3; ++k) p[k] = to_byte(c[k] + (1.0 - c[3]) * rendered.background[k]);
+        p[3] = to_byte(c[3]);
+      } else {
+        const double w = image.weight[v];
+        double t = 0.0;
+        if (w > 1e-12 * peak && hi > lo) t = (image.value_sum[v] / w - lo) / (hi - lo);
+        double rgb[3];
+        viridis(t, rgb);
+        for (int k = 0; k < 3; ++k)
+          p[k] = w > 1e-12 * peak ? to_byte(rgb[k]) : to_byte(rendered.background[k]);
+        p[3] = 255;
+      }
+    }
 }
 
 }  // namespace egk

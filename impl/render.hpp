@@ -93,4 +93,24 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
                                 const Camera& camera, const TransferFunction& transfer,
                                 const CompositeSettings& settings);
 
+// A rendered image as egk_render makes it: the camera of the settings (orbit around the kernel centres,
+// then target and extent), the X-ray channels or the composite, and the background for RGBA output.
+struct RenderedImage {
+  XrayImage image;           // X-ray channels (composite: the weight only)
+  CompositeImage composite;  // composite mode
+  bool is_composite = false;
+  Vec3 background = Vec3::Zero();
+  Camera camera;
+};
+
+struct RenderSettings;
+// Renders the kernels whose `skip` entry is false (settings checked here; throws Error).
+RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                     const RenderSettings& settings);
+
+// 8-bit RGBA, row 0 at the top, rows `stride` bytes apart. Composite: the colour over the background,
+// alpha the accumulated opacity. X-ray: the normalised value (value / weight where the weight exceeds
+// 1e-12 of its peak) mapped over its range through viridis, the background elsewhere, alpha 255.
+void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t stride);
+
 }  // namespace egk
