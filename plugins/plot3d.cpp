@@ -3,7 +3,9 @@
 // array are detected from the file size (trailing bytes shorter than one array are ignored); Fortran
 // record markers are not supported.
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -92,48 +94,71 @@ int q_variable(const char* variable) {
   return -1;
 }
 
-egk_status read_plot3d(egk_context context, const char* path, const egk_read_options* options) {
+// n = nx * ny * nz of a detected layout: detect() matched it against the file's size, so n and 3n (or 5n)
+// reals fit in the file and no product overflows.
+std::size_t point_count(const Layout& layout) {
+  return layout.nx * layout.ny * layout.nz;
+}
+
+// The grid's coordinates (x block, y block, z block) from the xyz file.
+egk_status read_grid(const char* path, Layout& grid, std::vector<double>& coordinates) {
   std::vector<unsigned char> xyz;
-  egk_status status = egk_plugins::read_file_bytes(path, xyz);
+  const egk_status status = egk_plugins::read_file_bytes(path, xyz);
   if (status != EGK_OK) return status;
-  Layout grid;
   if (!detect(xyz, 3, 0, true, grid))
     return egk_plugin_error(EGK_ERROR_FORMAT,
                             "%s: %zu bytes match no PLOT3D whole single-grid 3D layout (%s)", path,
                             xyz.size(), dims_as_read(xyz).c_str());
-  const std::size_t n = grid.nx * grid.ny * grid.nz;
+  const std::size_t n = point_count(grid);
   const unsigned char* data = xyz.data() + 4 * grid.header_ints;
-  std::vector<double> coordinates(3 * n);
+  coordinates.resize(3 * n);
   for (std::size_t k = 0; k < 3 * n; ++k) coordinates[k] = load_real(data + k * grid.real_size, grid);
+  return EGK_OK;
+}
 
-  std::vector<double> values;
-  if (options && options->aux_path) {
-    const int variable = q_variable(options->variable);
-    if (variable < 0)
-      return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
-                              "unknown PLOT3D q variable '%s' (density, momentum_x, momentum_y, momentum_z, "
-                              "energy, or 0-4)",
-                              options->variable);
-    std::vector<unsigned char> q;
-    status = egk_plugins::read_file_bytes(options->aux_path, q);
-    if (status != EGK_OK) return status;
-    Layout solution;
-    if (!detect(q, 5, 4, false, solution))
-      return egk_plugin_error(EGK_ERROR_FORMAT,
-                              "%s: %zu bytes match no PLOT3D whole single-grid 3D q layout (%s)",
-                              options->aux_path, q.size(), dims_as_read(q).c_str());
-    if (solution.nx != grid.nx || solution.ny != grid.ny || solution.nz != grid.nz)
-      return egk_plugin_error(EGK_ERROR_FORMAT, "%s is %zu x %zu x %zu but the grid %s is %zu x %zu x %zu",
-                              options->aux_path, solution.nx, solution.ny, solution.nz, path, grid.nx,
-                              grid.ny, grid.nz);
-    const unsigned char* field =
-        q.data() + 4 * solution.header_ints + solution.real_size * (4 + variable * n);
-    values.resize(n);
-    for (std::size_t k = 0; k < n; ++k) values[k] = load_real(field + k * solution.real_size, solution);
-  } else if (options && options->variable) {
+// One q variable of the solution file aux_path, which must be of the grid's dimensions.
+egk_status read_solution(const char* path, const char* aux_path, int variable, const Layout& grid,
+                         std::vector<double>& values) {
+  std::vector<unsigned char> q;
+  const egk_status status = egk_plugins::read_file_bytes(aux_path, q);
+  if (status != EGK_OK) return status;
+  Layout solution;
+  if (!detect(q, 5, 4, false, solution))
+    return egk_plugin_error(EGK_ERROR_FORMAT,
+                            "%s: %zu bytes match no PLOT3D whole single-grid 3D q layout (%s)", aux_path,
+                            q.size(), dims_as_read(q).c_str());
+  if (solution.nx != grid.nx || solution.ny != grid.ny || solution.nz != grid.nz)
+    return egk_plugin_error(EGK_ERROR_FORMAT, "%s is %zu x %zu x %zu but the grid %s is %zu x %zu x %zu",
+                            aux_path, solution.nx, solution.ny, solution.nz, path, grid.nx, grid.ny, grid.nz);
+  const std::size_t n = point_count(solution);
+  const unsigned char* field = q.data() + 4 * solution.header_ints + solution.real_size * (4 + variable * n);
+  values.resize(n);
+  for (std::size_t k = 0; k < n; ++k) values[k] = load_real(field + k * solution.real_size, solution);
+  return EGK_OK;
+}
+
+// Memory: each file's bytes are freed once converted; 3 doubles per point come from at least 12 bytes of
+// the xyz file and 1 double per point from at least 20 of the q file, so the doubles take at most twice
+// the files' size, and peak memory (the doubles plus the context's copy of them, or plus a file's bytes
+// while it is converted) stays under 4x the size of the files.
+egk_status read_plot3d_files(egk_context context, const char* path, const egk_read_options* options) {
+  const char* aux_path = options ? options->aux_path : nullptr;
+  const char* variable_name = options ? options->variable : nullptr;
+  const int variable = q_variable(variable_name);
+  if (aux_path && variable < 0)
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
+                            "unknown PLOT3D q variable '%s' (density, momentum_x, momentum_y, momentum_z, "
+                            "energy, or 0-4)",
+                            variable_name);
+  if (!aux_path && variable_name)
     return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "a q variable was named but no q file was given");
-  }
+  Layout grid;
+  std::vector<double> coordinates, values;
+  egk_status status = read_grid(path, grid, coordinates);
+  if (status == EGK_OK && aux_path) status = read_solution(path, aux_path, variable, grid, values);
+  if (status != EGK_OK) return status;
 
+  const std::size_t n = point_count(grid);
   status = egk_context_set_points(context, coordinates.data(), coordinates.data() + n,
                                   coordinates.data() + 2 * n, n, sizeof(double), EGK_ARRAY_COPY);
   if (status == EGK_OK && !values.empty())
@@ -141,6 +166,14 @@ egk_status read_plot3d(egk_context context, const char* path, const egk_read_opt
   if (status == EGK_OK && grid.nx >= 2 && grid.ny >= 2 && grid.nz >= 2)
     status = egk_context_set_structured(context, grid.nx, grid.ny, grid.nz);
   return status;
+}
+
+egk_status read_plot3d(egk_context context, const char* path, const egk_read_options* options) {
+  try {
+    return read_plot3d_files(context, path, options);
+  } catch (const std::bad_alloc&) {
+    return egk_plugin_error(EGK_ERROR_OUT_OF_MEMORY, "%s: out of memory while reading", path);
+  }
 }
 
 const egk_reader_desc kReaders[] = {

@@ -5,7 +5,10 @@
 // values: options->variable names one, else the first. Anything else is a clear FORMAT error.
 #include <array>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -16,11 +19,22 @@
 
 namespace {
 
+using egk_plugins::printable;
+
 struct Failure {
   egk_status status;
   std::string message;
 };
 
+std::string number_text(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.17g", value);
+  return text;
+}
+
+// Reads the tokens and data of a legacy VTK file. Nothing is allocated for what the file merely
+// declares: values are read one by one (ASCII) or after checking that all of them are present (BINARY),
+// and every declared count is at most the file's size (each item takes at least a byte).
 class Parser {
  public:
   Parser(const std::vector<unsigned char>& bytes, const char* path) : bytes_(bytes), path_(path) {}
@@ -36,24 +50,28 @@ class Parser {
   }
   // The rest of the current line (without the newline).
   std::string line() {
-    std::string text;
-    while (pos_ < bytes_.size() && bytes_[pos_] != '\n') text += char(bytes_[pos_++]);
+    const std::size_t begin = pos_;
+    while (pos_ < bytes_.size() && bytes_[pos_] != '\n') ++pos_;
+    std::string text(bytes_.begin() + begin, bytes_.begin() + pos_);
     if (pos_ < bytes_.size()) ++pos_, ++line_;
     if (!text.empty() && text.back() == '\r') text.pop_back();
     return text;
   }
   std::string token() {
     skip_space();
-    std::string text;
-    while (pos_ < bytes_.size() && !std::isspace(bytes_[pos_])) text += char(bytes_[pos_++]);
-    if (text.empty()) fail("unexpected end of file");
-    return text;
+    const std::size_t begin = pos_;
+    while (pos_ < bytes_.size() && !std::isspace(bytes_[pos_])) ++pos_;
+    if (pos_ == begin) fail("unexpected end of file");
+    return std::string(bytes_.begin() + begin, bytes_.begin() + pos_);
   }
-  long long integer() {
-    const std::string t = token();
+  // A whole decimal integer within the 64-bit range: "1e3", "0x10", "12abc" and "1\0" are refused.
+  long long integer() { return integer_of(token()); }
+  long long integer_of(const std::string& t) const {
     char* end = nullptr;
+    errno = 0;
     const long long value = std::strtoll(t.c_str(), &end, 10);
-    if (*end != '\0') fail("'" + t + "' is not an integer");
+    if (end == t.c_str() || end != t.c_str() + t.size()) fail("'" + printable(t) + "' is not an integer");
+    if (errno == ERANGE) fail("'" + printable(t) + "' is beyond the 64-bit integer range");
     return value;
   }
   // A count of items the file declares: an integer in [0, file size] (every item takes at least a byte),
@@ -64,21 +82,11 @@ class Parser {
       fail("count " + std::to_string(value) + " is negative or larger than the file");
     return std::size_t(value);
   }
-  // a * b items, refused if more than the file could hold.
+  // a * b items, refused if more than the file could hold (so no product of counts overflows).
   std::size_t times(std::size_t a, std::size_t b) const {
-    if (a != 0 && b > bytes_.size() / a) fail("declared sizes exceed the file");
+    if (a != 0 && b > bytes_.size() / a)
+      fail("declares " + std::to_string(a) + " x " + std::to_string(b) + " values, more than the file holds");
     return a * b;
-  }
-  // n integers of a VTK data type: each must be a whole number within +-2^53 (exact as a double).
-  std::vector<long long> integers(std::size_t n, const std::string& type) {
-    std::vector<long long> out;
-    out.reserve(n);
-    for (double v : numbers(n, type)) {
-      if (!(std::abs(v) <= 9007199254740992.0) || v != std::floor(v))
-        fail("'" + std::to_string(v) + "' is not an index");
-      out.push_back((long long)v);
-    }
-    return out;
   }
   void end_of_line() {  // after a keyword line's last token, before binary data
     while (pos_ < bytes_.size() && bytes_[pos_] != '\n') {
@@ -87,26 +95,76 @@ class Parser {
     }
     if (pos_ < bytes_.size()) ++pos_, ++line_;
   }
-  // n numbers of a VTK data type, as doubles.
-  std::vector<double> numbers(std::size_t n, const std::string& type) {
-    if (n > bytes_.size()) fail("declares " + std::to_string(n) + " values, more than the file holds");
-    std::vector<double> out(n);
-    if (!binary) {
-      for (std::size_t i = 0; i < n; ++i) {
-        const std::string t = token();
-        char* end = nullptr;
-        out[i] = std::strtod(t.c_str(), &end);
-        if (*end != '\0') fail("'" + t + "' is not a number");
-      }
-      return out;
-    }
+
+  // n numbers of a VTK data type follow; read them with next_number() or next_index(). BINARY data is
+  // checked to be all present here, ASCII numbers as they are read.
+  void begin_numbers(std::size_t n, const std::string& type) {
+    type_ = type;
+    type_size_ = type_size(type);
+    type_kind_ = type == "float"                                                            ? Kind::kFloat
+                 : type == "double"                                                         ? Kind::kDouble
+                 : type.rfind("unsigned", 0) == 0 || type.find("uint") != std::string::npos ? Kind::kUnsigned
+                                                                                            : Kind::kSigned;
+    numbers_left_ = n;
+    numbers_total_ = n;
+    if (!binary) return;
     end_of_line();
-    const std::size_t size = type_size(type);
-    if (pos_ + n * size > bytes_.size())
-      fail("binary data of " + std::to_string(n) + " " + type + " runs past the end");
-    for (std::size_t i = 0; i < n; ++i, pos_ += size) out[i] = load(bytes_.data() + pos_, type);
+    if (n > (bytes_.size() - pos_) / type_size_)
+      fail("binary data of " + std::to_string(n) + " " + printable(type) + " runs past the end (" +
+           std::to_string(n) + " x " + std::to_string(type_size_) + " bytes declared, " +
+           std::to_string(bytes_.size() - pos_) + " left)");
+  }
+  double next_number() {
+    if (numbers_left_ == 0) fail("internal: more numbers read than declared");
+    --numbers_left_;
+    if (binary) {
+      const double value = load(bytes_.data() + pos_);
+      pos_ += type_size_;
+      return value;
+    }
+    if (at_end())
+      fail("the file ends after " + std::to_string(numbers_total_ - numbers_left_ - 1) + " of the " +
+           std::to_string(numbers_total_) + " " + printable(type_) + " values declared");
+    const std::string t = token();
+    char* end = nullptr;
+    const double value = std::strtod(t.c_str(), &end);
+    if (end == t.c_str() || end != t.c_str() + t.size()) fail("'" + printable(t) + "' is not a number");
+    return value;
+  }
+  // An index or a count within the numbers: a whole number within +-2^53 (exact as a double).
+  long long next_index() {
+    const double v = next_number();
+    if (!(std::abs(v) <= 9007199254740992.0) || v != std::floor(v))
+      fail("'" + number_text(v) + "' is not an index");
+    return (long long)v;
+  }
+  // Skips the numbers not read yet (BINARY: without loading them).
+  void skip_rest() {
+    if (binary) {
+      pos_ += numbers_left_ * type_size_;
+      numbers_left_ = 0;
+    }
+    while (numbers_left_ > 0) next_number();
+  }
+  void skip_numbers(std::size_t n, const std::string& type) {
+    begin_numbers(n, type);
+    skip_rest();
+  }
+  std::vector<double> numbers(std::size_t n, const std::string& type) {
+    begin_numbers(n, type);
+    std::vector<double> out;
+    if (binary) out.reserve(n);  // present: checked by begin_numbers
+    while (numbers_left_ > 0) out.push_back(next_number());
     return out;
   }
+  std::vector<long long> indices(std::size_t n, const std::string& type) {
+    begin_numbers(n, type);
+    std::vector<long long> out;
+    if (binary) out.reserve(n);
+    while (numbers_left_ > 0) out.push_back(next_index());
+    return out;
+  }
+  std::size_t numbers_left() const { return numbers_left_; }
 
  private:
   void skip_space() {
@@ -121,33 +179,37 @@ class Parser {
     if (t == "double" || t == "long" || t == "unsigned_long" || t == "vtktypeint64" || t == "vtktypeuint64" ||
         t == "vtkIdType")
       return 8;
-    if (t == "short" || t == "unsigned_short") return 2;
-    if (t == "char" || t == "unsigned_char" || t == "bit") return 1;
-    fail("unknown data type '" + t + "'");
+    if (t == "short" || t == "unsigned_short" || t == "vtktypeint16" || t == "vtktypeuint16") return 2;
+    if (t == "char" || t == "unsigned_char" || t == "bit" || t == "vtktypeint8" || t == "vtktypeuint8")
+      return 1;
+    fail("unknown data type '" + printable(t) + "'");
   }
-  double load(const unsigned char* p, const std::string& t) const {
-    const std::size_t size = type_size(t);
+  double load(const unsigned char* p) const {
     std::uint64_t raw = 0;
-    for (std::size_t k = 0; k < size; ++k) raw = raw << 8 | p[k];  // big endian
-    if (t == "float") {
+    for (std::size_t k = 0; k < type_size_; ++k) raw = raw << 8 | p[k];  // big endian
+    if (type_kind_ == Kind::kFloat) {
       const std::uint32_t bits = std::uint32_t(raw);
       float f;
       std::memcpy(&f, &bits, 4);
       return f;
     }
-    if (t == "double") {
+    if (type_kind_ == Kind::kDouble) {
       double d;
       std::memcpy(&d, &raw, 8);
       return d;
     }
-    const bool is_signed = t.rfind("unsigned", 0) != 0 && t.find("uint") == std::string::npos;
-    if (is_signed && size < 8 && (raw >> (8 * size - 1)) & 1) raw |= ~std::uint64_t(0) << (8 * size);
-    return is_signed ? double(std::int64_t(raw)) : double(raw);
+    if (type_kind_ == Kind::kUnsigned) return double(raw);
+    if (type_size_ < 8 && (raw >> (8 * type_size_ - 1)) & 1) raw |= ~std::uint64_t(0) << (8 * type_size_);
+    return double(std::int64_t(raw));
   }
+  enum class Kind { kFloat, kDouble, kSigned, kUnsigned };
   const std::vector<unsigned char>& bytes_;
   std::string path_;
   std::size_t pos_ = 0;
-  int line_ = 1;
+  std::size_t line_ = 1;
+  std::string type_;
+  Kind type_kind_ = Kind::kFloat;
+  std::size_t type_size_ = 1, numbers_left_ = 0, numbers_total_ = 0;
 };
 
 // Cells split into tetrahedra (VTK point order). Hexahedra and voxels: the 5-tetrahedron split of the
@@ -165,38 +227,111 @@ const std::vector<std::array<int, 4>> kPyramid = {{0, 1, 2, 4}, {0, 2, 3, 4}};
 struct Dataset {
   std::vector<double> points;  // xyz interleaved
   std::size_t dims[3] = {0, 0, 0};
-  std::vector<long long> tets;
+  std::vector<int64_t> tets;
   std::vector<double> values;
   std::string value_name;
 };
 
+// Legacy cells: `size` ints, per cell its point count and then its points.
+void read_cell_lists(Parser& p, std::size_t cells, std::size_t size, std::vector<long long>& offsets,
+                     std::vector<long long>& connectivity) {
+  p.begin_numbers(size, "int");
+  offsets.push_back(0);
+  for (std::size_t c = 0; c < cells; ++c) {
+    if (p.numbers_left() == 0)
+      p.fail("CELLS list shorter than declared: it ends before cell " + std::to_string(c) + " of " +
+             std::to_string(cells));
+    const long long k = p.next_index();
+    if (k < 0 || std::uint64_t(k) > p.numbers_left())
+      p.fail("CELLS list shorter than declared: cell " + std::to_string(c) + " declares " +
+             std::to_string(k) + " points, " + std::to_string(p.numbers_left()) + " entries remain");
+    for (long long j = 0; j < k; ++j) connectivity.push_back(p.next_index());
+    offsets.push_back((long long)connectivity.size());
+  }
+  p.skip_rest();  // entries past the declared cells
+}
+
+// The offsets must start at 0, never decrease and end at the connectivity's size: then every cell's
+// range [offsets[c], offsets[c + 1]) lies within the connectivity.
+void check_offsets(Parser& p, const std::vector<long long>& offsets, std::size_t connectivity_size) {
+  const std::string rule = "OFFSETS must start at 0 and end at the CONNECTIVITY size: ";
+  if (offsets.empty()) p.fail(rule + "OFFSETS is empty");
+  if (offsets.front() != 0) p.fail(rule + "cell 0 starts at offset " + std::to_string(offsets.front()));
+  for (std::size_t c = 1; c < offsets.size(); ++c)
+    if (offsets[c] < offsets[c - 1])
+      p.fail("OFFSETS decrease at cell " + std::to_string(c - 1) + ": it starts at offset " +
+             std::to_string(offsets[c - 1]) + " and ends at " + std::to_string(offsets[c]));
+  if (std::uint64_t(offsets.back()) == connectivity_size) return;
+  if (offsets.size() == 1)
+    p.fail(rule + "no cells, but the CONNECTIVITY has " + std::to_string(connectivity_size) + " entries");
+  p.fail(rule + "the last cell, cell " + std::to_string(offsets.size() - 2) + ", ends at offset " +
+         std::to_string(offsets.back()) + ", the CONNECTIVITY has " + std::to_string(connectivity_size) +
+         " entries");
+}
+
+// 5.x cells: OFFSETS (cells + 1 entries) and CONNECTIVITY arrays.
+void read_offsets_and_connectivity(Parser& p, std::size_t offset_count, std::size_t connectivity_count,
+                                   std::vector<long long>& offsets, std::vector<long long>& connectivity) {
+  std::string key = p.token();
+  if (key != "OFFSETS") p.fail("expected OFFSETS, got '" + printable(key) + "'");
+  offsets = p.indices(offset_count, p.token());
+  key = p.token();
+  if (key != "CONNECTIVITY") p.fail("expected CONNECTIVITY, got '" + printable(key) + "'");
+  connectivity = p.indices(connectivity_count, p.token());
+  check_offsets(p, offsets, connectivity.size());
+}
+
 // Cells: legacy "KEY n size" + size ints, or (>= 5.0) "KEY n_offsets n_connectivity" + OFFSETS +
-// CONNECTIVITY.
+// CONNECTIVITY. Leaves offsets (cells + 1 entries, checked) and connectivity.
 void read_cells(Parser& p, std::vector<long long>& offsets, std::vector<long long>& connectivity) {
   const std::size_t first = p.count(), second = p.count();
   offsets.clear(), connectivity.clear();
-  if (p.version_major >= 5) {
-    std::string key = p.token(), type = p.token();
-    if (key != "OFFSETS") p.fail("expected OFFSETS, got " + key);
-    offsets = p.integers(first, type);
-    key = p.token(), type = p.token();
-    if (key != "CONNECTIVITY") p.fail("expected CONNECTIVITY, got " + key);
-    connectivity = p.integers(second, type);
-    // The offsets must start at 0, never decrease and end at the connectivity's size.
-    if (offsets.empty() || offsets.front() != 0 || std::uint64_t(offsets.back()) != connectivity.size())
-      p.fail("OFFSETS must start at 0 and end at the CONNECTIVITY size");
-    for (std::size_t c = 1; c < offsets.size(); ++c)
-      if (offsets[c] < offsets[c - 1]) p.fail("OFFSETS decrease at cell " + std::to_string(c));
-  } else {
-    const std::vector<long long> flat = p.integers(second, "int");
-    offsets.push_back(0);
-    for (std::size_t i = 0, c = 0; c < first; ++c) {
-      if (i >= flat.size()) p.fail("CELLS list shorter than declared");
-      const long long k = flat[i++];
-      if (k < 0 || std::uint64_t(k) > flat.size() - i) p.fail("CELLS list shorter than declared");
-      for (long long j = 0; j < k; ++j) connectivity.push_back(flat[i++]);
-      offsets.push_back((long long)connectivity.size());
-    }
+  if (p.version_major >= 5)
+    read_offsets_and_connectivity(p, first, second, offsets, connectivity);
+  else
+    read_cell_lists(p, first, second, offsets, connectivity);
+}
+
+// count tuples of `components` numbers: keeps the first component of each as the values if `take`.
+void read_tuples(Parser& p, std::size_t count, std::size_t components, const std::string& type, bool take,
+                 const std::string& name, Dataset& data) {
+  p.begin_numbers(p.times(count, components), type);
+  if (!take || components == 0) return p.skip_rest();
+  std::vector<double> values;
+  if (p.binary) values.reserve(count);  // present: checked by begin_numbers
+  for (std::size_t i = 0; i < count; ++i) {
+    values.push_back(p.next_number());
+    for (std::size_t c = 1; c < components; ++c) p.next_number();
+  }
+  data.values = std::move(values);
+  data.value_name = name;
+}
+
+void read_scalars(Parser& p, std::size_t count, bool point_data, const char* wanted, Dataset& data) {
+  const std::string name = p.token(), type = p.token();
+  // optional component count, then LOOKUP_TABLE
+  std::string next = p.token();
+  long long components = 1;
+  if (next != "LOOKUP_TABLE") {
+    components = p.integer_of(next);
+    if (components < 1 || components > 4) p.fail("SCALARS component count must be 1 to 4");
+    next = p.token();
+  }
+  if (next != "LOOKUP_TABLE") p.fail("expected LOOKUP_TABLE after SCALARS " + printable(name));
+  p.token();  // table name
+  const bool take = point_data && data.value_name.empty() && (!wanted || name == wanted);
+  read_tuples(p, count, std::size_t(components), type, take, name, data);
+}
+
+void read_field(Parser& p, std::size_t count, bool point_data, const char* wanted, Dataset& data) {
+  p.token();
+  const std::size_t arrays = p.count();
+  for (std::size_t a = 0; a < arrays; ++a) {
+    const std::string name = p.token();
+    const std::size_t components = p.count(), tuples = p.count();
+    const std::string type = p.token();
+    const bool take = point_data && data.value_name.empty() && wanted && name == wanted && tuples == count;
+    read_tuples(p, tuples, components, type, take, name, data);
   }
 }
 
@@ -204,81 +339,123 @@ void read_cells(Parser& p, std::vector<long long>& offsets, std::vector<long lon
 void read_attribute(Parser& p, const std::string& key, std::size_t count, bool point_data, const char* wanted,
                     Dataset& data) {
   if (key == "SCALARS") {
-    const std::string name = p.token(), type = p.token();
-    // optional component count, then LOOKUP_TABLE
-    std::string next = p.token();
-    long long components = 1;
-    if (next != "LOOKUP_TABLE") {
-      components = std::strtoll(next.c_str(), nullptr, 10);
-      if (components < 1 || components > 4) p.fail("SCALARS component count must be 1 to 4");
-      next = p.token();
-    }
-    if (next != "LOOKUP_TABLE") p.fail("expected LOOKUP_TABLE after SCALARS " + name);
-    p.token();  // table name
-    const std::vector<double> values = p.numbers(p.times(count, std::size_t(components)), type);
-    const bool take = point_data && data.value_name.empty() && (!wanted || name == wanted);
-    if (take) {
-      data.values.resize(count);
-      for (std::size_t i = 0; i < count; ++i) data.values[i] = values[i * std::size_t(components)];
-      data.value_name = name;
-    }
+    read_scalars(p, count, point_data, wanted, data);
   } else if (key == "VECTORS" || key == "NORMALS") {
     p.token();
-    p.numbers(p.times(3, count), p.token());
+    p.skip_numbers(p.times(3, count), p.token());
   } else if (key == "TENSORS" || key == "TENSORS6") {
     p.token();
-    p.numbers(p.times(key == "TENSORS" ? 9 : 6, count), p.token());
+    p.skip_numbers(p.times(key == "TENSORS" ? 9 : 6, count), p.token());
   } else if (key == "TEXTURE_COORDINATES") {
     p.token();
     const std::size_t dim = p.count();
-    p.numbers(p.times(dim, count), p.token());
+    p.skip_numbers(p.times(dim, count), p.token());
   } else if (key == "COLOR_SCALARS") {
     p.token();
     const std::size_t n = p.count();
-    p.numbers(p.times(n, count), p.binary ? "unsigned_char" : "float");
+    p.skip_numbers(p.times(n, count), p.binary ? "unsigned_char" : "float");
   } else if (key == "LOOKUP_TABLE") {
     p.token();
     const std::size_t n = p.count();
-    p.numbers(p.times(4, n), p.binary ? "unsigned_char" : "float");
+    p.skip_numbers(p.times(4, n), p.binary ? "unsigned_char" : "float");
   } else if (key == "FIELD") {
-    p.token();
-    const std::size_t arrays = p.count();
-    for (std::size_t a = 0; a < arrays; ++a) {
-      const std::string name = p.token();
-      const std::size_t components = p.count(), tuples = p.count();
-      const std::string type = p.token();
-      const std::vector<double> values = p.numbers(p.times(components, tuples), type);
-      if (components == 0) continue;
-      if (point_data && data.value_name.empty() && wanted && name == wanted && tuples == count) {
-        data.values.resize(count);
-        for (std::size_t i = 0; i < count; ++i) data.values[i] = values[i * std::size_t(components)];
-        data.value_name = name;
-      }
-    }
+    read_field(p, count, point_data, wanted, data);
   } else {
-    p.fail("unsupported attribute '" + key + "'");
+    p.fail("unsupported attribute '" + printable(key) + "'");
   }
+}
+
+// "# vtk DataFile Version M.m": M and m of one or two digits.
+void read_version(Parser& p, const std::string& header) {
+  const char* text = header.c_str() + 22;  // after the prefix, checked by the caller
+  while (*text == ' ') ++text;
+  int numbers[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    int digits = 0;
+    for (; std::isdigit(static_cast<unsigned char>(*text)) && digits < 3; ++text, ++digits)
+      numbers[k] = 10 * numbers[k] + (*text - '0');
+    if (digits == 0 || digits > 2 || (k == 0 && *text++ != '.'))
+      p.fail("unreadable version in '" + printable(header) + "'");
+  }
+  p.version_major = numbers[0], p.version_minor = numbers[1];
+  if (p.version_major > 5 || (p.version_major == 5 && p.version_minor > 1))
+    p.fail("file version " + std::to_string(p.version_major) + "." + std::to_string(p.version_minor) +
+           " is newer than 5.1");
+}
+
+// Tetrahedra of a cell type (nullptr: points only) and the point count the type needs.
+const std::vector<std::array<int, 4>>* cell_split(long long type, std::size_t& expected) {
+  switch (type) {
+    case 10:
+      return expected = 4, &kTetra;
+    case 11:
+      return expected = 8, &kVoxel;
+    case 12:
+      return expected = 8, &kHexahedron;
+    case 13:
+      return expected = 6, &kWedge;
+    case 14:
+      return expected = 5, &kPyramid;
+    default:
+      return nullptr;  // other cells: points only
+  }
+}
+
+// Checks every cell's point indices, type and size, naming the cell; returns the number of tetrahedra.
+std::size_t check_cells(Parser& p, const std::vector<long long>& offsets,
+                        const std::vector<long long>& connectivity, const std::vector<long long>& types,
+                        std::size_t n) {
+  if (types.size() + 1 != offsets.size())
+    p.fail("CELL_TYPES has " + std::to_string(types.size()) + " entries for " +
+           std::to_string(offsets.size() - 1) + " cells");
+  std::size_t tets = 0;
+  for (std::size_t c = 0; c < types.size(); ++c) {
+    const long long* ids = connectivity.data() + offsets[c];
+    const long long size = offsets[c + 1] - offsets[c];
+    for (long long k = 0; k < size; ++k)
+      if (ids[k] < 0 || std::uint64_t(ids[k]) >= n)
+        p.fail("cell " + std::to_string(c) + " has point index " + std::to_string(ids[k]) + " outside [0, " +
+               std::to_string(n) + ")");
+    if (types[c] < 0 || types[c] > 255)
+      p.fail("cell " + std::to_string(c) + " has cell type " + std::to_string(types[c]) +
+             " outside [0, 255]");
+    std::size_t expected = 0;
+    const std::vector<std::array<int, 4>>* split = cell_split(types[c], expected);
+    if (!split) continue;
+    if (std::size_t(size) != expected)
+      p.fail("cell " + std::to_string(c) + " of type " + std::to_string(types[c]) + " has " +
+             std::to_string(size) + " points, not " + std::to_string(expected));
+    tets += split->size();
+  }
+  return tets;
+}
+
+// The unstructured grid's cells as tetrahedra, stored once at their exact size (checked cells only).
+void split_cells(Parser& p, const std::vector<long long>& offsets, const std::vector<long long>& connectivity,
+                 const std::vector<long long>& types, std::size_t n, Dataset& data) {
+  data.tets.reserve(4 * check_cells(p, offsets, connectivity, types, n));
+  std::size_t expected = 0;
+  for (std::size_t c = 0; c < types.size(); ++c)
+    if (const auto* split = cell_split(types[c], expected))
+      for (const auto& tet : *split)
+        for (int v : tet) data.tets.push_back(connectivity[std::size_t(offsets[c]) + std::size_t(v)]);
 }
 
 Dataset parse(Parser& p, const char* wanted) {
   const std::string header = p.line();
   if (header.rfind("# vtk DataFile Version", 0) != 0)
     p.fail("not a legacy VTK file (no '# vtk DataFile Version')");
-  if (std::sscanf(header.c_str() + 22, "%d.%d", &p.version_major, &p.version_minor) != 2)
-    p.fail("unreadable version in '" + header + "'");
-  if (p.version_major > 5 || (p.version_major == 5 && p.version_minor > 1))
-    p.fail("file version " + std::to_string(p.version_major) + "." + std::to_string(p.version_minor) +
-           " is newer than 5.1");
+  read_version(p, header);
   p.line();  // title
   const std::string format = p.token();
   if (format == "BINARY")
     p.binary = true;
   else if (format != "ASCII")
-    p.fail("expected ASCII or BINARY, got '" + format + "'");
+    p.fail("expected ASCII or BINARY, got '" + printable(format) + "'");
   if (p.token() != "DATASET") p.fail("expected DATASET");
   const std::string kind = p.token();
   if (kind != "STRUCTURED_GRID" && kind != "UNSTRUCTURED_GRID" && kind != "POLYDATA")
-    p.fail("DATASET " + kind + " is not supported (STRUCTURED_GRID, UNSTRUCTURED_GRID, POLYDATA)");
+    p.fail("DATASET " + printable(kind) + " is not supported (STRUCTURED_GRID, UNSTRUCTURED_GRID, POLYDATA)");
   Dataset data;
   std::vector<long long> offsets, connectivity, types;
   std::size_t attribute_count = 0;
@@ -288,7 +465,7 @@ Dataset parse(Parser& p, const char* wanted) {
     if (key == "DIMENSIONS") {
       for (auto& d : data.dims) {
         const long long v = p.integer();
-        if (v < 1 || v > (1 << 24)) p.fail("DIMENSIONS out of range");
+        if (v < 1 || v > (1 << 24)) p.fail("DIMENSIONS " + std::to_string(v) + " outside [1, 2^24]");
         d = std::size_t(v);
       }
     } else if (key == "POINTS") {
@@ -298,7 +475,7 @@ Dataset parse(Parser& p, const char* wanted) {
     } else if (key == "CELLS") {
       read_cells(p, offsets, connectivity);
     } else if (key == "CELL_TYPES") {
-      types = p.integers(p.count(), "int");
+      types = p.indices(p.count(), "int");
     } else if (key == "VERTICES" || key == "LINES" || key == "POLYGONS" || key == "TRIANGLE_STRIPS") {
       std::vector<long long> o, c;
       read_cells(p, o, c);
@@ -311,7 +488,7 @@ Dataset parse(Parser& p, const char* wanted) {
     } else if (attribute_count > 0 || key == "FIELD") {
       read_attribute(p, key, attribute_count, point_data, wanted, data);
     } else {
-      p.fail("unexpected keyword '" + key + "'");
+      p.fail("unexpected keyword '" + printable(key) + "'");
     }
   }
   if (!have_points) p.fail("no POINTS");
@@ -320,42 +497,7 @@ Dataset parse(Parser& p, const char* wanted) {
   if (kind == "STRUCTURED_GRID" && (unsigned __int128)data.dims[0] * data.dims[1] * data.dims[2] != n)
     p.fail("DIMENSIONS do not match the number of points");
   if (kind != "STRUCTURED_GRID") data.dims[0] = data.dims[1] = data.dims[2] = 0;
-  if (kind == "UNSTRUCTURED_GRID" && !offsets.empty()) {
-    if (types.size() + 1 != offsets.size()) p.fail("CELL_TYPES count differs from the number of cells");
-    for (std::size_t c = 0; c < types.size(); ++c) {
-      const long long* ids = connectivity.data() + offsets[c];
-      const long long size = offsets[c + 1] - offsets[c];
-      for (long long k = 0; k < size; ++k)
-        if (ids[k] < 0 || std::size_t(ids[k]) >= n) p.fail("cell point index out of range");
-      const std::vector<std::array<int, 4>>* split = nullptr;
-      std::size_t expected = 0;
-      switch (types[c]) {
-        case 10:
-          split = &kTetra, expected = 4;
-          break;
-        case 11:
-          split = &kVoxel, expected = 8;
-          break;
-        case 12:
-          split = &kHexahedron, expected = 8;
-          break;
-        case 13:
-          split = &kWedge, expected = 6;
-          break;
-        case 14:
-          split = &kPyramid, expected = 5;
-          break;
-        default:
-          break;  // other cells: points only
-      }
-      if (!split) continue;
-      if (std::size_t(size) != expected)
-        p.fail("cell " + std::to_string(c) + " of type " + std::to_string(types[c]) + " has " +
-               std::to_string(size) + " points");
-      for (const auto& tet : *split)
-        for (int v : tet) data.tets.push_back(ids[v]);
-    }
-  }
+  if (kind == "UNSTRUCTURED_GRID" && !offsets.empty()) split_cells(p, offsets, connectivity, types, n, data);
   if (wanted && data.value_name.empty())
     throw Failure{EGK_ERROR_INVALID_ARGUMENT, "no point scalars named '" + std::string(wanted) + "'"};
   if (!data.values.empty() && data.values.size() != n)
@@ -363,31 +505,47 @@ Dataset parse(Parser& p, const char* wanted) {
   return data;
 }
 
-egk_status read_vtk(egk_context context, const char* path, const egk_read_options* options) {
-  std::vector<unsigned char> bytes;
-  egk_status status = egk_plugins::read_file_bytes(path, bytes);
-  if (status != EGK_OK) return status;
+// Memory: no container is sized from a declared count before its data is known to be present (ASCII
+// values are appended as they are read, BINARY ones after checking that they are all there), and every
+// stored number comes from at least 2 bytes (ASCII) or 1 byte (BINARY) of the file; the file's bytes are
+// freed before the context copies the result. Points and values, held twice while the context copies
+// them: peak under 3x the file size for ASCII, 4x for BINARY float (16x for BINARY char points). Cells are
+// the worst case: the 5 tetrahedra of a hexahedron take 160 bytes for its 21 or more ASCII bytes, stored
+// once at their exact size and held twice while the context copies them: under 18x the file (measured:
+// 17.6x for a million ASCII hexahedra, 9x for BINARY ones).
+egk_status read_vtk_file(egk_context context, const char* path, const egk_read_options* options) {
   Dataset data;
-  try {
-    Parser parser(bytes, path);
-    data = parse(parser, options ? options->variable : nullptr);
-  } catch (const Failure& failure) {
-    return egk_plugin_error(failure.status, "%s", failure.message.c_str());
-  } catch (const std::exception& error) {
-    return egk_plugin_error(EGK_ERROR_FORMAT, "%s: %s", path, error.what());
-  }
+  {
+    std::vector<unsigned char> bytes;
+    const egk_status status = egk_plugins::read_file_bytes(path, bytes);
+    if (status != EGK_OK) return status;
+    try {
+      Parser parser(bytes, path);
+      data = parse(parser, options ? options->variable : nullptr);
+    } catch (const Failure& failure) {
+      return egk_plugin_error(failure.status, "%s", failure.message.c_str());
+    }
+  }  // the file's bytes are freed here
   const std::size_t n = data.points.size() / 3;
-  status = egk_context_set_points(context, data.points.data(), data.points.data() + 1, data.points.data() + 2,
-                                  n, 3 * sizeof(double), EGK_ARRAY_COPY);
+  egk_status status = egk_context_set_points(context, data.points.data(), data.points.data() + 1,
+                                             data.points.data() + 2, n, 3 * sizeof(double), EGK_ARRAY_COPY);
   if (status == EGK_OK && !data.values.empty())
     status = egk_context_set_values(context, data.values.data(), n, sizeof(double), EGK_ARRAY_COPY);
   if (status == EGK_OK && data.dims[0] >= 2 && data.dims[1] >= 2 && data.dims[2] >= 2)
     status = egk_context_set_structured(context, data.dims[0], data.dims[1], data.dims[2]);
-  if (status == EGK_OK && !data.tets.empty()) {
-    std::vector<int64_t> tets(data.tets.begin(), data.tets.end());
-    status = egk_context_set_tetrahedra(context, tets.data(), tets.size() / 4, EGK_ARRAY_COPY);
-  }
+  if (status == EGK_OK && !data.tets.empty())
+    status = egk_context_set_tetrahedra(context, data.tets.data(), data.tets.size() / 4, EGK_ARRAY_COPY);
   return status;
+}
+
+egk_status read_vtk(egk_context context, const char* path, const egk_read_options* options) {
+  try {
+    return read_vtk_file(context, path, options);
+  } catch (const std::bad_alloc&) {
+    return egk_plugin_error(EGK_ERROR_OUT_OF_MEMORY, "%s: out of memory while reading", path);
+  } catch (const std::exception& error) {
+    return egk_plugin_error(EGK_ERROR_FORMAT, "%s: %s", path, error.what());
+  }
 }
 
 const egk_reader_desc kReaders[] = {

@@ -794,6 +794,8 @@ static void test_numeric_guards(void** state) {
   }
 }
 
+#include "errors_readers.inc"
+
 /* ---- the table ---------------------------------------------------------------------------------- */
 
 /* Rows of docs/errors.md: | ID | bad input | call | STATUS | `message fragment` | */
@@ -876,6 +878,7 @@ int main(void) {
       cmocka_unit_test(test_release_in_progress),
       cmocka_unit_test(test_error_callback_reentry),
       cmocka_unit_test(test_render_work),
+      cmocka_unit_test(test_reader_bad_inputs),
       cmocka_unit_test(test_table_matches),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

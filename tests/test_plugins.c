@@ -4,7 +4,10 @@
 #include <stddef.h>
 #include <setjmp.h>
 #include <cmocka.h>
+#include <malloc.h>
 #include <stdint.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "test_util.h"
@@ -183,6 +186,55 @@ static void test_csv_reader(void** state) {
   assert_non_null(strstr(egk_last_error_message(), "'z'"));
   write_text(path, "x,y,z\n0,0\n");
   assert_int_equal(egk_read_file(context, path, NULL), EGK_ERROR_FORMAT);
+  egk_context_release(context);
+}
+
+/* CSV text as editors write it: a UTF-8 byte-order mark, CRLF, CR-only (classic Mac OS) and mixed line
+ * endings, no final newline: each reads the same 5 points and values; errors give the right line. */
+static void test_csv_line_endings_and_bom(void** state) {
+  (void)state;
+  static const char* const variants[] = {
+      "\xEF\xBB\xBFx,y,z,value\n0,0,0,1\n1,0,0,2\n0,1,0,3\n0,0,1,4\n1,1,1,5\n",
+      "\xEF\xBB\xBF# comment\r\nx,y,z,value\r\n0,0,0,1\r\n1,0,0,2\r\n0,1,0,3\r\n0,0,1,4\r\n1,1,1,5\r\n",
+      "x,y,z,value\r0,0,0,1\r1,0,0,2\r\r0,1,0,3\r0,0,1,4\r1,1,1,5\r",
+      "x,y,z,value\r\n0,0,0,1\n1,0,0,2\r0,1,0,3\r\n\r\n0,0,1,4\r1,1,1,5",
+  };
+  static const double expected[5][4] = {{0, 0, 0, 1}, {1, 0, 0, 2}, {0, 1, 0, 3}, {0, 0, 1, 4}, {1, 1, 1, 5}};
+  const char* path = temp_path("endings.csv");
+  for (size_t v = 0; v < sizeof variants / sizeof variants[0]; ++v) {
+    write_text(path, variants[v]);
+    egk_context context = NULL;
+    CHECK_OK(egk_context_create(&context));
+    CHECK_OK(egk_read_file(context, path, NULL));
+    size_t points = 0;
+    int has_values = 0;
+    CHECK_OK(egk_context_get_info(context, &points, &has_values, NULL));
+    assert_int_equal(points, 5);
+    assert_true(has_values);
+    egk_ensemble ensemble = fit_context(context, EGK_METHOD_PCA);
+    for (size_t i = 0; i < 5; ++i) {
+      const egk_kernel k = test_kernel(ensemble, i);
+      for (int a = 0; a < 3; ++a) assert_true(k.center[a] == expected[i][a]);
+      assert_true(k.value == expected[i][3]);
+    }
+    egk_ensemble_release(ensemble);
+    egk_context_release(context);
+  }
+
+  /* line numbers count every line ending: CRLF, LF, CR alike */
+  static const char* const bad[][2] = {
+      {"x,y,z\r\n0,0,0\r\n\r\n1,0,zero\r\n", "line 4, column 'z'"},
+      {"x,y,z\n0,0,0\r1,0,zero\r\n", "line 3, column 'z'"},
+      {"\xEF\xBB\xBF\r\r#\ra,y,z\r", "line 4: the header has no column 'x' (got 'a,y,z')"},
+  };
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  for (size_t b = 0; b < sizeof bad / sizeof bad[0]; ++b) {
+    write_text(path, bad[b][0]);
+    assert_int_equal(egk_read_file(context, path, NULL), EGK_ERROR_FORMAT);
+    if (!strstr(egk_last_error_message(), bad[b][1]))
+      fail_msg("expected '%s' in \"%s\"", bad[b][1], egk_last_error_message());
+  }
   egk_context_release(context);
 }
 
@@ -517,6 +569,186 @@ static void test_vtk_reader(void** state) {
   egk_context_release(context);
 }
 
+/* ---- memory bounds ------------------------------------------------------------------------------- */
+
+#if defined(__SANITIZE_ADDRESS__)
+#define UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define UNDER_ASAN 1
+#endif
+#endif
+
+/* A field of /proc/self/status in KiB ("VmRSS", "VmHWM"), -1 if unknown. */
+static long proc_status_kib(const char* name) {
+  FILE* file = fopen("/proc/self/status", "r");
+  if (!file) return -1;
+  char line[256];
+  long value = -1;
+  while (fgets(line, sizeof line, file))
+    if (strncmp(line, name, strlen(name)) == 0 && line[strlen(name)] == ':')
+      value = atol(line + strlen(name) + 1);
+  fclose(file);
+  return value;
+}
+
+typedef struct {
+  long growth_kib; /* peak resident memory above the resident memory before the read; -1 if unknown */
+  egk_status status;
+} ReadMemory;
+
+/* Reads path (and aux) in a child process that first returns its free heap to the system and resets its
+ * peak (/proc/self/clear_refs), so that neither earlier peaks nor reused free pages hide the reader's. */
+static ReadMemory read_in_child(const char* path, const char* aux) {
+  int channel[2];
+  assert_int_equal(pipe(channel), 0);
+  const pid_t child = fork();
+  assert_true(child >= 0);
+  if (child == 0) {
+    close(channel[0]);
+    malloc_trim(0);
+    FILE* reset = fopen("/proc/self/clear_refs", "w");
+    const int peak_reset = reset && fputs("5", reset) >= 0 && fclose(reset) == 0;
+    const long before = proc_status_kib("VmRSS");
+    ReadMemory result = {-1, EGK_ERROR_INTERNAL};
+    egk_context context = NULL;
+    egk_read_options options;
+    egk_read_options_default(&options);
+    options.aux_path = aux;
+    if (egk_context_create(&context) == EGK_OK) result.status = egk_read_file(context, path, &options);
+    if (peak_reset && before >= 0) result.growth_kib = proc_status_kib("VmHWM") - before;
+    _exit(write(channel[1], &result, sizeof result) == (ssize_t)sizeof result ? 0 : 1);
+  }
+  close(channel[1]);
+  ReadMemory result = {-1, EGK_ERROR_INTERNAL};
+  const int got = read(channel[0], &result, sizeof result) == (ssize_t)sizeof result;
+  close(channel[0]);
+  int status = 0;
+  assert_int_equal(waitpid(child, &status, 0), child);
+  assert_true(got && WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  return result;
+}
+
+static long long file_size(const char* path) {
+  struct stat info;
+  assert_int_equal(stat(path, &info), 0);
+  return (long long)info.st_size;
+}
+
+/* Reading path (+ aux) gives `expected` and grows the peak memory by less than `bound` times the size of
+ * the files (the bounds the readers' comments state). */
+static void check_memory_bound(const char* what, const char* path, const char* aux, egk_status expected,
+                               double bound) {
+  const long long size = file_size(path) + (aux ? file_size(aux) : 0);
+  const ReadMemory read = read_in_child(path, aux);
+  const double ratio = read.growth_kib * 1024.0 / (double)size;
+  print_message("%s: %lld KiB of files, peak memory +%ld KiB = %.2fx the files (bound %gx)\n", what,
+                size >> 10, read.growth_kib, ratio, bound);
+  assert_int_equal(read.status, expected);
+#ifdef UNDER_ASAN
+  return; /* ASan's quarantine keeps freed memory resident: the ratios mean nothing there */
+#endif
+  assert_true(read.growth_kib >= 0);
+  assert_true(ratio < bound);
+}
+
+static void put_be32(FILE* f, uint32_t v) {
+  put_u32(f, v, 1);
+}
+
+/* Peak memory of reading is a small multiple of the input's size, for valid files and for files that
+ * declare far more than they hold (refused without allocating for the declared counts). */
+static void test_reader_memory_bounds(void** state) {
+  (void)state;
+  if (test_under_valgrind()) {
+    print_message("memory bounds: skipped under valgrind (its own memory hides the readers')\n");
+    return;
+  }
+  unsigned long long seed = 5;
+  const char* path = temp_path("memory_points.vtk");
+  FILE* f = fopen(path, "w");
+  enum { kPoints = 300000 };
+  fprintf(f, "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS %d double\n", kPoints);
+  for (int i = 0; i < kPoints; ++i)
+    fprintf(f, "%.6f %.6f %.6f\n", test_random(&seed), test_random(&seed), test_random(&seed));
+  fprintf(f, "POINT_DATA %d\nSCALARS v float 1\nLOOKUP_TABLE default\n", kPoints);
+  for (int i = 0; i < kPoints; ++i) fprintf(f, "%.4f\n", test_random(&seed));
+  fclose(f);
+  check_memory_bound("VTK ASCII points", path, NULL, EGK_OK, 3.0);
+
+  path = temp_path("memory_points_binary.vtk");
+  f = fopen(path, "wb");
+  fprintf(f, "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET POLYDATA\nPOINTS %d float\n", kPoints);
+  for (int i = 0; i < 3 * kPoints; ++i) put_real(f, test_random(&seed), 1, 4);
+  fclose(f);
+  check_memory_bound("VTK BINARY float points", path, NULL, EGK_OK, 4.5);
+
+  enum { kHexes = 100000 };
+  path = temp_path("memory_hexes.vtk");
+  f = fopen(path, "w");
+  fprintf(f, "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 8 float\n");
+  fprintf(f, "0 0 0 1 0 0 1 1 0 0 1 0 0 0 1 1 0 1 1 1 1 0 1 1\nCELLS %d %d\n", kHexes, 9 * kHexes);
+  for (int c = 0; c < kHexes; ++c) fprintf(f, "8 0 1 2 3 4 5 6 7\n");
+  fprintf(f, "CELL_TYPES %d\n", kHexes);
+  for (int c = 0; c < kHexes; ++c) fprintf(f, "12\n");
+  fclose(f);
+  check_memory_bound("VTK ASCII hexahedra (the worst case)", path, NULL, EGK_OK, 18.0);
+
+  path = temp_path("memory_hexes_binary.vtk");
+  f = fopen(path, "wb");
+  fprintf(f, "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET UNSTRUCTURED_GRID\nPOINTS 8 float\n");
+  static const float corners[24] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
+  for (int k = 0; k < 24; ++k) put_real(f, corners[k], 1, 4);
+  fprintf(f, "\nCELLS %d %d\n", kHexes, 9 * kHexes);
+  for (int c = 0; c < kHexes; ++c) {
+    put_be32(f, 8);
+    for (uint32_t k = 0; k < 8; ++k) put_be32(f, k);
+  }
+  fprintf(f, "\nCELL_TYPES %d\n", kHexes);
+  for (int c = 0; c < kHexes; ++c) put_be32(f, 12);
+  fclose(f);
+  check_memory_bound("VTK BINARY hexahedra", path, NULL, EGK_OK, 10.0);
+
+  /* declares 3 million points, holds one: the rest of its 9 MB is spaces */
+  path = temp_path("memory_declares.vtk");
+  f = fopen(path, "w");
+  fprintf(f, "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 3000000 float\n0 0 0\n");
+  static char spaces[1 << 16];
+  memset(spaces, ' ', sizeof spaces);
+  for (int k = 0; k < 9 * 16; ++k) fwrite(spaces, 1, sizeof spaces, f);
+  fclose(f);
+  check_memory_bound("VTK declaring 3M points, holding 1", path, NULL, EGK_ERROR_FORMAT, 1.5);
+
+  path = temp_path("memory_points.csv");
+  f = fopen(path, "w");
+  fprintf(f, "x,y,z,value\n");
+  for (int i = 0; i < kPoints; ++i)
+    fprintf(f, "%.6f,%.6f,%.6f,%.4f\n", test_random(&seed), test_random(&seed), test_random(&seed),
+            test_random(&seed));
+  fclose(f);
+  check_memory_bound("CSV points", path, NULL, EGK_OK, 4.0);
+
+  path = temp_path("memory_short_rows.csv");
+  f = fopen(path, "w");
+  fprintf(f, "x,y,z\n");
+  for (int i = 0; i < 1000000; ++i) fprintf(f, "%d,%d,%d\n", i % 10, i % 7, i % 3);
+  fclose(f);
+  check_memory_bound("CSV of the shortest rows (the worst case)", path, NULL, EGK_OK, 10.0);
+
+  const char* xyz = temp_path("memory_grid.xyz");
+  const char* q = temp_path("memory_grid.q");
+  f = fopen(xyz, "wb");
+  enum { kSide = 64 };
+  put_u32(f, kSide, 0), put_u32(f, kSide, 0), put_u32(f, kSide, 0);
+  for (int k = 0; k < 3 * kSide * kSide * kSide; ++k) put_real(f, test_random(&seed), 0, 4);
+  fclose(f);
+  f = fopen(q, "wb");
+  put_u32(f, kSide, 0), put_u32(f, kSide, 0), put_u32(f, kSide, 0);
+  for (int k = 0; k < 4 + 5 * kSide * kSide * kSide; ++k) put_real(f, 1.0, 0, 4);
+  fclose(f);
+  check_memory_bound("PLOT3D grid + q", xyz, q, EGK_OK, 4.0);
+}
+
 int main(void) {
   const char* base = getenv("EGK_TEST_TMP");
   snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", base ? base : ".");
@@ -524,9 +756,14 @@ int main(void) {
   snprintf(command, sizeof command, "mkdir -p '%s'", temp_dir);
   if (system(command) != 0) return 1;
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_plot3d_layouts), cmocka_unit_test(test_plot3d_errors_leave_context_unchanged),
-      cmocka_unit_test(test_csv_reader),     cmocka_unit_test(test_csv_kernel_export),
-      cmocka_unit_test(test_ply_export),     cmocka_unit_test(test_vtk_reader),
+      cmocka_unit_test(test_plot3d_layouts),
+      cmocka_unit_test(test_plot3d_errors_leave_context_unchanged),
+      cmocka_unit_test(test_csv_reader),
+      cmocka_unit_test(test_csv_kernel_export),
+      cmocka_unit_test(test_ply_export),
+      cmocka_unit_test(test_vtk_reader),
+      cmocka_unit_test(test_csv_line_endings_and_bom),
+      cmocka_unit_test(test_reader_memory_bounds),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,0 +1,212 @@
+/* Reader bad inputs E70-E89 (docs/errors.md), included by tests/test_errors.c after its helpers: inputs
+ * that are not regular files (each must be refused at once: an alarm ends the test if a read blocks),
+ * counts a file declares but does not hold (refused without allocating for them: measured), strict
+ * integer counts, cell indices named with their cell, and file bytes quoted printable and cut short. */
+#include <errno.h>
+#include <fcntl.h>
+#include <malloc.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+
+/* The last recorded message holds no raw file bytes: printable ASCII only, and short. */
+static void assert_last_message_printable(void) {
+  assert_true(outcome_count > 0);
+  const char* message = outcomes[outcome_count - 1].message;
+  assert_true(strlen(message) < strlen(tmp_dir) + 256); /* a 4 KiB token would be 4 KiB */
+  for (const char* c = message; *c; ++c) assert_true(*c >= 0x20 && *c < 0x7f);
+}
+
+/* A field of /proc/self/status in KiB ("VmRSS", "VmHWM"), -1 if unknown. */
+static long proc_status_kib(const char* name) {
+  FILE* file = fopen("/proc/self/status", "r");
+  if (!file) return -1;
+  char line[256];
+  long value = -1;
+  while (fgets(line, sizeof line, file))
+    if (strncmp(line, name, strlen(name)) == 0 && line[strlen(name)] == ':')
+      value = atol(line + strlen(name) + 1);
+  fclose(file);
+  return value;
+}
+
+/* Peak resident memory of reading path, in KiB above the resident memory before: measured in a child
+ * process that first returns its free heap to the system and resets its peak (/proc/self/clear_refs), so
+ * that neither can hide the reader's memory. -1 if the child failed. */
+static long reader_memory_growth_kib(const char* path, const char* format) {
+  int channel[2];
+  assert_int_equal(pipe(channel), 0);
+  const pid_t child = fork();
+  assert_true(child >= 0);
+  if (child == 0) {
+    close(channel[0]);
+    malloc_trim(0); /* free heap pages would otherwise be reused unseen */
+    FILE* reset = fopen("/proc/self/clear_refs", "w");
+    const int peak_reset = reset && fputs("5", reset) >= 0 && fclose(reset) == 0;
+    const long before = proc_status_kib("VmRSS");
+    egk_context context = NULL;
+    egk_read_options options;
+    egk_read_options_default(&options);
+    options.format = format;
+    if (egk_context_create(&context) == EGK_OK) egk_read_file(context, path, &options);
+    const long growth = peak_reset && before >= 0 ? proc_status_kib("VmHWM") - before : -1;
+    _exit(write(channel[1], &growth, sizeof growth) == (ssize_t)sizeof growth ? 0 : 1);
+  }
+  close(channel[1]);
+  long growth = -1;
+  if (read(channel[0], &growth, sizeof growth) != (ssize_t)sizeof growth) growth = -1;
+  close(channel[0]);
+  int status = 0;
+  assert_int_equal(waitpid(child, &status, 0), child);
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? growth : -1;
+}
+
+/* A VTK file of `size` bytes whose POINTS declares about size / 3 points but holds one; the rest is
+ * padding (ASCII: spaces; BINARY: 12 bytes of one point, then too few bytes for the others). */
+static void write_vtk_declaring_more_than_held(const char* path, size_t size, int binary) {
+  char header[256];
+  snprintf(header, sizeof header, "# vtk DataFile Version 3.0\nt\n%s\nDATASET POLYDATA\nPOINTS %zu float\n%s",
+           binary ? "BINARY" : "ASCII", (size - 200) / 3, binary ? "" : "0 0 0\n");
+  unsigned char* bytes = malloc(size);
+  assert_non_null(bytes);
+  memset(bytes, binary ? 0 : ' ', size);
+  memcpy(bytes, header, strlen(header));
+  write_bytes(path, bytes, size);
+  free(bytes);
+}
+
+/* The reader refuses the file and its memory grows by less than twice the file's size (the file's bytes
+ * are read once; the old reader allocated 8 bytes per declared value first: ~9x). */
+static void expect_refused_within_memory(const char* id, const char* path, size_t size) {
+  expect_read_refused(id, path, "vtk", NULL);
+  if (test_under_valgrind()) return; /* valgrind's own memory hides the reader's */
+  const long growth = reader_memory_growth_kib(path, "vtk");
+  print_message("%s: reading a %zu KiB file grew the peak memory by %ld KiB\n", id, size >> 10, growth);
+  assert_true(growth >= 0);
+  assert_true((size_t)growth * 1024 < 2 * size);
+}
+
+static const char* const kVtkTetraHeader =
+    "# vtk DataFile Version 4.2\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n0 0 0 1 0 0 0 1 0 0 0 "
+    "1\n";
+
+static void write_vtk_cells(const char* name, const char* header, const char* cells) {
+  char text[1024];
+  snprintf(text, sizeof text, "%s%s", header, cells);
+  write_text(tmp_path(name), text);
+}
+
+static void test_reader_bad_inputs(void** state) {
+  (void)state;
+  alarm(120); /* a read that blocks (a FIFO, a device) ends the test here instead of hanging it */
+
+  /* Not regular files: refused before a byte is read. */
+  char fifo[600]; /* kept: tmp_path's buffers are reused */
+  snprintf(fifo, sizeof fifo, "%s", tmp_path("fifo.csv"));
+  unlink(fifo);
+  assert_int_equal(mkfifo(fifo, 0600), 0);
+  expect_read_refused("E70", fifo, "csv", NULL);
+  expect_read_refused("E71", "/dev/zero", "vtk", NULL);
+
+  unsigned char grid[12 + 96];
+  plot3d_header(grid, 2, 2, 2, 0);
+  for (int i = 0; i < 24; ++i) {
+    const float f = (float)((i % 8) >> (i / 8) & 1);
+    memcpy(grid + 12 + 4 * i, &f, 4);
+  }
+  char xyz[600];
+  snprintf(xyz, sizeof xyz, "%s", tmp_path("reader_grid.xyz"));
+  write_bytes(xyz, grid, sizeof grid);
+  const char* folder = tmp_path("folder.q");
+  assert_true(mkdir(folder, 0700) == 0 || errno == EEXIST);
+  expect_read_refused("E72", xyz, "plot3d", folder);
+  expect_read_refused("E73", xyz, "plot3d", fifo);
+  unlink(fifo);
+
+  /* A Unix socket, bound by a relative name (socket paths are limited to 108 bytes). */
+  const int cwd = open(".", O_RDONLY | O_DIRECTORY);
+  assert_true(cwd >= 0);
+  assert_int_equal(chdir(tmp_dir), 0);
+  const int sock = socket(AF_UNIX, SOCK_STREAM, 0);
+  assert_true(sock >= 0);
+  struct sockaddr_un address;
+  memset(&address, 0, sizeof address);
+  address.sun_family = AF_UNIX;
+  snprintf(address.sun_path, sizeof address.sun_path, "reader.sock");
+  unlink(address.sun_path);
+  assert_int_equal(bind(sock, (struct sockaddr*)&address, sizeof address), 0);
+  expect_read_refused("E74", "reader.sock", "csv", NULL);
+  close(sock);
+  unlink("reader.sock");
+  assert_int_equal(fchdir(cwd), 0);
+  close(cwd);
+
+  /* Declared more than held: refused without allocating for the declared count. */
+  const size_t size = (size_t)8 << 20;
+  write_vtk_declaring_more_than_held(tmp_path("declares_ascii.vtk"), size, 0);
+  expect_refused_within_memory("E75", tmp_path("declares_ascii.vtk"), size);
+  write_vtk_declaring_more_than_held(tmp_path("declares_binary.vtk"), size, 1);
+  expect_refused_within_memory("E76", tmp_path("declares_binary.vtk"), size);
+
+  /* Cell indices and types: the message names the cell and the index. */
+  write_vtk_cells("cells_index.vtk", kVtkTetraHeader,
+                  "CELLS 2 10\n4 0 1 2 3\n4 0 1 2 12\nCELL_TYPES 2\n10\n10\n");
+  expect_read_refused("E77", tmp_path("cells_index.vtk"), "vtk", NULL);
+  const char* header51 =
+      "# vtk DataFile Version 5.1\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n0 0 0 1 0 0 0 1 0 0 "
+      "0 1\n";
+  write_vtk_cells("connectivity_index.vtk", header51,
+                  "CELLS 3 8\nOFFSETS vtktypeint64\n0 4 8\nCONNECTIVITY vtktypeint64\n0 1 2 3 0 1 2 9\n"
+                  "CELL_TYPES 2\n10\n10\n");
+  expect_read_refused("E78", tmp_path("connectivity_index.vtk"), "vtk", NULL);
+  write_vtk_cells("offsets_decrease.vtk", header51,
+                  "CELLS 4 8\nOFFSETS vtktypeint64\n0 4 2 8\nCONNECTIVITY vtktypeint64\n0 1 2 3 0 1 2 3\n"
+                  "CELL_TYPES 3\n10\n10\n10\n");
+  expect_read_refused("E79", tmp_path("offsets_decrease.vtk"), "vtk", NULL);
+  write_vtk_cells("cell_type.vtk", kVtkTetraHeader, "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n300\n");
+  expect_read_refused("E80", tmp_path("cell_type.vtk"), "vtk", NULL);
+
+  /* File bytes in messages: printable, cut to 32 bytes. */
+  const char* keyword =
+      "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nSP\x01\xffLINES 3\n";
+  write_text(tmp_path("binary_keyword.vtk"), keyword);
+  expect_read_refused("E81", tmp_path("binary_keyword.vtk"), "vtk", NULL);
+  assert_last_message_printable();
+  unsigned char blob[4096];
+  const char* start = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\n";
+  memcpy(blob, start, strlen(start));
+  memset(blob + strlen(start), 0xC3, sizeof blob - strlen(start));
+  write_bytes(tmp_path("binary_blob.vtk"), blob, sizeof blob);
+  expect_read_refused("E82", tmp_path("binary_blob.vtk"), "vtk", NULL);
+  assert_last_message_printable();
+
+  static const char field[] = "x,y,z\n0,0,0\n1,1\0\xff,2\n"; /* "1\0..." was read as 1 */
+  write_bytes(tmp_path("binary_field.csv"), field, sizeof field - 1);
+  expect_read_refused("E83", tmp_path("binary_field.csv"), "csv", NULL);
+  assert_last_message_printable();
+  static const char utf16[] = "\xff\xfex\0,\0y\0,\0z\0\n\0";
+  write_bytes(tmp_path("utf16.csv"), utf16, sizeof utf16 - 1);
+  expect_read_refused("E84", tmp_path("utf16.csv"), "csv", NULL);
+  assert_last_message_printable();
+
+  /* CR-only line endings: the line numbers stay right. */
+  write_text(tmp_path("cr_only.csv"), "x,y,z\r0,0,0\r\r1,0,zero\r");
+  expect_read_refused("E85", tmp_path("cr_only.csv"), "csv", NULL);
+
+  /* Counts: whole decimal integers within int64; a product of counts beyond the file. */
+  const char* points = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS %s float\n0 0 0\n";
+  const char* const counts[3] = {"99999999999999999999", "1e30", "0x10"};
+  for (int k = 0; k < 3; ++k) {
+    char text[256], id[8], name[32];
+    snprintf(text, sizeof text, points, counts[k]);
+    snprintf(name, sizeof name, "count_%d.vtk", k);
+    write_text(tmp_path(name), text);
+    snprintf(id, sizeof id, "E%d", 86 + k);
+    expect_read_refused(id, tmp_path(name), "vtk", NULL);
+  }
+  write_text(tmp_path("field_product.vtk"),
+             "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nPOINT_DATA 1\n"
+             "FIELD f 1\na 90 90 float\n1\n");
+  expect_read_refused("E89", tmp_path("field_product.vtk"), "vtk", NULL);
+  alarm(0);
+}
