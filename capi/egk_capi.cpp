@@ -173,14 +173,84 @@ void clear_cells(egk_context_t& context) {
   context.nx = context.ny = context.nz = 0;
 }
 
-// The export options as the core checks them (egk::check(ExportSettings)); the 0/1 flags are checked
-// here, where the C ints become bools.
-egk_status check_export_options(const egk_export_options& o) {
+// The options of each call as the core's settings; the C-level checks (enum values, 0/1 flags) are made
+// here, where C ints become C++ types, every range check by egk::check in the core.
+egk_status fit_settings_of(const egk_fit_options& o, egk::FitSettings& settings) {
+  if (unsigned(enum_bits(o.method)) > EGK_METHOD_ISOTROPIC)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.method is not an egk_method");
+  if (unsigned(enum_bits(o.energy)) > EGK_ENERGY_PAPER)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.energy is not an egk_energy");
+  if (unsigned(enum_bits(o.topology)) > EGK_TOPOLOGY_CELLS)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
+
+  settings.method = static_cast<egk::Method>(o.method);
+  settings.energy = static_cast<egk::EnergyKind>(o.energy);
+  settings.topology = static_cast<egk::Topology>(o.topology);
+  settings.threads = o.threads;
+  settings.far_factor = o.far_factor;
+  settings.axis_bound = o.axis_bound;
+  settings.penalty = o.penalty;
+  settings.tolerance = o.tolerance;
+  settings.max_iterations = o.max_iterations;
+  settings.restarts = o.restarts;
+  if (o.ghosts != 0 && o.ghosts != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.ghosts must be 0 or 1");
+  settings.ghosts = o.ghosts == 1;
+  return EGK_OK;
+}
+
+egk_status refine_settings_of(const egk_refine_options& o, egk::RefineSettings& settings) {
+  settings.cutoff = o.cutoff;
+  settings.max_iterations = o.max_iterations;
+  settings.threads = o.threads;
+  settings.outside_weight = o.outside_weight;
+  return EGK_OK;
+}
+
+egk_status eval_settings_of(const egk_eval_options& o, egk::EvalSettings& settings) {
+  if (o.density_only != 0 && o.density_only != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.density_only must be 0 or 1");
+  settings.grid = o.grid;
+  for (int a = 0; a < 3; ++a) {
+    settings.dims[a] = o.dims[a];
+    settings.origin[a] = o.origin[a];
+    settings.spacing[a] = o.spacing[a];
+  }
+  settings.cutoff = o.cutoff;
+  settings.threads = o.threads;
+  settings.density_only = o.density_only == 1;
+  return EGK_OK;
+}
+
+egk_status render_settings_of(const egk_render_options& o, egk::RenderSettings& settings) {
+  if (enum_bits(o.mode) != EGK_RENDER_XRAY && enum_bits(o.mode) != EGK_RENDER_COMPOSITE)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.mode is not an egk_render_mode");
+  settings.composite = o.mode == EGK_RENDER_COMPOSITE;
+  // Sides beyond int are refused by the check as beyond the limit.
+  settings.width = int(std::min<unsigned>(o.width, unsigned(egk::kMaxImageSide) + 1));
+  settings.height = int(std::min<unsigned>(o.height, unsigned(egk::kMaxImageSide) + 1));
+  settings.azimuth = o.azimuth;
+  settings.elevation = o.elevation;
+  settings.zoom = o.zoom;
+  settings.extent = o.extent;
+  settings.use_target = o.use_target != 0;
+  settings.target = egk::Vec3(o.target[0], o.target[1], o.target[2]);
+  settings.cutoff = o.cutoff;
+  settings.threads = o.threads;
+  settings.sheets = o.sheets;
+  if (o.transfer) settings.transfer = o.transfer;
+  settings.opacity_length = o.opacity_length;
+  settings.shading = o.shading != 0;
+  settings.background = egk::Vec3(o.background[0], o.background[1], o.background[2]);
+  settings.fov = o.fov;
+  return EGK_OK;
+}
+
+egk_status export_settings_of(const egk_export_options& o, egk::ExportSettings& settings) {
   if (o.inside_only != 0 && o.inside_only != 1)
     return fail(EGK_ERROR_INVALID_ARGUMENT, "options.inside_only must be 0 or 1");
   if (o.gltf_instancing != 0 && o.gltf_instancing != 1)
     return fail(EGK_ERROR_INVALID_ARGUMENT, "options.gltf_instancing must be 0 or 1");
-  egk::ExportSettings settings;
   settings.voxel_size = o.voxel_size;
   settings.threshold = o.threshold;
   settings.cutoff = o.cutoff;
@@ -193,6 +263,13 @@ egk_status check_export_options(const egk_export_options& o) {
   settings.sphere_rings = o.sphere_rings;
   settings.sphere_segments = o.sphere_segments;
   settings.iso_level = o.iso_level;
+  return EGK_OK;
+}
+
+// Every export option is checked once, here and in the core, so that exporter plugins can rely on them.
+egk_status check_export_options(const egk_export_options& o) {
+  egk::ExportSettings settings;
+  EGK_TRY(export_settings_of(o, settings));
   egk::check(settings);
   return EGK_OK;
 }
@@ -406,27 +483,8 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
     egk_fit_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
-    if (unsigned(enum_bits(options->method)) > EGK_METHOD_ISOTROPIC)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.method is not an egk_method");
-    if (unsigned(enum_bits(options->energy)) > EGK_ENERGY_PAPER)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.energy is not an egk_energy");
-    if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
-
     egk::FitSettings settings;
-    settings.method = static_cast<egk::Method>(options->method);
-    settings.energy = static_cast<egk::EnergyKind>(options->energy);
-    settings.topology = static_cast<egk::Topology>(options->topology);
-    settings.threads = options->threads;
-    settings.far_factor = options->far_factor;
-    settings.axis_bound = options->axis_bound;
-    settings.penalty = options->penalty;
-    settings.tolerance = options->tolerance;
-    settings.max_iterations = options->max_iterations;
-    settings.restarts = options->restarts;
-    if (options->ghosts != 0 && options->ghosts != 1)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.ghosts must be 0 or 1");
-    settings.ghosts = options->ghosts == 1;
+    EGK_TRY(fit_settings_of(*options, settings));
     // The warm-start kernels are copied: the progress callback may release that ensemble mid-fit.
     std::vector<egk::Kernel> warm_kernels;
     if (options->warm_start) {
@@ -616,10 +674,7 @@ egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* 
     EGK_TRY(options_or_defaults(options, defaults, egk_refine_options_default));
     if (out) EGK_TRY(check_struct(out, out->struct_size, sizeof(egk_refine_stats), "stats"));
     egk::RefineSettings settings;
-    settings.cutoff = options->cutoff;
-    settings.max_iterations = options->max_iterations;
-    settings.threads = options->threads;
-    settings.outside_weight = options->outside_weight;
+    EGK_TRY(refine_settings_of(*options, settings));
     const egk::RefineStats stats =
         egk::refine_ensemble(ensemble->result, twin_mask(ensemble->result), settings);
     ensemble->refined = true;
@@ -654,18 +709,8 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
     egk_eval_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_eval_options_default));
     if (!out_volume) return fail(EGK_ERROR_NULL_POINTER, "out_volume is NULL");
-    if (options->density_only != 0 && options->density_only != 1)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.density_only must be 0 or 1");
     egk::EvalSettings settings;
-    settings.grid = options->grid;
-    for (int a = 0; a < 3; ++a) {
-      settings.dims[a] = options->dims[a];
-      settings.origin[a] = options->origin[a];
-      settings.spacing[a] = options->spacing[a];
-    }
-    settings.cutoff = options->cutoff;
-    settings.threads = options->threads;
-    settings.density_only = options->density_only == 1;
+    EGK_TRY(eval_settings_of(*options, settings));
     const auto start = std::chrono::steady_clock::now();
     auto volume = std::make_unique<egk_volume_t>();
     volume->volume = egk::evaluate_ensemble(ensemble->result, twin_mask(ensemble->result), settings);
@@ -778,27 +823,8 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     egk_render_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_render_options_default));
     if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
-    if (enum_bits(options->mode) != EGK_RENDER_XRAY && enum_bits(options->mode) != EGK_RENDER_COMPOSITE)
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "options.mode is not an egk_render_mode");
     egk::RenderSettings settings;
-    settings.composite = options->mode == EGK_RENDER_COMPOSITE;
-    // Sides beyond int are refused by the check as beyond the limit.
-    settings.width = int(std::min<unsigned>(options->width, unsigned(egk::kMaxImageSide) + 1));
-    settings.height = int(std::min<unsigned>(options->height, unsigned(egk::kMaxImageSide) + 1));
-    settings.azimuth = options->azimuth;
-    settings.elevation = options->elevation;
-    settings.zoom = options->zoom;
-    settings.extent = options->extent;
-    settings.use_target = options->use_target != 0;
-    settings.target = egk::Vec3(options->target[0], options->target[1], options->target[2]);
-    settings.cutoff = options->cutoff;
-    settings.threads = options->threads;
-    settings.sheets = options->sheets;
-    if (options->transfer) settings.transfer = options->transfer;
-    settings.opacity_length = options->opacity_length;
-    settings.shading = options->shading != 0;
-    settings.background = egk::Vec3(options->background[0], options->background[1], options->background[2]);
-    settings.fov = options->fov;
+    EGK_TRY(render_settings_of(*options, settings));
     const auto start = std::chrono::steady_clock::now();
     auto image = std::make_unique<egk_image_t>();
     image->rendered = egk::render(ensemble->result.kernels, twin_mask(ensemble->result), settings);
@@ -1005,6 +1031,55 @@ egk_status egk_check_output(const char* path) {
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk::resolve_output(path);
     return EGK_OK;
+  });
+}
+
+/* ---- option checks -------------------------------------------------------------------------- */
+
+egk_status egk_fit_options_check(const egk_fit_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_fit_options), "options"));
+    egk::FitSettings settings;
+    EGK_TRY(fit_settings_of(*options, settings));
+    egk::check(settings);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_refine_options_check(const egk_refine_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_refine_options), "options"));
+    egk::RefineSettings settings;
+    EGK_TRY(refine_settings_of(*options, settings));
+    egk::check(settings);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_eval_options_check(const egk_eval_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_eval_options), "options"));
+    egk::EvalSettings settings;
+    EGK_TRY(eval_settings_of(*options, settings));
+    egk::check(settings);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_render_options_check(const egk_render_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_render_options), "options"));
+    egk::RenderSettings settings;
+    EGK_TRY(render_settings_of(*options, settings));
+    egk::check(settings);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_export_options_check(const egk_export_options* options) {
+  return fenced([&] {
+    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_export_options), "options"));
+    return check_export_options(*options);
   });
 }
 

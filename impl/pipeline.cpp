@@ -50,6 +50,19 @@ void validate(const FitInput& input, const FitSettings& settings) {
   if (input.nx > 0) check_structured(input.nx, input.ny, input.nz, n);
   if (settings.topology == Topology::Cells && !input.has_cells())
     throw Error(ErrorCode::InvalidArgument, "topology 'cells' needs tetrahedra or structured dimensions");
+  check(settings);
+  if (!input.ghost_points.empty() && input.ghost_points.size() != n)
+    throw Error(ErrorCode::InvalidArgument, "ghost flags: expected " + std::to_string(n) + ", got " +
+                                                std::to_string(input.ghost_points.size()));
+  if (settings.warm_start && settings.warm_start->size() != n)
+    throw Error(ErrorCode::InvalidArgument, "warm start: its ensemble has " +
+                                                std::to_string(settings.warm_start->size()) +
+                                                " kernels, the input " + std::to_string(n) + " points");
+}
+
+}  // namespace
+
+void check(const FitSettings& settings) {
   if (!(settings.far_factor > 0.0) || !std::isfinite(settings.far_factor))
     throw Error(ErrorCode::InvalidArgument, "far_factor must be a finite number > 0");
   if (!(settings.axis_bound >= 1.0) || !std::isfinite(settings.axis_bound))
@@ -63,16 +76,7 @@ void validate(const FitInput& input, const FitSettings& settings) {
     throw Error(ErrorCode::InvalidArgument, "threads is above " + std::to_string(kMaxThreads));
   if (settings.restarts < 0 || settings.restarts > 6)
     throw Error(ErrorCode::InvalidArgument, "restarts must be in [0, 6]");
-  if (!input.ghost_points.empty() && input.ghost_points.size() != n)
-    throw Error(ErrorCode::InvalidArgument, "ghost flags: expected " + std::to_string(n) + ", got " +
-                                                std::to_string(input.ghost_points.size()));
-  if (settings.warm_start && settings.warm_start->size() != n)
-    throw Error(ErrorCode::InvalidArgument, "warm start: its ensemble has " +
-                                                std::to_string(settings.warm_start->size()) +
-                                                " kernels, the input " + std::to_string(n) + " points");
 }
-
-}  // namespace
 
 void check_point(std::size_t index, const Vec3& point) {
   if (!point.allFinite())

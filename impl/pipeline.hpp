@@ -51,6 +51,7 @@ constexpr double kExtentLimit = 1e-100;
 
 // The checks of each part of an input, made once here wherever the part arrives (egk_context_set_*,
 // egk_ensemble_set_values, fit()): each throws Error with the message the caller sees.
+void check(const FitSettings& settings);  // the settings alone (fit() checks them with the input)
 void check_point(std::size_t index, const Vec3& point);
 void check_value(std::size_t index, double value);
 void check_cell_vertex(std::size_t tet, long long vertex, std::size_t point_count);

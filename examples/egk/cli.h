@@ -4,11 +4,14 @@
 #include <egk/egk.h>
 #include <stddef.h>
 
+#include "kernel_csv.h"
+
 #define MAX_OUTPUTS 8
 #define MAX_INPUTS 4096 /* egk merge */
 
 typedef struct cli_args {
   const char* command;
+  unsigned command_bit; /* CMD_* of flags.h */
   const char* input;
   const char* inputs[MAX_INPUTS]; /* every positional argument (egk merge takes many) */
   int input_count;
@@ -19,14 +22,15 @@ typedef struct cli_args {
   const char* output_formats[MAX_OUTPUTS]; /* the --format just before each -o (NULL: by extension) */
   const char* format;                      /* a --format waiting for its -o */
   int output_count;
-  egk_export_options export_options; /* --voxel-size, --every, --gltf-instancing, ... */
   int json;
+  /* the library's option structs, from its defaults, changed by the flags */
   egk_fit_options fit;
+  egk_export_options export_options;
+  egk_refine_options refine;
+  egk_eval_options eval;
+  egk_render_options render;
+  int do_refine;
   /* eval */
-  size_t grid;
-  double cutoff;
-  int refine;
-  double outside_weight;
   const char* field;
   const char* kernels_path;
   int has_slice, slice_axis;
@@ -34,13 +38,10 @@ typedef struct cli_args {
   const char* png_weight;
   const char* png_density;
   /* render */
-  unsigned width, height;
-  double azimuth, elevation, zoom;
-  const char* channel;
-  int composite;
-  double fov;
-  int sheets;
-  const char* transfer;
+  egk_image_channel channel;
+  const char* composite_flag; /* the first composite-only flag given (--tf, --sheets) */
+  const char* xray_flag;      /* the first X-ray-only flag given (--channel) */
+  const char* refine_flag;    /* the first flag that needs --refine (--outside-weight) */
 } cli_args;
 
 typedef struct progress_state {
@@ -70,8 +71,6 @@ int command_eval(cli_args* args);
 /* Fits (or takes given kernels) and refines if args->refine; 0 or an exit code. refine_stats may be NULL. */
 int make_ensemble(egk_context context, cli_args* args, egk_method method, const egk_kernel* given,
                   size_t given_count, egk_ensemble* out, egk_refine_stats* refine_stats);
-/* Reads a kernel CSV (19 or 20 columns); malloc'ed array or NULL with a message on stderr. */
-egk_kernel* read_kernel_csv(const char* path, size_t* count);
 
 /* egk render (render.c) */
 int command_render(cli_args* args);

@@ -17,10 +17,6 @@ typedef struct bounds {
 } bounds;
 
 /* Analytic test fields of the position normalised to the bounding box, u in [0,1]^3. */
-static int field_known(const char* name) {
-  return strcmp(name, "wave") == 0 || strcmp(name, "ramp") == 0;
-}
-
 static double field_value(const char* name, const bounds* box, const double x[3]) {
   double u[3];
   for (int a = 0; a < 3; ++a)
@@ -84,63 +80,6 @@ static error_stats grid_error(const double* field_values, const double* inside, 
   return e;
 }
 
-/* Reads a kernel CSV written by the csv exporter (19 columns, or 20 with amplitude). Returns a malloc'ed
- * array of *count kernels, or NULL with a message on stderr. */
-egk_kernel* read_kernel_csv(const char* path, size_t* count) {
-  static const char* const header = "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags";
-  FILE* f = fopen(path, "r");
-  if (!f) {
-    fprintf(stderr, "egk: cannot open %s\n", path);
-    return NULL;
-  }
-  char line[8192];
-  int with_amplitude = 0;
-  if (!fgets(line, sizeof line, f) || strncmp(line, header, strlen(header)) != 0) {
-    fprintf(stderr, "egk: %s: not a kernel CSV (header must begin with %s)\n", path, header);
-    fclose(f);
-    return NULL;
-  }
-  with_amplitude = strncmp(line + strlen(header), ",amplitude", 10) == 0;
-  size_t capacity = 1024, n = 0, line_number = 1;
-  egk_kernel* kernels = malloc(capacity * sizeof *kernels);
-  while (kernels && fgets(line, sizeof line, f)) {
-    ++line_number;
-    if (line[0] == '\n' || line[0] == '\0') continue;
-    if (n == capacity) {
-      egk_kernel* grown = realloc(kernels, 2 * capacity * sizeof *kernels);
-      if (!grown) break;
-      kernels = grown, capacity *= 2;
-    }
-    double field[20];
-    const int columns = with_amplitude ? 20 : 19;
-    char* cursor = line;
-    for (int c = 0; c < columns; ++c) {
-      char* end = NULL;
-      field[c] = strtod(cursor, &end);
-      if (end == cursor || (c + 1 < columns && *end != ',')) {
-        fprintf(stderr, "egk: %s: line %zu, column %d is not a number\n", path, line_number, c + 1);
-        free(kernels);
-        fclose(f);
-        return NULL;
-      }
-      cursor = end + 1;
-    }
-    egk_kernel* k = &kernels[n++];
-    memset(k, 0, sizeof *k);
-    k->struct_size = sizeof *k;
-    for (int a = 0; a < 3; ++a) k->center[a] = field[1 + a], k->axes[a] = field[5 + a];
-    k->value = field[4];
-    for (int r = 0; r < 9; ++r) k->rotation[r] = field[8 + r];
-    k->energy = field[17];
-    k->flags = (uint32_t)field[18];
-    k->amplitude = with_amplitude ? field[19] : 1.0;
-  }
-  fclose(f);
-  if (!kernels) fprintf(stderr, "egk: out of memory reading %s\n", path);
-  *count = n;
-  return kernels;
-}
-
 typedef struct evaluation {
   egk_ensemble ensemble;
   egk_volume volume;
@@ -160,13 +99,8 @@ int make_ensemble(egk_context context, cli_args* args, egk_method method, const 
       given ? egk_ensemble_from_kernels(context, &fit, given, given_count, out) : egk_fit(context, &fit, out);
   if (progress.shown) fputc('\n', stderr);
   if (status != EGK_OK) return report_failure(given ? "kernels" : "fit", status);
-  if (args->refine) {
-    egk_refine_options refine;
-    egk_refine_options_default(&refine);
-    refine.cutoff = args->cutoff;
-    refine.threads = args->fit.threads;
-    refine.outside_weight = args->outside_weight;
-    status = egk_ensemble_refine(*out, &refine, refine_stats);
+  if (args->do_refine) {
+    status = egk_ensemble_refine(*out, &args->refine, refine_stats);
     if (status != EGK_OK) return report_failure("refine", status);
   }
   return 0;
@@ -185,12 +119,7 @@ static int fit_and_evaluate(egk_context context, cli_args* args, egk_method meth
     status = apply_field(out->ensemble, args->field, box_or_null);
     if (status != EGK_OK) return report_failure("set values", status);
   }
-  egk_eval_options eval;
-  egk_eval_options_default(&eval);
-  eval.grid = args->grid;
-  eval.cutoff = args->cutoff;
-  eval.threads = args->fit.threads;
-  status = egk_evaluate(out->ensemble, &eval, &out->volume);
+  status = egk_evaluate(out->ensemble, &args->eval, &out->volume);
   if (status != EGK_OK) return report_failure("evaluate", status);
   out->stats.struct_size = sizeof out->stats;
   egk_volume_get_stats(out->volume, &out->stats);
@@ -287,10 +216,6 @@ static error_stats evaluation_error(const evaluation* e, egk_volume_field which,
 
 int command_eval(cli_args* args) {
   if (!args->input) return usage_error("eval needs an INPUT file", NULL);
-  if (args->field && !field_known(args->field))
-    return usage_error("unknown --field (wave, ramp):", args->field);
-  if ((args->png_weight || args->png_density) && !args->has_slice)
-    return usage_error("--png-* needs --slice", NULL);
   egk_context context = NULL;
   size_t given_count = 0;
   egk_kernel* given = NULL;
@@ -338,9 +263,9 @@ int command_eval(cli_args* args) {
           "\"seconds\": {\"fit\": %.6f, \"evaluate\": %.6f}",
           args->input, fit.points, fit.unique_points, fit.tetrahedra, topology_name(fit.topology),
           method_name(fit.method), fit.energy == EGK_ENERGY_PAPER ? "paper" : "default", fit.ghosts,
-          fit.refined, s->dims[0], s->dims[1], s->dims[2], args->cutoff, s->inside_points, s->S,
+          fit.refined, s->dims[0], s->dims[1], s->dims[2], args->eval.cutoff, s->inside_points, s->S,
           s->max_weight, s->min_weight, s->mean_weight, s->leakage, fit.seconds_total, s->seconds);
-      if (args->refine)
+      if (args->do_refine)
         printf(
             ", \"refine\": {\"samples\": %zu, \"iterations\": %d, \"rms_before\": %.6g, \"rms_after\": %.6g, "
             "\"min_amplitude\": %.6g, \"max_amplitude\": %.6g}",

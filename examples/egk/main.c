@@ -14,31 +14,22 @@
 
 #include "cli.h"
 #include "demo_data.h"
+#include "flags.h"
 
 static const char* const kUsage =
-    "usage:\n"
-    "  egk fit INPUT [--q QFILE] [--input-format NAME] [--variable V] [--method lm|praxis|pca|isotropic]\n"
-    "                [--energy default|paper] [--topology auto|delaunay|cells] [--threads N]\n"
-    "                [--far-factor F] [--axis-bound B] [--penalty MU] [--restarts K] [--ghosts]\n"
-    "                [[--format NAME] -o OUT]... [export options] [--json]\n"
-    "  egk eval INPUT [fit options | --kernels K.csv] [--ghosts] [--refine [--outside-weight W]] [--grid N]\n"
-    "                [--cutoff C] [--field wave|ramp]\n"
-    "                [--slice x|y|z=F --png-weight W.png --png-density D.png] [-o OUT]... [--json]\n"
-    "  egk render INPUT [fit options | --kernels K.csv] [--refine] [--ghosts] [--mode xray|composite]\n"
-    "                [--size WxH] [--azimuth A] [--elevation E] [--zoom Z]\n"
-    "                [--channel value|weight|normalised] [--tf viridis|grey|step:V|FILE] [--sheets N]\n"
-    "                -o IMAGE.png [--json]\n"
-    "  egk demo [-o OUT]... [--method ...] [--energy ...] [--topology ...] [--threads N] [--json]\n"
-    "  egk merge PART.vdb... -o OUT.vdb [--vdb-threshold T] [--json]\n"
-    "  egk plugins\n"
-    "  egk --version | --help\n"
-    "export options: --voxel-size H --vdb-threshold T --inside-only (vdb); --gltf-instancing --sphere RxS\n"
-    "                --iso L (glb); --every K --value-range LO:HI --region X0,Y0,Z0:X1,Y1,Z1 (glb ply vtk "
-    "vtu)\n"
-    "See docs/cli.md.\n";
+    "usage: egk COMMAND [flags]   (egk COMMAND --help lists a command's flags and defaults)\n"
+    "  egk fit INPUT [[--format NAME] -o OUT]... [flags]     fit one kernel per point, export it\n"
+    "  egk eval INPUT [flags]                                resample; eq. 10, slices, errors\n"
+    "  egk render INPUT [flags] -o IMAGE.png                 X-ray or composited image\n"
+    "  egk demo [-o OUT]... [flags]                          fit the embedded demo grid\n"
+    "  egk merge PART.vdb... -o OUT.vdb [flags]              sum per-rank VDB files\n"
+    "  egk plugins                                           the readers and exporters found\n"
+    "  egk help [COMMAND] | egk --help | egk --version\n"
+    "Manual: docs/cli.md (installed: share/doc/egk/cli.md).\n";
 
 int usage_error(const char* message, const char* detail) {
-  fprintf(stderr, "egk: %s%s%s\n%s", message, detail ? " " : "", detail ? detail : "", kUsage);
+  fprintf(stderr, "egk: %s%s%s\n(egk --help lists the commands, egk COMMAND --help their flags)\n", message,
+          detail ? " " : "", detail ? detail : "");
   return 2;
 }
 
@@ -63,239 +54,6 @@ int progress_callback(void* user, egk_phase phase, double fraction) {
   for (int k = 0; k < width; ++k) fputc(k < filled ? '#' : '.', stderr);
   fprintf(stderr, "] %3d%%", (int)(100.0 * fraction + 0.5));
   state->shown = 1;
-  return 0;
-}
-
-/* ---- argument parsing -------------------------------------------------------------------- */
-static int parse_choice(const char* value, const char* const* names, int count, int* out) {
-  for (int k = 0; k < count; ++k)
-    if (strcmp(value, names[k]) == 0) {
-      *out = k;
-      return 1;
-    }
-  return 0;
-}
-
-/* A finite number and nothing else: "nan", "inf" and overflowing numbers are refused. */
-static int parse_number(const char* value, double* out) {
-  char* end = NULL;
-  *out = strtod(value, &end);
-  return end != value && *end == '\0' && isfinite(*out);
-}
-
-/* "A:B" (n = 1) or "A0,A1,A2:B0,B1,B2" (n = 3): numbers with lo[i] <= hi[i]. */
-static int parse_range(const char* text, int n, double* lo, double* hi) {
-  const char* p = text;
-  for (int side = 0; side < 2; ++side)
-    for (int i = 0; i < n; ++i) {
-      char* end = NULL;
-      const double v = strtod(p, &end);
-      const char expected = i + 1 < n ? ',' : side == 0 ? ':' : '\0';
-      if (end == p || *end != expected || !isfinite(v)) return 0;
-      (side == 0 ? lo : hi)[i] = v;
-      p = end + (expected != '\0');
-    }
-  for (int i = 0; i < n; ++i)
-    if (lo[i] > hi[i]) return 0;
-  return 1;
-}
-
-static int parse_args(int argc, char** argv, cli_args* args) {
-  static const char* const methods[] = {"lm", "praxis", "pca", "isotropic"};
-  static const char* const energies[] = {"default", "paper"};
-  static const char* const topologies[] = {"auto", "delaunay", "cells"};
-  memset(args, 0, sizeof *args);
-  egk_fit_options_default(&args->fit);
-  egk_export_options* ex = &args->export_options;
-  egk_export_options_default(ex);
-  args->grid = 64;
-  args->cutoff = 1e-3;
-  args->azimuth = args->elevation = NAN;
-  args->command = argv[1];
-  for (int k = 2; k < argc; ++k) {
-    const char* flag = argv[k];
-    const int has_value = k + 1 < argc;
-    const char* value = has_value ? argv[k + 1] : NULL;
-    int choice = 0;
-    double number = 0.0;
-#define NEED_VALUE()                                               \
-  if (!has_value) return usage_error("missing value after", flag); \
-  ++k
-    if (strcmp(flag, "--json") == 0) {
-      args->json = 1;
-    } else if (strcmp(flag, "-o") == 0 || strcmp(flag, "--output") == 0) {
-      NEED_VALUE();
-      if (args->output_count == MAX_OUTPUTS) return usage_error("too many outputs", NULL);
-      args->output_formats[args->output_count] = args->format;
-      args->format = NULL; /* --format names the next -o only */
-      args->outputs[args->output_count++] = value;
-    } else if (strcmp(flag, "--q") == 0) {
-      NEED_VALUE();
-      args->q_path = value;
-    } else if (strcmp(flag, "--format") == 0) {
-      NEED_VALUE();
-      if (args->format) return usage_error("two --format before one -o:", value);
-      args->format = value;
-    } else if (strcmp(flag, "--input-format") == 0) {
-      NEED_VALUE();
-      args->input_format = value;
-    } else if (strcmp(flag, "--voxel-size") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &ex->voxel_size) || !(ex->voxel_size > 0))
-        return usage_error("--voxel-size needs a number > 0, got", value);
-    } else if (strcmp(flag, "--vdb-threshold") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &ex->threshold) || !(ex->threshold >= 0))
-        return usage_error("--vdb-threshold needs a number >= 0, got", value);
-    } else if (strcmp(flag, "--inside-only") == 0) {
-      ex->inside_only = 1;
-    } else if (strcmp(flag, "--gltf-instancing") == 0) {
-      ex->gltf_instancing = 1;
-    } else if (strcmp(flag, "--sphere") == 0) {
-      NEED_VALUE();
-      char tail = 0;
-      if (sscanf(value, "%dx%d%c", &ex->sphere_rings, &ex->sphere_segments, &tail) != 2 ||
-          ex->sphere_rings < 2 || ex->sphere_rings > 64 || ex->sphere_segments < 3 ||
-          ex->sphere_segments > 128)
-        return usage_error("--sphere needs RINGSxSEGMENTS (2..64 x 3..128), got", value);
-    } else if (strcmp(flag, "--iso") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &ex->iso_level) || !(ex->iso_level > 0 && ex->iso_level < 1))
-        return usage_error("--iso needs a level in (0, 1), got", value);
-    } else if (strcmp(flag, "--every") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &number) || number < 1 || number > 1e15 || number != (double)(size_t)number)
-        return usage_error("--every needs a whole number >= 1, got", value);
-      ex->every = (size_t)number;
-    } else if (strcmp(flag, "--value-range") == 0) {
-      NEED_VALUE();
-      if (!parse_range(value, 1, &ex->value_min, &ex->value_max))
-        return usage_error("--value-range needs LO:HI with LO <= HI, got", value);
-    } else if (strcmp(flag, "--region") == 0) {
-      NEED_VALUE();
-      if (!parse_range(value, 3, ex->region_min, ex->region_max))
-        return usage_error("--region needs X0,Y0,Z0:X1,Y1,Z1 with each low <= high, got", value);
-    } else if (strcmp(flag, "--variable") == 0) {
-      NEED_VALUE();
-      args->variable = value;
-    } else if (strcmp(flag, "--method") == 0) {
-      NEED_VALUE();
-      if (!parse_choice(value, methods, 4, &choice)) return usage_error("unknown --method", value);
-      args->fit.method = (egk_method)choice;
-    } else if (strcmp(flag, "--energy") == 0) {
-      NEED_VALUE();
-      if (!parse_choice(value, energies, 2, &choice)) return usage_error("unknown --energy", value);
-      args->fit.energy = (egk_energy)choice;
-    } else if (strcmp(flag, "--topology") == 0) {
-      NEED_VALUE();
-      if (!parse_choice(value, topologies, 3, &choice)) return usage_error("unknown --topology", value);
-      args->fit.topology = (egk_topology)choice;
-    } else if (strcmp(flag, "--threads") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &number) || number < 0 || number > 4096 || number != (unsigned)number)
-        return usage_error("--threads needs a whole number from 0 to 4096, got", value);
-      args->fit.threads = (unsigned)number;
-    } else if (strcmp(flag, "--far-factor") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->fit.far_factor))
-        return usage_error("--far-factor needs a number, got", value);
-    } else if (strcmp(flag, "--axis-bound") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->fit.axis_bound))
-        return usage_error("--axis-bound needs a number, got", value);
-    } else if (strcmp(flag, "--ghosts") == 0) {
-      args->fit.ghosts = 1;
-    } else if (strcmp(flag, "--refine") == 0) {
-      args->refine = 1;
-    } else if (strcmp(flag, "--outside-weight") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->outside_weight) || !(args->outside_weight >= 0))
-        return usage_error("--outside-weight needs a number >= 0, got", value);
-    } else if (strcmp(flag, "--grid") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &number) || number < 2 || number > 4096 || number != (size_t)number)
-        return usage_error("--grid needs a whole number from 2 to 4096, got", value);
-      args->grid = (size_t)number;
-    } else if (strcmp(flag, "--cutoff") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->cutoff) || !(args->cutoff > 0 && args->cutoff < 1))
-        return usage_error("--cutoff needs a number in (0, 1), got", value);
-    } else if (strcmp(flag, "--mode") == 0) {
-      NEED_VALUE();
-      if (strcmp(value, "xray") != 0 && strcmp(value, "composite") != 0)
-        return usage_error("--mode is xray or composite, got", value);
-      args->composite = strcmp(value, "composite") == 0;
-    } else if (strcmp(flag, "--perspective") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->fov) || !(args->fov > 0 && args->fov < 179))
-        return usage_error("--perspective needs a field of view in degrees in (0, 179), got", value);
-    } else if (strcmp(flag, "--sheets") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &number) || number < 1 || number > 100000 || number != (int)number)
-        return usage_error("--sheets needs a whole number from 1 to 100000, got", value);
-      args->sheets = (int)number;
-    } else if (strcmp(flag, "--tf") == 0) {
-      NEED_VALUE();
-      args->transfer = value;
-    } else if (strcmp(flag, "--size") == 0) {
-      NEED_VALUE();
-      if (sscanf(value, "%ux%u", &args->width, &args->height) != 2 || args->width < 1 || args->height < 1 ||
-          args->width > 16384 || args->height > 16384)
-        return usage_error("--size needs WxH (1 to 16384), got", value);
-    } else if (strcmp(flag, "--azimuth") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->azimuth)) return usage_error("--azimuth needs a number, got", value);
-    } else if (strcmp(flag, "--elevation") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->elevation))
-        return usage_error("--elevation needs a number, got", value);
-    } else if (strcmp(flag, "--zoom") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->zoom) || !(args->zoom > 0))
-        return usage_error("--zoom needs a number > 0, got", value);
-    } else if (strcmp(flag, "--channel") == 0) {
-      NEED_VALUE();
-      args->channel = value;
-    } else if (strcmp(flag, "--kernels") == 0) {
-      NEED_VALUE();
-      args->kernels_path = value;
-    } else if (strcmp(flag, "--field") == 0) {
-      NEED_VALUE();
-      args->field = value;
-    } else if (strcmp(flag, "--slice") == 0) {
-      NEED_VALUE();
-      if (!((value[0] == 'x' || value[0] == 'y' || value[0] == 'z') && value[1] == '=') ||
-          !parse_number(value + 2, &args->slice_at) || args->slice_at < 0 || args->slice_at > 1)
-        return usage_error("--slice needs AXIS=F with AXIS x, y or z and F in [0, 1], got", value);
-      args->slice_axis = value[0] - 'x';
-      args->has_slice = 1;
-    } else if (strcmp(flag, "--png-weight") == 0) {
-      NEED_VALUE();
-      args->png_weight = value;
-    } else if (strcmp(flag, "--png-density") == 0) {
-      NEED_VALUE();
-      args->png_density = value;
-    } else if (strcmp(flag, "--restarts") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &number) || number != (int)number)
-        return usage_error("--restarts needs a whole number, got", value);
-      args->fit.restarts = (int)number;
-    } else if (strcmp(flag, "--penalty") == 0) {
-      NEED_VALUE();
-      if (!parse_number(value, &args->fit.penalty))
-        return usage_error("--penalty needs a number, got", value);
-    } else if (flag[0] == '-' && flag[1] != '\0') {
-      return usage_error("unknown option", flag);
-    } else if (args->input_count < MAX_INPUTS && (!args->input || strcmp(args->command, "merge") == 0)) {
-      if (!args->input) args->input = flag;
-      args->inputs[args->input_count++] = flag;
-    } else {
-      return usage_error("unexpected argument", flag);
-    }
-#undef NEED_VALUE
-  }
-  if (args->format)
-    return usage_error("--format names the exporter of the next -o, but none follows:", args->format);
   return 0;
 }
 
@@ -364,8 +122,6 @@ int export_outputs(egk_ensemble ensemble, const cli_args* args) {
   for (int k = 0; k < args->output_count; ++k) {
     egk_export_options options = args->export_options;
     options.format = args->output_formats[k];
-    options.cutoff = args->cutoff;
-    options.threads = args->fit.threads;
     const egk_status status = egk_export_file(ensemble, args->outputs[k], &options);
     written[k] = status == EGK_OK;
     if (status != EGK_OK) {
@@ -531,7 +287,7 @@ static int check_files(const cli_args* args) {
   for (int k = 0; k < args->input_count; ++k) inputs[input_count++] = args->inputs[k];
   if (args->q_path) inputs[input_count++] = args->q_path;
   if (args->kernels_path) inputs[input_count++] = args->kernels_path;
-  if (args->transfer) inputs[input_count++] = args->transfer; /* a --tf FILE (names match no file) */
+  if (args->render.transfer) inputs[input_count++] = args->render.transfer; /* a --tf FILE */
   const char* outputs[MAX_OUTPUTS + 2];
   int output_count = 0;
   for (int k = 0; k < args->output_count; ++k) outputs[output_count++] = args->outputs[k];
@@ -565,6 +321,11 @@ int main(int argc, char** argv) {
   signal(SIGXFSZ, SIG_IGN);
   if (argc < 2) return usage_error("no command", NULL);
   if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "help") == 0) {
+    if (argc > 2 && command_bit(argv[2])) {
+      print_command_help(stdout, command_bit(argv[2]));
+      return 0;
+    }
+    if (argc > 2 && strcmp(argv[2], "plugins") != 0) return usage_error("no command named", argv[2]);
     fputs(kUsage, stdout);
     return 0;
   }
@@ -572,16 +333,27 @@ int main(int argc, char** argv) {
     printf("egk %s\n", egk_version_string());
     return 0;
   }
+  if (strcmp(argv[1], "plugins") == 0) {
+    if (argc > 2) return usage_error("plugins takes no arguments, got", argv[2]);
+    return command_plugins();
+  }
   cli_args args;
   const int parse = parse_args(argc, argv, &args);
-  if (parse != 0) return parse;
+  if (parse != 0) return parse < 0 ? 0 : parse;
+  const int checked = check_options(&args);
+  if (checked != 0) return checked;
   const int files = check_files(&args);
   if (files != 0) return files;
-  if (strcmp(args.command, "fit") == 0) return command_fit(&args);
-  if (strcmp(args.command, "demo") == 0) return command_demo(&args);
-  if (strcmp(args.command, "plugins") == 0) return command_plugins();
-  if (strcmp(args.command, "eval") == 0) return command_eval(&args);
-  if (strcmp(args.command, "render") == 0) return command_render(&args);
-  if (strcmp(args.command, "merge") == 0) return command_merge(&args);
-  return usage_error("unknown command", args.command);
+  switch (args.command_bit) {
+    case CMD_FIT:
+      return command_fit(&args);
+    case CMD_DEMO:
+      return command_demo(&args);
+    case CMD_EVAL:
+      return command_eval(&args);
+    case CMD_RENDER:
+      return command_render(&args);
+    default:
+      return command_merge(&args);
+  }
 }

@@ -1,4 +1,4 @@
-/* egk render: X-ray image of the kernels (paper section 5), tone-mapped to PNG. */
+/* egk render: an X-ray or composited image of the kernels (paper section 5), written as PNG. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
@@ -11,15 +11,7 @@
 int command_render(cli_args* args) {
   if (!args->input) return usage_error("render needs an INPUT file", NULL);
   if (args->output_count != 1) return usage_error("render needs exactly one -o IMAGE.png", NULL);
-  egk_image_channel channel = EGK_IMAGE_VALUE;
-  if (args->channel) {
-    if (strcmp(args->channel, "weight") == 0)
-      channel = EGK_IMAGE_WEIGHT;
-    else if (strcmp(args->channel, "normalised") == 0)
-      channel = EGK_IMAGE_NORMALISED;
-    else if (strcmp(args->channel, "value") != 0)
-      return usage_error("--channel is weight, value or normalised, got", args->channel);
-  }
+  const egk_image_channel channel = args->channel;
   egk_context context = NULL;
   size_t given_count = 0;
   egk_kernel* given = NULL;
@@ -30,23 +22,12 @@ int command_render(cli_args* args) {
   egk_image image = NULL;
   double* pixels = NULL;
   if (result == 0) {
-    egk_render_options options;
-    egk_render_options_default(&options);
-    if (args->width) options.width = args->width, options.height = args->height;
-    if (!isnan(args->azimuth)) options.azimuth = args->azimuth;
-    if (!isnan(args->elevation)) options.elevation = args->elevation;
-    if (args->zoom > 0) options.zoom = args->zoom;
-    if (args->composite) options.mode = EGK_RENDER_COMPOSITE;
-    if (args->sheets) options.sheets = args->sheets;
-    options.transfer = args->transfer;
-    options.fov = args->fov;
-    options.threads = args->fit.threads;
-    const egk_status status = egk_render(ensemble, &options, &image);
+    const egk_status status = egk_render(ensemble, &args->render, &image);
     if (status != EGK_OK) result = report_failure("render", status);
   }
   egk_image_info info;
   info.struct_size = sizeof info;
-  if (result == 0 && args->composite) {
+  if (result == 0 && (args->render.mode == EGK_RENDER_COMPOSITE)) {
     egk_image_get_info(image, &info);
     unsigned char* rgba = malloc(4 * (size_t)info.width * info.height);
     char message[512];
@@ -90,7 +71,7 @@ int command_render(cli_args* args) {
   if (result == 0) {
     size_t kernels = 0;
     egk_ensemble_count(ensemble, &kernels);
-    const char* mode = args->composite ? "composite" : "xray";
+    const char* mode = (args->render.mode == EGK_RENDER_COMPOSITE) ? "composite" : "xray";
     if (args->json)
       printf(
           "{\"input\": \"%s\", \"mode\": \"%s\", \"kernels\": %zu, \"size\": [%u, %u], "

@@ -470,6 +470,16 @@ EGK_API egk_status egk_merge_files(const char* const* inputs, size_t input_count
                                    const egk_export_options* options);
 
 /* ---------------------------------------------------------------------------------------------- */
+/* Option checks: the checks each call makes of its options, without the call (e.g. to refuse a bad value
+ * before a long read or fit). EGK_OK, or the status and message the call itself would give. The fit's
+ * options are checked here alone; egk_fit also checks them against the input. */
+EGK_API egk_status egk_fit_options_check(const egk_fit_options* options);
+EGK_API egk_status egk_refine_options_check(const egk_refine_options* options);
+EGK_API egk_status egk_eval_options_check(const egk_eval_options* options);
+EGK_API egk_status egk_render_options_check(const egk_render_options* options);
+EGK_API egk_status egk_export_options_check(const egk_export_options* options);
+
+/* ---------------------------------------------------------------------------------------------- */
 /* Output files. Every file egk writes follows these rules (docs/errors.md, "Output files"), and so can  */
 /* a plugin's or an application's own files.                                                        */
 
