@@ -61,6 +61,11 @@ if(EGK_VALGRIND AND NOT EGK_SANITIZE)
     ENVIRONMENT "EGK_CLI_WRAPPER=${wrapper};EGK_CAP_SECONDS=300;EGK_CAP_MEMORY_KB=0" LABELS valgrind TIMEOUT 3600)
 endif()
 
+# docs/cli.md lists each command's flags exactly as the program's flag table does.
+add_test(NAME test_cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help_check.sh $<TARGET_FILE:egk_cli>
+                                    ${CMAKE_SOURCE_DIR}/docs/cli.md)
+set_tests_properties(test_cli_help PROPERTIES LABELS cli)
+
 # The plugin ABI check: a good and a wrong-ABI dummy plugin in their own folder.
 foreach(kind good bad)
   add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)

@@ -468,6 +468,20 @@ void print_command_help(FILE* out, unsigned command) {
   }
 }
 
+/* The same table as markdown, for docs/cli.md (tests/cli_help_check.sh compares them). */
+void print_command_markdown(FILE* out, unsigned command) {
+  fprintf(out, "| flag | meaning | default |\n|---|---|---|\n");
+  for (size_t k = 0; k < sizeof kFlags / sizeof kFlags[0]; ++k) {
+    const flag_spec* f = &kFlags[k];
+    if (!(f->commands & command)) continue;
+    fprintf(out, "| `%s", f->name);
+    if (f->value_name) fputc(' ', out);
+    for (const char* c = f->value_name ? f->value_name : ""; *c; ++c) /* '|' would end the cell */
+      *c == '|' ? fputs("\\|", out) : fputc(*c, out);
+    fprintf(out, "` | %s | %s |\n", f->help, f->default_text);
+  }
+}
+
 void init_args(cli_args* args, const char* command) {
   memset(args, 0, sizeof *args);
   args->command = command;

@@ -20,6 +20,7 @@ typedef struct flag_spec {
 const flag_spec* flag_table(size_t* count);
 unsigned command_bit(const char* name); /* 0 for an unknown command */
 void print_command_help(FILE* out, unsigned command);
+void print_command_markdown(FILE* out, unsigned command);
 
 /* 0, 2 after a usage message, or -1 after printing the command's help. */
 int parse_args(int argc, char** argv, cli_args* args);

@@ -24,7 +24,7 @@ static const char* const kUsage =
     "  egk demo [-o OUT]... [flags]                          fit the embedded demo grid\n"
     "  egk merge PART.vdb... -o OUT.vdb [flags]              sum per-rank VDB files\n"
     "  egk plugins                                           the readers and exporters found\n"
-    "  egk help [COMMAND] | egk --help | egk --version\n"
+    "  egk help [COMMAND] | egk help --markdown COMMAND | egk --help | egk --version\n"
     "Manual: docs/cli.md (installed: share/doc/egk/cli.md).\n";
 
 int usage_error(const char* message, const char* detail) {
@@ -320,6 +320,11 @@ int main(int argc, char** argv) {
    * the process being killed half-way with a temporary file behind. */
   signal(SIGXFSZ, SIG_IGN);
   if (argc < 2) return usage_error("no command", NULL);
+  if (strcmp(argv[1], "help") == 0 && argc == 4 && strcmp(argv[2], "--markdown") == 0 &&
+      command_bit(argv[3])) {
+    print_command_markdown(stdout, command_bit(argv[3]));
+    return 0;
+  }
   if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "help") == 0) {
     if (argc > 2 && command_bit(argv[2])) {
       print_command_help(stdout, command_bit(argv[2]));
