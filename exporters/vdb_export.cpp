@@ -1,27 +1,39 @@
 // Exporter plugin: the resampled ensemble as an OpenVDB file for Blender and Houdini. Float grids
 // "density" (normalised value, value / weight), "weight" (sum of the kernels) and "value" (sum of
 // value x kernel), class fog volume, background 0, a linear transform with the voxel size h (default: the
-// longest side of the kernel centres' bounding box / 256) and no offset: voxel (i, j, k) is centred at
-// world (i h, j h, k h). So every file written with the same h shares one index space, and files of
-// parts of an ensemble (MPI ranks) merge by adding voxels (write_merged). Voxels are active where the
-// weight exceeds options->threshold (and, with inside_only, inside the mesh).
+// longest side of the kernel centres' bounding box / 256, grown where the splat would exceed its budget,
+// below) and no offset: voxel (i, j, k) is centred at world (i h, j h, k h). So every file written with
+// the same h shares one index space, and files of parts of an ensemble (MPI ranks) merge by adding voxels
+// (merge_vdb, which checks each file before OpenVDB reads it). Voxels are active where the weight exceeds
+// options->threshold (and, with inside_only, inside the mesh).
 //
 // Splatting is sparse: each kernel's truncated support (g >= cutoff, the core resampler's rule) is binned
 // by the 8^3 leaves it overlaps; worker threads fill whole leaves (no write contention), each leaf summing
 // its kernels in ensemble order, so the result does not depend on the thread count and equals the core
-// resampler (egk_evaluate) at the same voxel centres to rounding. File metadata: egk version, voxel size,
+// resampler (egk_evaluate) at the same voxel centres to rounding. File metadata: egk version, voxel size
+// and how it was chosen (egk_voxel_size_rule), the estimated voxel visits (egk_voxel_visits),
 // and the eq. 10 statistics of egk_evaluate on a 64^3 grid over the kernel centres. No "creator" tag is
 // written (Blender rotates files that claim to come from Houdini).
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Composite.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <bitset>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <istream>
+#include <set>
+#include <streambuf>
 #include <string>
 #include <thread>
 #include <vector>
@@ -54,23 +66,43 @@ struct LeafKey {
   bool operator==(const LeafKey& o) const { return x == o.x && y == o.y && z == o.z; }
 };
 
+// The longest side of the kernel centres' bounding box / 256.
+double default_voxel(const std::vector<egk_kernel>& kernels) {
+  double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  for (const egk_kernel& k : kernels)
+    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], k.center[a]), hi[a] = std::max(hi[a], k.center[a]);
+  return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) / 256.0;
+}
+
+// Half extents of a kernel's truncated support x^T Q x <= q_max along the axes: sqrt(q_max (Q^-1)_aa),
+// Q^-1 = R diag(a^2) R^T.
+void support_half_extents(const egk_kernel& k, double q_max, double extent[3]) {
+  for (int a = 0; a < 3; ++a) {
+    double covariance = 0.0;
+    for (int j = 0; j < 3; ++j)
+      covariance += k.rotation[3 * a + j] * k.rotation[3 * a + j] * k.axes[j] * k.axes[j];
+    extent[a] = std::sqrt(q_max * covariance);
+  }
+}
+
+double q_max_of(double cutoff) {
+  return std::log(1.0 / cutoff) / std::log(4.0);  // g = 0.25^q >= cutoff
+}
+
 egk_status make_splats(const std::vector<egk_kernel>& kernels, double voxel, double cutoff,
                        std::vector<Splat>& splats) {
-  const double q_max = std::log(1.0 / cutoff) / std::log(4.0);  // g = 0.25^q >= cutoff
+  const double q_max = q_max_of(cutoff);
   splats.reserve(kernels.size());
   for (const egk_kernel& k : kernels) {
     Splat s;
     for (int r = 0; r < 3; ++r) s.center[r] = k.center[r];
     std::copy(k.quadric, k.quadric + 9, s.quadric);
     s.amplitude = k.amplitude, s.value = k.value;
-    // Half extents of x^T Q x <= q_max: sqrt(q_max (Q^-1)_aa), Q^-1 = R diag(a^2) R^T.
+    double extent[3];
+    support_half_extents(k, q_max, extent);
     for (int a = 0; a < 3; ++a) {
-      double covariance = 0.0;
-      for (int j = 0; j < 3; ++j)
-        covariance += k.rotation[3 * a + j] * k.rotation[3 * a + j] * k.axes[j] * k.axes[j];
-      const double extent = std::sqrt(q_max * covariance);
-      const double lo = std::ceil((k.center[a] - extent) / voxel),
-                   hi = std::floor((k.center[a] + extent) / voxel);
+      const double lo = std::ceil((k.center[a] - extent[a]) / voxel),
+                   hi = std::floor((k.center[a] + extent[a]) / voxel);
       if (!(hi - lo < kMaxKernelVoxels) || !(std::abs(lo) < 1e9 && std::abs(hi) < 1e9))
         return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
                                 "vdb: a kernel spans more than %d voxels along an axis: raise voxel_size",
@@ -79,6 +111,146 @@ egk_status make_splats(const std::vector<egk_kernel>& kernels, double voxel, dou
     }
     splats.push_back(s);
   }
+  return EGK_OK;
+}
+
+// ---- the splat's budget --------------------------------------------------------------------------
+// Splatting visits every voxel of every kernel's index box and keeps three float leaves (~6.6 KB) per
+// 8^3 leaf it fills, so a voxel size fine for the kernels' centres can imply hours and gigabytes when
+// kernels are wide (a few points, some collinear). The budget for N kernels: 2^26 + 2^14 N voxel visits
+// (about a second per thread, plus a 25^3 box per kernel: the Blunt Fin's default needs 5,200), 2^24 +
+// 2^6 N (leaf, kernel) pairs for the binning (20 B each) and 2^16 filled leaves (~430 MB). The default
+// voxel size is the longest side of the centres' box / 256 when that fits, else the smallest
+// (box / 256) 2^(k/16) that does; a given voxel size beyond the budget is refused, naming one that fits.
+struct Budget {
+  double voxel_visits, pairs, leaves;
+};
+
+Budget budget_for(std::size_t kernels) {
+  const double n = double(kernels);
+  return {double(1 << 26) + double(1 << 14) * n, double(1 << 24) + double(1 << 6) * n, double(1 << 16)};
+}
+
+// What splatting at one voxel size costs, from the kernels' index boxes (without binning them).
+struct SplatWork {
+  double voxel_visits = 0.0;  // sum over kernels of their index box's voxels
+  double pairs = 0.0;         // sum over kernels of the leaves their box overlaps
+  double leaves = 0.0;        // leaves that may be filled: min(pairs, leaves of the boxes' union)
+  double widest = 0.0;        // the widest box along an axis, in voxels
+};
+
+// The kernels' support half extents (independent of the voxel size).
+std::vector<std::array<double, 3>> support_extents(const std::vector<egk_kernel>& kernels, double cutoff) {
+  std::vector<std::array<double, 3>> extents(kernels.size());
+  for (std::size_t n = 0; n < kernels.size(); ++n)
+    support_half_extents(kernels[n], q_max_of(cutoff), extents[n].data());
+  return extents;
+}
+
+SplatWork splat_work(const std::vector<egk_kernel>& kernels,
+                     const std::vector<std::array<double, 3>>& extents, double voxel) {
+  SplatWork work;
+  double union_lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, union_hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  for (std::size_t n = 0; n < kernels.size(); ++n) {
+    double voxels = 1.0, leaves = 1.0;
+    for (int a = 0; a < 3; ++a) {
+      const double lo = std::ceil((kernels[n].center[a] - extents[n][a]) / voxel),
+                   hi = std::floor((kernels[n].center[a] + extents[n][a]) / voxel);
+      const double span = std::max(0.0, hi - lo + 1.0);
+      voxels *= span;
+      leaves *= std::max(0.0, std::floor(hi / kLeafDim) - std::floor(lo / kLeafDim) + 1.0);
+      work.widest = std::max(work.widest, span);
+      union_lo[a] = std::min(union_lo[a], lo), union_hi[a] = std::max(union_hi[a], hi);
+    }
+    work.voxel_visits += voxels;
+    work.pairs += leaves;
+  }
+  double union_leaves = 1.0;
+  for (int a = 0; a < 3; ++a)
+    union_leaves *= std::floor(union_hi[a] / kLeafDim) - std::floor(union_lo[a] / kLeafDim) + 1.0;
+  work.leaves = std::min(work.pairs, union_leaves);
+  return work;
+}
+
+bool within(const SplatWork& work, const Budget& budget) {
+  return work.voxel_visits <= budget.voxel_visits && work.pairs <= budget.pairs &&
+         work.leaves <= budget.leaves && work.widest < kMaxKernelVoxels;
+}
+
+// The smallest voxel size start 2^(k/16), k >= 0, within the budget (0 if none up to 2^64 start).
+double fitting_voxel(const std::vector<egk_kernel>& kernels,
+                     const std::vector<std::array<double, 3>>& extents, double start) {
+  const Budget budget = budget_for(kernels.size());
+  const SplatWork work = splat_work(kernels, extents, start);
+  if (within(work, budget)) return start;
+  // Visits fall about as h^-3: begin a step below that estimate.
+  const double ratio = std::max(1.0, work.voxel_visits / budget.voxel_visits);
+  for (int k = std::max(1, int(16.0 * std::log2(ratio) / 3.0) - 1); k <= 16 * 64; ++k) {
+    const double voxel = start * std::exp2(k / 16.0);
+    if (within(splat_work(kernels, extents, voxel), budget)) return voxel;
+  }
+  return 0.0;
+}
+
+// What of the budget the work exceeds, for messages.
+std::string over_budget(const SplatWork& work, const Budget& budget) {
+  char text[160];
+  if (work.voxel_visits > budget.voxel_visits)
+    std::snprintf(text, sizeof text, "about %.3g voxel visits (the budget is %.3g)", work.voxel_visits,
+                  budget.voxel_visits);
+  else if (work.pairs > budget.pairs)
+    std::snprintf(text, sizeof text, "about %.3g (leaf, kernel) pairs (the budget is %.3g)", work.pairs,
+                  budget.pairs);
+  else if (work.leaves > budget.leaves)
+    std::snprintf(text, sizeof text, "up to %.3g leaves of 8^3 voxels (the budget is %.3g)", work.leaves,
+                  budget.leaves);
+  else
+    std::snprintf(text, sizeof text, "a kernel %.0f voxels wide (at most %d)", work.widest, kMaxKernelVoxels);
+  return text;
+}
+
+// x rounded up to 3 significant digits (a suggested voxel size that, printed, still fits).
+double round_up_3(double x) {
+  const double unit = std::pow(10.0, std::floor(std::log10(x)) - 2.0);
+  return std::ceil(x / unit * (1.0 - 1e-12)) * unit;
+}
+
+// The voxel size of a write: the given one if within the budget (else an error naming one that fits), or
+// the default (see the budget above). rule says which, for the file's metadata.
+egk_status choose_voxel(const std::vector<egk_kernel>& kernels, const egk_export_options& options,
+                        double& voxel, std::string& rule, SplatWork& work) {
+  const std::vector<std::array<double, 3>> extents = support_extents(kernels, options.cutoff);
+  const Budget budget = budget_for(kernels.size());
+  if (options.voxel_size > 0.0) {
+    voxel = options.voxel_size;
+    work = splat_work(kernels, extents, voxel);
+    rule = "given";
+    if (within(work, budget)) return EGK_OK;
+    const double fits = fitting_voxel(kernels, extents, voxel);
+    if (!(fits > 0.0))
+      return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: voxel_size %.6g implies %s", voxel,
+                              over_budget(work, budget).c_str());
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
+                            "vdb: voxel_size %.6g implies %s: use voxel_size %.3g or more (0: the default)",
+                            voxel, over_budget(work, budget).c_str(), round_up_3(fits));
+  }
+  const double natural = default_voxel(kernels);
+  if (!(natural > 0.0))
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: the kernels span no volume: give voxel_size");
+  voxel = fitting_voxel(kernels, extents, natural);
+  if (!(voxel > 0.0))
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
+                            "vdb: no voxel size keeps the splat within its budget");
+  work = splat_work(kernels, extents, voxel);
+  char text[200];
+  if (voxel == natural)
+    std::snprintf(text, sizeof text, "default: the longest side of the kernel centres' box / 256");
+  else
+    std::snprintf(text, sizeof text,
+                  "default: grown from the longest side of the kernel centres' box / 256 = %.6g to keep the "
+                  "splat within its budget",
+                  natural);
+  rule = text;
   return EGK_OK;
 }
 
@@ -280,21 +452,15 @@ egk_status inside_mask_of(egk_ensemble ensemble, const Binning& bins, const egk_
   return EGK_OK;
 }
 
-double default_voxel(const std::vector<egk_kernel>& kernels) {
-  double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-  for (const egk_kernel& k : kernels)
-    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], k.center[a]), hi[a] = std::max(hi[a], k.center[a]);
-  return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) / 256.0;
-}
-
 egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
   egk_status status = egk_exporters::data_kernels(ensemble, kernels);
   if (status != EGK_OK) return status;
   if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: no kernels to write");
-  const double voxel = options->voxel_size > 0.0 ? options->voxel_size : default_voxel(kernels);
-  if (!(voxel > 0.0))
-    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: the kernels span no volume: give voxel_size");
+  double voxel = 0.0;
+  std::string voxel_rule;
+  SplatWork work;
+  if ((status = choose_voxel(kernels, *options, voxel, voxel_rule, work)) != EGK_OK) return status;
   egk_eval_stats stats{};
   if ((status = statistics(ensemble, *options, stats)) != EGK_OK) return status;
   Binning bins;
@@ -317,6 +483,8 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
     openvdb::MetaMap meta;
     meta.insertMeta("egk_version", openvdb::StringMetadata(egk_version_string()));
     meta.insertMeta("egk_voxel_size", openvdb::DoubleMetadata(voxel));
+    meta.insertMeta("egk_voxel_size_rule", openvdb::StringMetadata(voxel_rule));
+    meta.insertMeta("egk_voxel_visits", openvdb::Int64Metadata(openvdb::Int64(work.voxel_visits)));
     meta.insertMeta("egk_kernels", openvdb::Int64Metadata(openvdb::Int64(kernels.size())));
     meta.insertMeta("egk_threshold", openvdb::DoubleMetadata(options->threshold));
     meta.insertMeta("egk_stats_grid", openvdb::StringMetadata("64^3 over the kernel centres"));
@@ -331,9 +499,392 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
   }
 }
 
+// ---- checking a VDB file before OpenVDB reads it ------------------------------------------------
+// OpenVDB's reader trusts its input: it allocates string, metadata and chunk sizes as declared, loops
+// over declared child counts, reads on past the end of a truncated stream, and copies an uncompressed
+// chunk of the declared size into a node's fixed buffer. So merge_vdb reads each file into memory, walks
+// it here exactly as io::Stream will (file format 222-224: header, metadata, grid descriptors, per grid
+// compression, metadata, transform, topology and leaf buffers), and hands OpenVDB only bytes that pass.
+// Accepted is what egk writes: float grids (Tree_float_5_4_3, not half) with a scale map, background 0,
+// no active tiles, root children in index order, chunks whose sizes match their nodes, metadata of the
+// plain types, and nothing after the last grid. Each node read costs at most ~35x its bytes in memory, so
+// a file passing this check needs memory proportional to its size. Left to OpenVDB's libraries: the
+// content of blosc and zlib chunks (sizes and blosc header checked here; zlib bounds its output).
+
+// A bounds-checked reader over a file's bytes; the first failure is kept with its offset.
+class VdbBytes {
+ public:
+  explicit VdbBytes(const std::vector<char>& bytes) : data_(bytes.data()), size_(bytes.size()) {}
+  std::size_t remaining() const { return size_ - at_; }
+  std::size_t offset() const { return at_; }
+  const char* take(std::size_t n) {  // n bytes, or nullptr (and a failure) if fewer remain
+    if (n > remaining()) return fail("the file ends inside a field"), nullptr;
+    const char* p = data_ + at_;
+    at_ += n;
+    return p;
+  }
+  template <class T>
+  bool read(T& value) {
+    const char* p = take(sizeof value);
+    if (p) std::memcpy(&value, p, sizeof value);
+    return p != nullptr;
+  }
+  bool string(std::string& out, std::size_t most) {  // a uint32 length, then the bytes
+    std::uint32_t length = 0;
+    if (!read(length)) return false;
+    if (length > most) return fail("a string of " + std::to_string(length) + " bytes");
+    const char* p = take(length);
+    if (p) out.assign(p, length);
+    return p != nullptr;
+  }
+  bool fail(const std::string& why) {
+    if (error_.empty()) error_ = why + " (at byte " + std::to_string(at_) + ")";
+    return false;
+  }
+  const std::string& error() const { return error_; }
+
+ private:
+  const char* data_;
+  std::size_t size_, at_ = 0;
+  std::string error_;
+};
+
+// Text from the file for a message: printable ASCII, other bytes as \xNN, cut to 32 characters.
+std::string file_text(const std::string& text) {
+  std::string out = "'";
+  for (std::size_t n = 0; n < text.size() && n < 32; ++n) {
+    const unsigned char c = static_cast<unsigned char>(text[n]);
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "\\x%02X", c);
+    out += c >= 0x20 && c < 0x7f && c != '\\' && c != '\'' ? std::string(1, char(c)) : std::string(hex);
+  }
+  return out + (text.size() > 32 ? "...'" : "'");
+}
+
+// A blosc chunk's 16-byte header against the chunk's size and the bytes it must give.
+bool check_blosc_header(VdbBytes& in, const char* chunk, std::size_t chunk_bytes, std::size_t plain_bytes) {
+  if (chunk_bytes < 16) return in.fail("a blosc chunk of " + std::to_string(chunk_bytes) + " bytes");
+  std::uint32_t nbytes, blocksize, cbytes;
+  std::memcpy(&nbytes, chunk + 4, 4), std::memcpy(&blocksize, chunk + 8, 4),
+      std::memcpy(&cbytes, chunk + 12, 4);
+  const bool copied = (static_cast<unsigned char>(chunk[2]) & 0x02) != 0;  // BLOSC_MEMCPYED
+  if (nbytes != plain_bytes || cbytes != chunk_bytes || (copied && cbytes != nbytes + 16) || blocksize == 0 ||
+      (nbytes > 0 && blocksize > nbytes))
+    return in.fail("a blosc chunk whose header does not match its node");
+  return true;
+}
+
+// One chunk of plain_bytes as io::readData reads it under the grid's compression flags.
+bool check_chunk(VdbBytes& in, std::uint32_t compression, std::size_t plain_bytes) {
+  if (!(compression & 0x5)) return in.take(plain_bytes) != nullptr;  // neither blosc nor zip
+  std::int64_t declared = 0;
+  if (!in.read(declared)) return false;
+  if (declared <= 0) {
+    if (declared < -(std::int64_t(1) << 40) || std::size_t(-declared) != plain_bytes)
+      return in.fail("an uncompressed chunk of the wrong size");
+    return in.take(plain_bytes) != nullptr;
+  }
+  const char* chunk = in.take(std::size_t(declared));
+  if (!chunk) return false;
+  return (compression & 0x4) ? check_blosc_header(in, chunk, std::size_t(declared), plain_bytes) : true;
+}
+
+// Bits set in a node mask.
+std::size_t bits_on(const char* mask, std::size_t bytes) {
+  std::size_t on = 0;
+  for (std::size_t n = 0; n < bytes; ++n) on += std::bitset<8>(static_cast<unsigned char>(mask[n])).count();
+  return on;
+}
+
+// io::readCompressedValues of a node of `values` floats whose value mask is mask.
+bool check_node_values(VdbBytes& in, std::uint32_t compression, const char* mask, std::size_t values) {
+  const std::size_t mask_bytes = values / 8;
+  std::uint8_t kind = 0;  // NO_MASK_OR_INACTIVE_VALS .. NO_MASK_AND_ALL_VALS
+  if (!in.read(kind)) return false;
+  if (kind > 6) return in.fail("a node's compression kind " + std::to_string(kind));
+  const int inactive_values = kind == 2 || kind == 4 ? 1 : kind == 5 ? 2 : 0;
+  if (!in.take(4 * inactive_values)) return false;
+  if ((kind >= 3 && kind <= 5) && !in.take(mask_bytes)) return false;  // the selection mask
+  const bool active_only = (compression & 0x2) && kind != 6;
+  return check_chunk(in, compression, 4 * (active_only ? bits_on(mask, mask_bytes) : values));
+}
+
+// Topology of an internal node whose children have child_values entries each (leaves: 512), counting its
+// leaves. log2 is the node's Log2Dim (5 or 4).
+bool check_internal(VdbBytes& in, std::uint32_t compression, int log2, std::size_t& leaves) {
+  const std::size_t values = std::size_t(1) << (3 * log2), mask_bytes = values / 8;
+  const char* child_mask = in.take(mask_bytes);
+  const char* value_mask = child_mask ? in.take(mask_bytes) : nullptr;
+  if (!value_mask) return false;
+  if (bits_on(value_mask, mask_bytes) != 0) return in.fail("an internal node has active tiles");
+  if (!check_node_values(in, compression, value_mask, values)) return false;
+  const std::size_t children = bits_on(child_mask, mask_bytes);
+  for (std::size_t c = 0; c < children; ++c) {
+    if (log2 == 4) {
+      if (!in.take(FloatLeaf::NodeMaskType::memUsage())) return false;  // a leaf's topology: its mask
+      ++leaves;
+    } else if (!check_internal(in, compression, 4, leaves)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// A root-level origin: aligned to the root's children (4096 voxels) and well inside int32.
+bool root_origin_ok(const std::int32_t origin[3]) {
+  for (int a = 0; a < 3; ++a)
+    if (origin[a] % 4096 != 0 || origin[a] < -(1 << 30) || origin[a] >= (1 << 30)) return false;
+  return true;
+}
+
+// Tree::readTopology and readBuffers of a float tree (5_4_3).
+bool check_tree(VdbBytes& in, std::uint32_t compression) {
+  std::int32_t buffers = 0;
+  float background = 1.0f;
+  std::uint32_t tiles = 0, children = 0;
+  if (!in.read(buffers) || !in.read(background) || !in.read(tiles) || !in.read(children)) return false;
+  if (buffers != 1) return in.fail("a tree with " + std::to_string(buffers) + " buffers");
+  if (background != 0.0f) return in.fail("a grid whose background is not 0");
+  std::set<std::array<std::int32_t, 3>> tile_origins;
+  for (std::uint32_t t = 0; t < tiles; ++t) {
+    std::array<std::int32_t, 3> origin;
+    float value;
+    std::uint8_t active = 0;
+    if (!in.read(origin) || !in.read(value) || !in.read(active)) return false;
+    if (!root_origin_ok(origin.data()) || active > 1 || !tile_origins.insert(origin).second)
+      return in.fail("a root tile at an unaligned, repeated or far origin");
+    if (active) return in.fail("an active root tile");
+  }
+  std::size_t leaves = 0;
+  std::array<std::int32_t, 3> previous = {0, 0, 0};
+  for (std::uint32_t c = 0; c < children; ++c) {
+    std::array<std::int32_t, 3> origin;
+    if (!in.read(origin)) return false;
+    // Buffers follow the root's (sorted) table, so children must come sorted for the walk below.
+    if (!root_origin_ok(origin.data()) || (c > 0 && !(previous < origin)) || tile_origins.count(origin))
+      return in.fail("a root child at an unaligned, unsorted, repeated or far origin");
+    previous = origin;
+    if (!check_internal(in, compression, 5, leaves)) return false;
+  }
+  for (std::size_t l = 0; l < leaves; ++l) {
+    const char* mask = in.take(FloatLeaf::NodeMaskType::memUsage());
+    if (!mask || !check_node_values(in, compression, mask, FloatLeaf::SIZE)) return false;
+  }
+  return true;
+}
+
+// MetaMap::readMeta, accepting the plain types only (and OpenVDB's own delayed-load record).
+bool check_delayed_load(VdbBytes& in, std::uint32_t bytes, std::size_t file_size);
+bool check_metadata(VdbBytes& in, std::size_t file_size) {
+  static const std::pair<const char*, std::uint32_t> kFixed[] = {{"bool", 1},   {"int32", 4},  {"int64", 8},
+                                                                 {"float", 4},  {"double", 8}, {"vec3i", 12},
+                                                                 {"vec3s", 12}, {"vec3d", 24}};
+  std::uint32_t count = 0;
+  if (!in.read(count)) return false;
+  for (std::uint32_t m = 0; m < count; ++m) {
+    std::string name, type;
+    std::uint32_t bytes = 0;
+    if (!in.string(name, 4096) || !in.string(type, 64) || !in.read(bytes)) return false;
+    if (bytes > in.remaining())
+      return in.fail("metadata " + file_text(name) + " runs past the end of the file");
+    if (type == "string") {
+      if (!in.take(bytes)) return false;
+      continue;
+    }
+    if (type == "__delayedload") {
+      if (!check_delayed_load(in, bytes, file_size)) return false;
+      continue;
+    }
+    const auto* fixed =
+        std::find_if(std::begin(kFixed), std::end(kFixed), [&](const auto& f) { return type == f.first; });
+    if (fixed == std::end(kFixed))
+      return in.fail("metadata " + file_text(name) + " of type " + file_text(type) +
+                     ", which egk does not read");
+    if (bytes != fixed->second) return in.fail("metadata " + file_text(name) + " of the wrong size");
+    const char* value = in.take(bytes);
+    if (!value) return false;
+    if (type == "bool" && static_cast<unsigned char>(*value) > 1) return in.fail("a bool that is not 0 or 1");
+  }
+  return true;
+}
+
+// io::DelayedLoadMetadata (one mask byte and one int64 size per leaf, each raw or a blosc chunk): its
+// parts must fill exactly its bytes and describe no more leaves than the file could hold.
+bool check_delayed_load(VdbBytes& in, std::uint32_t bytes, std::size_t file_size) {
+  if (bytes == 0) return true;
+  const std::size_t end = in.offset() + bytes;
+  std::uint32_t count = 0, part = 0;
+  if (!in.read(count)) return false;
+  if (count > file_size / 64) return in.fail("delayed-load metadata for more leaves than the file holds");
+  for (std::size_t element : {std::size_t(1), std::size_t(8)}) {
+    if (!in.read(part)) return false;
+    if (element == 8 && part == UINT32_MAX) break;  // no sizes stored
+    const std::size_t plain = std::size_t(count) * element;
+    const char* chunk = in.take(part > 0 ? part : plain);
+    if (!chunk || (part > 0 && !check_blosc_header(in, chunk, part, plain))) return false;
+  }
+  if (in.offset() != end) return in.fail("delayed-load metadata of the wrong size");
+  return true;
+}
+
+// The transform: a scale map (uniform or not, with or without translation) of finite numbers.
+bool check_transform(VdbBytes& in) {
+  std::string type;
+  if (!in.string(type, 64)) return false;
+  const bool translated = type == "ScaleTranslateMap" || type == "UniformScaleTranslateMap";
+  if (!translated && type != "ScaleMap" && type != "UniformScaleMap")
+    return in.fail("a transform of type " + file_text(type) + " (egk writes a uniform scale map)");
+  for (int v = 0; v < 3 * (translated ? 6 : 5); ++v) {
+    double number;
+    if (!in.read(number)) return false;
+    if (!std::isfinite(number)) return in.fail("a transform with a non-finite number");
+  }
+  return true;
+}
+
+// One grid: descriptor (its unique name into names), compression, metadata, transform, tree.
+bool check_grid(VdbBytes& in, std::size_t file_size, std::vector<std::string>& names) {
+  std::string name, type, parent;
+  std::int64_t positions[3];
+  if (!in.string(name, 4096) || !in.string(type, 256) || !in.string(parent, 4096) || !in.read(positions))
+    return false;
+  if (type != "Tree_float_5_4_3")
+    return in.fail("grid " + file_text(name) + " of type " + file_text(type) + " (egk merges float grids)");
+  if (!parent.empty()) return in.fail("grid " + file_text(name) + " is an instance of another grid");
+  names.push_back(name);
+  std::uint32_t compression = 0;
+  if (!in.read(compression)) return false;
+  if (compression & ~std::uint32_t(0x7)) return in.fail("unknown compression flags");
+  return check_metadata(in, file_size) && check_transform(in) && check_tree(in, compression);
+}
+
+// The whole file as io::Stream reads it; the grids' names in file order. False with in.error().
+bool check_vdb(VdbBytes& in, std::vector<std::string>& names) {
+  const std::size_t file_size = in.remaining();
+  static const char kMagic[8] = {0x20, 0x42, 0x44, 0x56, 0, 0, 0, 0};
+  const char* magic = in.take(8);
+  if (!magic || std::memcmp(magic, kMagic, 8) != 0) return in.fail("not a VDB file");
+  std::uint32_t version = 0, library[2];
+  std::uint8_t offsets = 0;
+  if (!in.read(version) || !in.read(library) || !in.read(offsets)) return false;
+  if (version < 222 || version > 224)
+    return in.fail("VDB format version " + std::to_string(version) + " (egk reads 222 to 224)");
+  if (offsets > 1) return in.fail("a header flag that is not 0 or 1");
+  const char* uuid = in.take(36);  // hex digits with hyphens at 8, 13, 18, 23
+  for (int n = 0; uuid && n < 36; ++n)
+    if ((n == 8 || n == 13 || n == 18 || n == 23) ? uuid[n] != '-'
+                                                  : !std::isxdigit(static_cast<unsigned char>(uuid[n])))
+      return in.fail("a malformed UUID");
+  if (!uuid || !check_metadata(in, file_size)) return false;
+  std::int32_t grids = 0;
+  if (!in.read(grids)) return false;
+  if (grids < 1 || grids > 1024) return in.fail(std::to_string(grids) + " grids");
+  for (std::int32_t g = 0; g < grids; ++g)
+    if (!check_grid(in, file_size, names)) return false;
+  if (in.remaining() != 0) return in.fail(std::to_string(in.remaining()) + " bytes after the last grid");
+  return true;
+}
+
+// A streambuf over bytes held in memory, for io::Stream.
+class MemoryBuffer : public std::streambuf {
+ public:
+  explicit MemoryBuffer(std::vector<char>& bytes) {
+    setg(bytes.data(), bytes.data(), bytes.data() + bytes.size());
+  }
+
+ protected:
+  pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override {
+    char* base = dir == std::ios_base::beg ? eback() : dir == std::ios_base::cur ? gptr() : egptr();
+    if (off < eback() - base || off > egptr() - base) return pos_type(off_type(-1));
+    setg(eback(), base + off, egptr());
+    return pos_type(gptr() - eback());
+  }
+  pos_type seekpos(pos_type pos, std::ios_base::openmode mode) override {
+    return seekoff(off_type(pos), std::ios_base::beg, mode);
+  }
+};
+
+// The bytes of a regular file; a FIFO, device or folder is refused at once (opened without blocking).
+egk_status read_bytes(const char* path, std::vector<char>& bytes) {
+  const int descriptor = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (descriptor < 0)
+    return egk_plugin_error(EGK_ERROR_IO, "vdb merge: cannot open %s: %s", path, std::strerror(errno));
+  struct stat info;
+  egk_status status = EGK_OK;
+  if (fstat(descriptor, &info) != 0 || !S_ISREG(info.st_mode)) {
+    status = egk_plugin_error(EGK_ERROR_IO, "vdb merge: %s is not a regular file", path);
+  } else {
+    bytes.resize(std::size_t(info.st_size));
+    std::size_t got = 0;
+    while (got < bytes.size()) {
+      const ssize_t n = read(descriptor, bytes.data() + got, bytes.size() - got);
+      if (n <= 0) break;
+      got += std::size_t(n);
+    }
+    char extra;
+    if (got != bytes.size() || read(descriptor, &extra, 1) != 0)
+      status =
+          egk_plugin_error(EGK_ERROR_IO, "vdb merge: %s could not be read whole (changed while read?)", path);
+  }
+  close(descriptor);
+  return status;
+}
+
+// A part for merging: its weight and value grids and file metadata, read by OpenVDB after check_vdb.
+struct MergePart {
+  openvdb::FloatGrid::Ptr weight, value;
+  openvdb::MetaMap::Ptr meta;
+};
+
+egk_status read_part(const char* path, MergePart& part) {
+  std::vector<char> bytes;
+  egk_status status = read_bytes(path, bytes);
+  if (status != EGK_OK) return status;
+  VdbBytes in(bytes);
+  std::vector<std::string> names;
+  if (!check_vdb(in, names))
+    return egk_plugin_error(EGK_ERROR_FORMAT, "vdb merge: %s is not a VDB file egk can merge: %s", path,
+                            in.error().c_str());
+  MemoryBuffer buffer(bytes);
+  std::istream stream(&buffer);
+  openvdb::io::Stream archive(stream, /*delayLoad=*/false);
+  const openvdb::GridPtrVecPtr grids = archive.getGrids();
+  for (std::size_t g = 0; grids && g < grids->size() && g < names.size(); ++g) {
+    auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>((*grids)[g]);
+    if (names[g] == "weight" && !part.weight) part.weight = grid;
+    if (names[g] == "value" && !part.value) part.value = grid;
+  }
+  part.meta = archive.getMetadata();
+  if (!part.weight || !part.value)
+    return egk_plugin_error(EGK_ERROR_FORMAT, "vdb merge: %s has no float grids 'weight' and 'value'", path);
+  return EGK_OK;
+}
+
 // Sums the weight and value grids of files written by write_vdb with one voxel size; density = value /
 // weight where the summed weight exceeds options->threshold (write the parts with threshold 0 so that no
 // contribution is lost).
+// A part's uniform voxel size h, or 0 if its transform is not egk's (linear, uniform, voxel (0,0,0) at
+// the world origin, h finite in [1e-100, 1e100]).
+double egk_voxel_of(const openvdb::FloatGrid& grid) {
+  const openvdb::Vec3d size = grid.voxelSize();
+  const double h = size[0];
+  const openvdb::Vec3d origin = grid.transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  const bool uniform = std::abs(size[1] - h) <= 1e-12 * h && std::abs(size[2] - h) <= 1e-12 * h;
+  if (!grid.transform().isLinear() || !(h >= 1e-100 && h <= 1e100) || !uniform ||
+      !(origin.length() <= 1e-12 * h))
+    return 0.0;
+  return h;
+}
+
+// The part's egk_kernels metadata added to total; false if it is not a count or the sum overflows.
+bool add_kernel_count(const openvdb::MetaMap::Ptr& meta, openvdb::Int64& total) {
+  if (!meta || !(*meta)["egk_kernels"]) return true;
+  const auto count = meta->getMetadata<openvdb::Int64Metadata>("egk_kernels");
+  if (!count || count->value() < 0 || count->value() > INT64_MAX - total) return false;
+  total += count->value();
+  return true;
+}
+
 egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const char* path,
                      const egk_export_options* options) {
   try {
@@ -342,42 +893,30 @@ egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const c
     double voxel = 0.0;
     openvdb::Int64 kernels = 0;
     for (std::size_t f = 0; f < input_count; ++f) {
-      openvdb::io::File file(inputs[f]);
-      try {
-        file.open();
-      } catch (const std::exception& error) {
-        return egk_plugin_error(EGK_ERROR_IO, "vdb merge: cannot open %s: %s", inputs[f], error.what());
-      }
-      openvdb::MetaMap::Ptr meta = file.getMetadata();
-      auto read = [&](const char* name) -> openvdb::FloatGrid::Ptr {
-        if (!file.hasGrid(name)) return nullptr;
-        return openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(name));
-      };
-      openvdb::FloatGrid::Ptr w = read("weight"), v = read("value");
-      file.close();
-      if (!w || !v)
-        return egk_plugin_error(EGK_ERROR_FORMAT, "vdb merge: %s has no float grids 'weight' and 'value'",
-                                inputs[f]);
-      const double h = w->voxelSize()[0];
-      const openvdb::Vec3d origin = w->transform().indexToWorld(openvdb::Coord(0, 0, 0));
-      if (!w->transform().isLinear() || std::abs(w->voxelSize()[1] - h) > 1e-12 * h ||
-          std::abs(w->voxelSize()[2] - h) > 1e-12 * h || origin.length() > 1e-12 * h)
-        return egk_plugin_error(EGK_ERROR_FORMAT,
-                                "vdb merge: %s does not have egk's transform (uniform voxels, voxel (0,0,0) "
-                                "at the world origin)",
-                                inputs[f]);
+      MergePart part;
+      const egk_status status = read_part(inputs[f], part);
+      if (status != EGK_OK) return status;
+      const double h = egk_voxel_of(*part.weight);
+      if (!(h > 0.0) || egk_voxel_of(*part.value) != h)
+        return egk_plugin_error(
+            EGK_ERROR_FORMAT,
+            "vdb merge: %s does not have egk's transform (uniform voxels of a finite size, "
+            "voxel (0,0,0) at the world origin)",
+            inputs[f]);
       if (f == 0) voxel = h;
       if (std::abs(h - voxel) > 1e-12 * voxel)
         return egk_plugin_error(EGK_ERROR_FORMAT,
                                 "vdb merge: %s has voxel size %.17g, %s has %.17g: write every part with "
                                 "the same voxel_size",
                                 inputs[f], h, inputs[0], voxel);
-      if (meta && (*meta)["egk_kernels"]) kernels += meta->metaValue<openvdb::Int64>("egk_kernels");
+      if (!add_kernel_count(part.meta, kernels))
+        return egk_plugin_error(EGK_ERROR_FORMAT, "vdb merge: %s: egk_kernels is not a kernel count",
+                                inputs[f]);
       if (f == 0) {
-        weight = w, value = v;
+        weight = part.weight, value = part.value;
       } else {
-        openvdb::tools::compSum(*weight, *w);  // voxel-wise sums; the inputs are consumed
-        openvdb::tools::compSum(*value, *v);
+        openvdb::tools::compSum(*weight, *part.weight);  // voxel-wise sums; the inputs are consumed
+        openvdb::tools::compSum(*value, *part.value);
       }
     }
     openvdb::FloatGrid::Ptr density = make_grid("density", voxel), merged_weight = make_grid("weight", voxel),

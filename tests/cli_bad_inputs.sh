@@ -145,6 +145,9 @@ case_ C26 1 "not a regular file" - -- render in.csv --mode composite --tf /dev/z
 case_ C27 1 "" - -- render in.csv --kernels fifo.csv -o kernels_fifo.png
 case_ C28 1 "" - -- merge garbage.vdb part.vdb -o garbage_merged.vdb
 case_ C29 1 "" - -- render in.csv --kernels /dev/zero -o kernels_zero.png
+case_ C30a 1 "voxel visits (the budget is" - -- fit needles.csv --voxel-size 0.001 -o needles_fine.vdb
+awk -F, 'NR == 1 {print; next} NR == 2 {$7 = "1e-300"} {print}' OFS=, kernels.csv > thin_kernels.csv
+case_ C30b 1 "is a semi-axis outside [1e-100, 1e100]" - -- eval in.csv --kernels thin_kernels.csv
 # Wrong or unclear answers.
 case_ C30 1 "1e-100, 1e100" - -- render in.csv --kernels wide_kernels.csv -o wide.png
 case_ C31 1 "index or magnitude out of range" - -- fit huge.csv -o huge_out.csv

@@ -794,6 +794,70 @@ static void test_numeric_guards(void** state) {
   }
 }
 
+/* ---- VDB budget and merge inputs ---------------------------------------------------------------- */
+
+/* The source tree, from EGK_ERRORS_DOC (SOURCE/docs/errors.md). */
+static const char* source_path(const char* relative) {
+  static char path[1024];
+  const char* doc = getenv("EGK_ERRORS_DOC");
+  assert_non_null(doc);
+  const char* docs = strstr(doc, "/docs/errors.md");
+  assert_non_null(docs);
+  snprintf(path, sizeof path, "%.*s/%s", (int)(docs - doc), doc, relative);
+  return path;
+}
+
+/* A merge regression input of the fuzz target (a 2-byte little-endian length L, L bytes of the first
+ * part, the rest the second part), merged: must be refused with no output. */
+static void merge_refused(const char* id, const char* regression) {
+  char name[256];
+  snprintf(name, sizeof name, "tests/fuzz/regressions/merge/%s", regression);
+  FILE* file = fopen(source_path(name), "rb");
+  assert_non_null(file);
+  static unsigned char bytes[1 << 17];
+  const size_t size = fread(bytes, 1, sizeof bytes, file);
+  fclose(file);
+  assert_true(size >= 2);
+  const size_t declared = (size_t)bytes[0] | (size_t)bytes[1] << 8;
+  const size_t first = declared < size - 2 ? declared : size - 2, second = size - 2 - first;
+  const char* parts[2] = {tmp_path("merge_part0.vdb"), tmp_path("merge_part1.vdb")};
+  write_bytes(parts[0], bytes + 2, first);
+  if (second > 0) write_bytes(parts[1], bytes + 2 + first, second);
+  unlink(tmp_path("merged.vdb"));
+  record(id, egk_merge_files(parts, second > 0 ? 2 : 1, tmp_path("merged.vdb"), NULL));
+  assert_int_equal(access(tmp_path("merged.vdb"), F_OK), -1);
+  assert_int_equal(leftover_temporaries(NULL), 0);
+}
+
+static void test_vdb_limits(void** state) {
+  (void)state;
+  /* 5 collinear points and 2 off the line: needle kernels; box / 256 voxels would mean 3e9 visits */
+  double xyz[3 * 7];
+  for (int t = 0; t < 5; ++t) xyz[3 * t] = t, xyz[3 * t + 1] = 2.0 * t, xyz[3 * t + 2] = 3.0 * t;
+  const double off[6] = {0.3, 0, 1, 2, 1, 0};
+  memcpy(xyz + 15, off, sizeof off);
+  egk_context context = context_with(xyz, 7);
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, NULL, &ensemble));
+  egk_export_options options;
+  CHECK_OK(egk_export_options_default(&options));
+  options.voxel_size = 12.0 / 256.0; /* the longest side (z, 12) / 256: the default rule before its cap */
+  record("E90", egk_export_file(ensemble, tmp_path("needles.vdb"), &options));
+  assert_int_equal(access(tmp_path("needles.vdb"), F_OK), -1);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+
+  merge_refused("E91", "metadata_name_4gib");
+  merge_refused("E92", "leaf_chunk_larger_than_node");
+  merge_refused("E93", "transform_nan_voxel_size");
+  merge_refused("E94", "kernel_count_overflow");
+  merge_refused("E95", "root_children_beyond_file");
+  unlink(tmp_path("part_fifo.vdb"));
+  assert_int_equal(mkfifo(tmp_path("part_fifo.vdb"), 0666), 0);
+  const char* fifo[1] = {tmp_path("part_fifo.vdb")};
+  record("E96", egk_merge_files(fifo, 1, tmp_path("merged.vdb"), NULL));
+}
+
 #include "errors_readers.inc"
 
 /* ---- the table ---------------------------------------------------------------------------------- */
@@ -850,8 +914,7 @@ static void test_table_matches(void** state) {
 }
 
 int main(void) {
-  const char* base = getenv("EGK_TEST_TMP");
-  snprintf(tmp_dir, sizeof tmp_dir, "%s/errors", base ? base : "/tmp");
+  snprintf(tmp_dir, sizeof tmp_dir, "%s/errors", test_tmp_dir());
   mkdir(tmp_dir, 0777);
   DIR* dir = opendir(tmp_dir); /* start empty: an interrupted earlier run may have left files */
   for (struct dirent* entry; dir && (entry = readdir(dir));)
@@ -879,6 +942,7 @@ int main(void) {
       cmocka_unit_test(test_error_callback_reentry),
       cmocka_unit_test(test_render_work),
       cmocka_unit_test(test_reader_bad_inputs),
+      cmocka_unit_test(test_vdb_limits),
       cmocka_unit_test(test_table_matches),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

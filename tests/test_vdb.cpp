@@ -1,10 +1,13 @@
 // The OpenVDB exporter, read back with OpenVDB: grid names, class, transform, metadata, and >= 1000
-// active voxels against the core resampler (egk_evaluate) at the same voxel centres.
+// active voxels against the core resampler (egk_evaluate) at the same voxel centres; merging; the
+// splat's budget for the default and a given voxel size.
 #include <openvdb/openvdb.h>
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -16,6 +19,17 @@ extern "C" {
 #include <stddef.h>
 #include <setjmp.h>
 #include <cmocka.h>
+}
+
+// The folder the test writes into: EGK_TEST_TMP, else a new folder under /tmp (never the working directory).
+static std::string tmp_dir() {
+  static std::string folder;
+  if (folder.empty()) {
+    const char* given = std::getenv("EGK_TEST_TMP");
+    char made[] = "/tmp/egk_test_vdb_XXXXXX";
+    folder = given && *given ? given : mkdtemp(made) ? made : "/tmp";
+  }
+  return folder;
 }
 
 namespace {
@@ -47,8 +61,7 @@ void test_vdb_round_trip(void**) {
   egk_ensemble ensemble = nullptr;
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   CHECK_OK(egk_ensemble_refine(ensemble, nullptr, nullptr));
-  const char* tmp = std::getenv("EGK_TEST_TMP");
-  const std::string path = std::string(tmp ? tmp : ".") + "/kernels.vdb";
+  const std::string path = tmp_dir() + "/kernels.vdb";
   egk_export_options options;
   egk_export_options_default(&options);
   options.voxel_size = 0.04;
@@ -130,7 +143,7 @@ void test_vdb_round_trip(void**) {
   // inside_only: exactly the voxels above the threshold that the core's inside test (rasterised
   // tetrahedra) marks inside.
   options.inside_only = 1;
-  const std::string inside_path = std::string(tmp ? tmp : ".") + "/kernels_inside.vdb";
+  const std::string inside_path = tmp_dir() + "/kernels_inside.vdb";
   CHECK_OK(egk_export_file(ensemble, inside_path.c_str(), &options));
   openvdb::FloatGrid::Ptr inside_weight = read_grid(inside_path, "weight");
   std::vector<double> inside(total);
@@ -173,8 +186,7 @@ void test_vdb_merge(void**) {
   egk_fit_options_default(&fit);
   egk_ensemble whole = nullptr;
   CHECK_OK(egk_fit(context, &fit, &whole));
-  const char* tmp = std::getenv("EGK_TEST_TMP");
-  const std::string dir = tmp ? tmp : ".";
+  const std::string dir = tmp_dir();
   egk_export_options options;
   egk_export_options_default(&options);
   options.voxel_size = 0.05;
@@ -212,7 +224,7 @@ void test_vdb_merge(void**) {
   std::fputs("keep me", keep);
   std::fclose(keep);
   egk_export_options other = options;
-  other.voxel_size = 0.03;
+  other.voxel_size = 0.07;  // another voxel size (0.03 is beyond the splat budget of these kernels)
   CHECK_OK(egk_export_file(whole, (dir + "/coarse.vdb").c_str(), &other));
   const char* mixed[2] = {parts[0].c_str(), (dir + "/coarse.vdb").c_str()};
   const std::string coarse = dir + "/coarse.vdb";
@@ -232,9 +244,72 @@ void test_vdb_merge(void**) {
   egk_context_release(context);
 }
 
+// The default voxel size caps the splat's work. 7 points (5 on a line, 2 off it) fit kernels up to ~4 wide
+// in a box 4 long: the box's longest side / 256 would mean ~3e9 voxel visits (minutes, gigabytes). The
+// default grows the voxel so that the estimated visits stay within the budget (2^26 + 2^14 per kernel,
+// exporters/vdb_export.cpp), and a given voxel size beyond it is refused with one that fits.
+void test_vdb_voxel_budget(void**) {
+  const double xyz[7][3] = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {3, 0, 0}, {4, 0, 0}, {1, 1, 0}, {2, 0, 1}};
+  const double values[7] = {1, 2, 3, 4, 5, 2, 3};
+  egk_context context = nullptr;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, &xyz[0][0], &xyz[0][1], &xyz[0][2], 7, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values, 7, 0, EGK_ARRAY_BORROW));
+  egk_fit_options fit;
+  egk_fit_options_default(&fit);
+  egk_ensemble ensemble = nullptr;
+  CHECK_OK(egk_fit(context, &fit, &ensemble));
+  const std::string dir = tmp_dir() + "/budget";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const double budget = double(1 << 26) + 7.0 * double(1 << 14);
+
+  egk_export_options options;
+  egk_export_options_default(&options);
+  const std::string path = dir + "/default.vdb";
+  CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
+  openvdb::initialize();
+  openvdb::io::File file(path);
+  file.open();
+  openvdb::MetaMap::Ptr meta = file.getMetadata();
+  file.close();
+  const double voxel = meta->metaValue<double>("egk_voxel_size");
+  const auto visits = meta->metaValue<openvdb::Int64>("egk_voxel_visits");
+  const std::string rule = meta->metaValue<std::string>("egk_voxel_size_rule");
+  const openvdb::Index64 active = read_grid(path, "weight")->activeVoxelCount();
+  print_message("7 points: voxel %.4g (box / 256 = %.4g), %lld voxel visits, %llu active voxels; %s\n", voxel,
+                4.0 / 256, static_cast<long long>(visits), static_cast<unsigned long long>(active),
+                rule.c_str());
+  assert_true(voxel > 2.0 * 4.0 / 256);
+  assert_true(rule.find("grown") != std::string::npos);
+  assert_true(visits > 0 && double(visits) <= budget);
+  assert_true(active > 1000 && double(active) <= double(visits));
+
+  // The box's longest side / 256, given explicitly, is refused: nothing written, and the size it names fits.
+  options.voxel_size = 4.0 / 256;
+  const std::string refused = dir + "/refused.vdb";
+  assert_int_equal(egk_export_file(ensemble, refused.c_str(), &options), EGK_ERROR_INVALID_ARGUMENT);
+  const std::string message = egk_last_error_message();
+  print_message("refused: %s\n", message.c_str());
+  assert_true(message.find("voxel visits") != std::string::npos);
+  const std::size_t named = message.find("use voxel_size ");
+  assert_true(named != std::string::npos);
+  std::size_t files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) files += entry.path() != path;
+  assert_int_equal(files, 0);
+  options.voxel_size = std::strtod(message.c_str() + named + std::strlen("use voxel_size "), nullptr);
+  assert_true(options.voxel_size >= voxel && options.voxel_size < 1.1 * voxel);
+  if (!std::getenv("EGK_UNDER_VALGRIND"))  // another 2^26 voxel visits: natively only
+    CHECK_OK(egk_export_file(ensemble, refused.c_str(), &options));
+  std::filesystem::remove_all(dir);  // two files of ~130 MB
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
 }  // namespace
 
 int main() {
-  const struct CMUnitTest tests[] = {cmocka_unit_test(test_vdb_round_trip), cmocka_unit_test(test_vdb_merge)};
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_vdb_round_trip), cmocka_unit_test(test_vdb_merge),
+                                     cmocka_unit_test(test_vdb_voxel_budget)};
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }

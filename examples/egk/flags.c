@@ -363,7 +363,11 @@ static const flag_spec kFlags[] = {
     {"--format", "NAME", EXPORTING | MERGE, "output", "exporter of the next -o only (see egk plugins)",
      "by extension", set_format},
     {"--voxel-size", "H", EXPORTING, "export",
-     "vdb: voxel edge length (the default is capped by the work it implies)", "box / 256", set_voxel_size},
+     "vdb: voxel edge length; one whose splat would exceed the work budget is refused",
+     "longest side of the kernel centres' box / 256, grown by steps of 2^(1/16) where the splat would exceed "
+     "its "
+     "budget",
+     set_voxel_size},
     {"--vdb-threshold", "T", EXPORTING | MERGE, "export", "vdb: voxels are active where the weight exceeds T",
      "1e-3", set_vdb_threshold},
     {"--inside-only", NULL, EXPORTING, "export", "vdb: only voxels inside the mesh are active", "off",

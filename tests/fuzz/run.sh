@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target: tests/fuzz/run.sh BUILD_DIR TARGET SECONDS [MAX_RUNS]
-#   TARGET is plot3d, csv, vtk or fit (the binary BUILD_DIR/bin/fuzz_TARGET, cmake -DEGK_FUZZ=ON).
+#   TARGET is plot3d, csv, vtk, fit, merge or kernels (the binary BUILD_DIR/bin/fuzz_TARGET, cmake
+#   -DEGK_FUZZ=ON). Inputs are at most 4096 bytes, but merge's (two VDB files of ~30 KB and up: OpenVDB
+#   writes each grid's top node masks raw, 8 KiB) and kernels' (lines past the reader's 8 KiB buffer).
 # The committed seeds (tests/fuzz/corpus/TARGET) are copied to BUILD_DIR/fuzz/TARGET/corpus, which grows;
 # crashes go to BUILD_DIR/fuzz/TARGET/ (crash-*, leak-*, oom-*, timeout-*). The regression inputs in
 # tests/fuzz/regressions/TARGET are replayed first. Exit status non-zero on any finding.
@@ -11,12 +13,17 @@ work=$build/fuzz/$target
 mkdir -p "$work/corpus"
 cp -n "$here/corpus/$target/"* "$work/corpus/" 2> /dev/null || true
 binary=$build/bin/fuzz_$target
+case $target in
+  merge) max_len=131072 ;;
+  kernels) max_len=20000 ;;
+  *) max_len=4096 ;;
+esac
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 if [ -d "$here/regressions/$target" ] && [ -n "$(ls -A "$here/regressions/$target")" ]; then
   "$binary" -rss_limit_mb=2048 "$here/regressions/$target/"* 2>&1 | tail -2
 fi
-"$binary" -max_total_time="$seconds" -runs="$runs" -rss_limit_mb=2048 -timeout=20 -max_len=4096 \
+"$binary" -max_total_time="$seconds" -runs="$runs" -rss_limit_mb=2048 -timeout=20 -max_len=$max_len \
   -print_final_stats=1 -artifact_prefix="$work/" "$work/corpus" 2>&1 | tee "$work/log.txt" |
   grep -E "^(#[0-9]+ *(DONE|pulse))|^stat::|ERROR|SUMMARY|Test unit written" || true
 ! ls "$work"/crash-* "$work"/leak-* "$work"/oom-* "$work"/timeout-* > /dev/null 2>&1
