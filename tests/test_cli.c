@@ -2,6 +2,7 @@
  * `egk demo`, `egk plugins`, the export flags (--format per -o, thinning), and its usage errors. Dataset runs
  * exit 77 (skipped, printed) where
  * ../shared/data is absent; the demo and error checks always run. */
+#define _XOPEN_SOURCE 700 /* mkdtemp, popen */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -205,8 +206,9 @@ int main(void) {
     printf("EGK_CLI is not set (run through ctest)\n");
     return 1;
   }
-  const char* base = getenv("EGK_TEST_TMP");
-  snprintf(tmp, sizeof tmp, "%s", base ? base : ".");
+  const char* base = getenv("EGK_TEST_TMP"); /* else a new folder under /tmp, never the working directory */
+  snprintf(tmp, sizeof tmp, "%s", base && base[0] ? base : "/tmp/egk_test_cli_XXXXXX");
+  if (!(base && base[0])) assert_non_null(mkdtemp(tmp));
   const char* dir = getenv("EGK_DATA_DIR");
   snprintf(data_dir, sizeof data_dir, "%s", dir ? dir : "../shared/data");
   if (!have_data())

@@ -16,12 +16,7 @@
 #include <unistd.h>
 
 #include "../examples/common/curvilinear.h"
-
-#define CHECK_OK(call)                                                          \
-  do {                                                                          \
-    const egk_status status_ = (call);                                          \
-    if (status_ != EGK_OK) fail_msg("%s: %s", #call, egk_last_error_message()); \
-  } while (0)
+#include "test_util.h"
 
 /* A curvilinear grid (i fastest), spacing about 1, at pseudo-time t. */
 static void make_grid(size_t nx, size_t ny, size_t nz, double t, double* xyz, double* values) {
@@ -251,8 +246,7 @@ static void test_ghost_points(void** state) {
       }
       /* exporters skip the ghosts: a PLY has one vertex per owned point */
       char path[1200], line[256];
-      const char* tmp = getenv("EGK_TEST_TMP");
-      snprintf(path, sizeof path, "%s/ghost_block_%d.ply", tmp ? tmp : ".", b);
+      snprintf(path, sizeof path, "%s/ghost_block_%d.ply", test_tmp_dir(), b);
       CHECK_OK(egk_export_file(part, path, NULL));
       FILE* f = fopen(path, "rb");
       assert_non_null(f);

@@ -384,11 +384,11 @@ static void test_ensemble_from_kernels(void** state) {
 static void test_slice_png(void** state) {
   (void)state;
   const char* cli = getenv("EGK_CLI");
-  const char* tmp = getenv("EGK_TEST_TMP");
+  const char* tmp = test_tmp_dir();
   assert_non_null(cli);
   char csv[1024], png_path[1024], command[4096], out[8192];
-  snprintf(csv, sizeof csv, "%s/eval_points.csv", tmp ? tmp : ".");
-  snprintf(png_path, sizeof png_path, "%s/eval_weight.png", tmp ? tmp : ".");
+  snprintf(csv, sizeof csv, "%s/eval_points.csv", tmp);
+  snprintf(png_path, sizeof png_path, "%s/eval_weight.png", tmp);
   FILE* f = fopen(csv, "w");
   fprintf(f, "x,y,z,value\n");
   unsigned long long seed = 4;

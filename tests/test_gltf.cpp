@@ -38,8 +38,13 @@ struct Fixture {
 };
 
 std::string temp_path(const char* name) {
-  const char* tmp = std::getenv("EGK_TEST_TMP");
-  return std::string(tmp ? tmp : ".") + "/" + name;
+  static std::string folder;
+  if (folder.empty()) {  // EGK_TEST_TMP, else a new folder under /tmp: never the working directory
+    const char* given = std::getenv("EGK_TEST_TMP");
+    char made[] = "/tmp/egk_test_gltf_XXXXXX";
+    folder = given && *given ? given : mkdtemp(made) ? made : "/tmp";
+  }
+  return folder + "/" + name;
 }
 
 int setup(void** state) {

@@ -750,8 +750,7 @@ static void test_reader_memory_bounds(void** state) {
 }
 
 int main(void) {
-  const char* base = getenv("EGK_TEST_TMP");
-  snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", base ? base : ".");
+  snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", test_tmp_dir());
   char command[600];
   snprintf(command, sizeof command, "mkdir -p '%s'", temp_dir);
   if (system(command) != 0) return 1;

@@ -241,10 +241,10 @@ static void test_composite_silhouette(void** state) {
 /* Transfer-function files: a good one renders, a malformed one and a missing one are clear errors. */
 static void test_transfer_files(void** state) {
   (void)state;
-  const char* tmp = getenv("EGK_TEST_TMP");
+  const char* tmp = test_tmp_dir();
   char good[1024], bad[1024];
-  snprintf(good, sizeof good, "%s/tf_good.txt", tmp ? tmp : ".");
-  snprintf(bad, sizeof bad, "%s/tf_bad.txt", tmp ? tmp : ".");
+  snprintf(good, sizeof good, "%s/tf_good.txt", tmp);
+  snprintf(bad, sizeof bad, "%s/tf_bad.txt", tmp);
   FILE* f = fopen(good, "w");
   fprintf(f, "# value r g b a\nopacity_length 0.5\n1.0 1 1 1 0.9\n0.0 0 0 0 0   # unsorted is fine\n");
   fclose(f);

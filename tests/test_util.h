@@ -31,6 +31,27 @@ static inline void test_rotation(double w, double x, double y, double z, double 
   r[6] = 2 * (x * z - w * y), r[7] = 2 * (y * z + w * x), r[8] = 1 - 2 * (x * x + y * y);
 }
 
+char* mkdtemp(char* path_template); /* POSIX 2008; declared here whatever feature macros a test sets */
+
+/* The folder a test writes into: EGK_TEST_TMP (ctest sets one per test), else a new folder made once
+ * under /tmp. Never the working directory. */
+static inline const char* test_tmp_dir(void) {
+  static char folder[512];
+  if (folder[0] == '\0') {
+    const char* given = getenv("EGK_TEST_TMP");
+    if (given && given[0]) {
+      snprintf(folder, sizeof folder, "%s", given);
+    } else {
+      snprintf(folder, sizeof folder, "/tmp/egk_test_XXXXXX");
+      if (!mkdtemp(folder)) {
+        fprintf(stderr, "cannot make a temporary folder under /tmp\n");
+        exit(1);
+      }
+    }
+  }
+  return folder;
+}
+
 static inline egk_kernel test_kernel(egk_ensemble ensemble, size_t i) {
   egk_kernel k;
   k.struct_size = sizeof k;
