@@ -68,7 +68,7 @@ target_compile_options(egk_impl PRIVATE -Wall -Wextra)
 set_source_files_properties(impl/ellipsoid_distance.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-psabi")
 
 # --- capi/: libegk.so, the stable C ABI ------------------------------------------------------------
-add_library(egk SHARED capi/egk_capi.cpp capi/errors.cpp plugins/loader.cpp)
+add_library(egk SHARED capi/egk_capi.cpp capi/last_error.cpp plugins/loader.cpp)
 target_include_directories(egk PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/capi/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(egk PRIVATE egk_impl ${CMAKE_DL_LIBS} Threads::Threads)
@@ -88,20 +88,26 @@ function(egk_add_plugin name)
   target_compile_options(egk_plugin_${name} PRIVATE -Wall -Wextra)
   install(TARGETS egk_plugin_${name} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/egk/plugins)
 endfunction()
-egk_add_plugin(plot3d plugins/plot3d.cpp)
-egk_add_plugin(csv_reader plugins/csv_reader.cpp)
-egk_add_plugin(csv_kernels exporters/csv_kernels.cpp)
-egk_add_plugin(ply_3dgs exporters/ply_3dgs.cpp)
-egk_add_plugin(vtk_kernels exporters/vtk_kernels.cpp)
-egk_add_plugin(vtk_reader plugins/vtk_reader.cpp)
+egk_add_plugin(plot3d plugins/read_plot3d.cpp)
+egk_add_plugin(csv_reader plugins/read_csv.cpp)
+egk_add_plugin(csv_kernels exporters/write_csv.cpp)
+egk_add_plugin(ply_3dgs exporters/write_ply.cpp)
+egk_add_plugin(vtk_kernels exporters/write_vtk.cpp)
+egk_add_plugin(vtk_reader plugins/read_vtk.cpp)
 
 # The OpenVDB exporter: the only room that includes OpenVDB (Debian: libopenvdb-dev, libboost-iostreams-dev).
 option(EGK_WITH_OPENVDB "Build the OpenVDB exporter" ON)
 if(EGK_WITH_OPENVDB)
-  list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+  # OpenVDB ships its FindOpenVDB.cmake module (Debian: lib/<multiarch>/cmake/OpenVDB), not a config file.
+  find_file(EGK_FIND_OPENVDB_MODULE FindOpenVDB.cmake
+            PATH_SUFFIXES lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB lib/cmake/OpenVDB lib64/cmake/OpenVDB)
+  if(EGK_FIND_OPENVDB_MODULE)
+    get_filename_component(egk_openvdb_module_dir ${EGK_FIND_OPENVDB_MODULE} DIRECTORY)
+    list(APPEND CMAKE_MODULE_PATH ${egk_openvdb_module_dir})
+  endif()
   find_package(OpenVDB)
   if(OpenVDB_FOUND)
-    egk_add_plugin(vdb exporters/vdb_export.cpp)
+    egk_add_plugin(vdb exporters/write_vdb.cpp)
     target_link_libraries(egk_plugin_vdb PRIVATE OpenVDB::openvdb)
     # OpenVDB's grid templates must keep default visibility: instantiated hidden inside a plugin they make
     # openvdb::initialize() crash (seen with Debian 12's OpenVDB 10).
@@ -111,12 +117,18 @@ if(EGK_WITH_OPENVDB)
   endif()
 endif()
 
+# stb (tinygltf's image headers; Debian: libstb-dev) is found through its pkg-config file.
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(EGK_STB QUIET stb)
+endif()
+
 # The glTF exporter: the only room that includes tinygltf (Debian: libtinygltf-dev, a shared library).
 find_package(TinyGLTF QUIET)
 if(TinyGLTF_FOUND)
-  egk_add_plugin(gltf exporters/gltf_ellipsoids.cpp)
+  egk_add_plugin(gltf exporters/write_gltf.cpp)
   target_link_libraries(egk_plugin_gltf PRIVATE TinyGLTF::TinyGLTF)
-  target_include_directories(egk_plugin_gltf PRIVATE /usr/include/stb)
+  target_include_directories(egk_plugin_gltf PRIVATE ${EGK_STB_INCLUDE_DIRS})
 else()
   message(WARNING "tinygltf not found: the glb exporter is not built (run ./setup.sh)")
 endif()

@@ -19,7 +19,7 @@
 #include "../impl/settings.hpp"
 #include "../impl/transfer.hpp"
 #include "handles.hpp"
-#include "status.hpp"
+#include "last_error.hpp"
 
 using egk::capi::fail;
 using egk::capi::fenced;
@@ -277,14 +277,14 @@ egk_status check_export_options(const egk_export_options& o) {
 // The plugin for options' format, or else for the path's extension; NOT_FOUND naming what is known and
 // what was refused.
 egk_status find_plugin(egk_plugin_kind kind, const char* format, const char* path,
-                       const egk::plugins::Entry*& entry) {
-  entry = egk::plugins::find(kind, format, path);
-  if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::plugins::not_found_message(kind, format, path));
+                       const egk::loader::Entry*& entry) {
+  entry = egk::loader::find(kind, format, path);
+  if (!entry) return fail(EGK_ERROR_NOT_FOUND, egk::loader::not_found_message(kind, format, path));
   return EGK_OK;
 }
 
 // A plugin's failure that left no message of its own gets one naming the plugin.
-egk_status plugin_status(egk_status status, const char* what, const egk::plugins::Entry& entry) {
+egk_status plugin_status(egk_status status, const char* what, const egk::loader::Entry& entry) {
   if (status != EGK_OK && egk_last_error_message()[0] == '\0')
     fail(status, std::string(what) + " '" + entry.name + "' failed");
   return status;
@@ -901,7 +901,7 @@ void egk_image_release(egk_image image) {
 egk_status egk_plugin_count(size_t* out_count) {
   return fenced([&] {
     if (!out_count) return fail(EGK_ERROR_NULL_POINTER, "out_count is NULL");
-    *out_count = egk::plugins::registry().entries.size();
+    *out_count = egk::loader::registry().entries.size();
     return EGK_OK;
   });
 }
@@ -910,7 +910,7 @@ egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
   return fenced([&] {
     EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_plugin_info), "info"));
     zero_after_size(out);  // no stale padding bytes reach the caller
-    const auto& entries = egk::plugins::registry().entries;
+    const auto& entries = egk::loader::registry().entries;
     if (index >= entries.size())
       return fail(EGK_ERROR_OUT_OF_RANGE,
                   "plugin index " + std::to_string(index) + " >= count " + std::to_string(entries.size()));
@@ -960,7 +960,7 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     struct stat status_of_path;
     if (stat(path, &status_of_path) == 0 && S_ISDIR(status_of_path.st_mode))
       return fail(EGK_ERROR_IO, std::string(path) + " is a folder, not a file");
-    const egk::plugins::Entry* entry = nullptr;
+    const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_plugin(EGK_PLUGIN_READER, options->format, path, entry));
     // Read into a scratch context so that a failing reader leaves the caller's context unchanged.
     auto scratch = std::make_unique<egk_context_t>();
@@ -980,7 +980,7 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     egk_export_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
     EGK_TRY(check_export_options(*options));
-    const egk::plugins::Entry* entry = nullptr;
+    const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
     return plugin_status(entry->write(ensemble, path, options), "exporter", *entry);
   });
@@ -1001,7 +1001,7 @@ egk_status egk_merge_files(const char* const* inputs, size_t input_count, const 
     egk_export_options defaults;
     EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
     EGK_TRY(check_export_options(*options));
-    const egk::plugins::Entry* entry = nullptr;
+    const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
     if (!entry->merge)
       return fail(EGK_ERROR_NOT_FOUND, std::string("exporter '") + entry->name + "' cannot merge files");
@@ -1081,6 +1081,12 @@ egk_status egk_export_options_check(const egk_export_options* options) {
     EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_export_options), "options"));
     return check_export_options(*options);
   });
+}
+
+egk_status egk_viridis(double t, double* rgb) {
+  if (!rgb) return fail(EGK_ERROR_NULL_POINTER, "rgb is NULL");
+  egk::viridis(std::isnan(t) ? 0.0 : t, rgb);
+  return EGK_OK;
 }
 
 }  // extern "C"

@@ -12,7 +12,8 @@
 namespace egk {
 namespace {
 
-// Anchors of viridis at t = 0, 1/9, ..., 1 (published values; the CLI's colour bar has its own copy).
+// Anchors of matplotlib's viridis at t = 0, 1/9, ..., 1 (published values): the one copy in egk
+// (egk_viridis gives it to plugins and the program).
 const double kViridis[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
                                 {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
                                 {181, 222, 43}, {253, 231, 37}};

@@ -21,7 +21,7 @@ enum KernelFlag : std::uint32_t {
   kFlagGhostPoint = 64u,  // a caller's ghost (halo) point: shapes the mesh and guides, gets no kernel
 };
 
-// One fitted kernel (DESIGN.md conventions: world = center + R * local, axes of the 0.25 iso-surface).
+// One fitted kernel (docs/api.md conventions: world = center + R * local, axes of the 0.25 iso-surface).
 struct Kernel {
   Vec3 center = Vec3::Zero();
   double value = 0.0;

@@ -10,7 +10,7 @@
 #include <cstring>
 #include <mutex>
 
-namespace egk::plugins {
+namespace egk::loader {
 namespace {
 
 bool tracing() {
@@ -208,4 +208,4 @@ std::string not_found_message(egk_plugin_kind kind, const char* format, const ch
   return message;
 }
 
-}  // namespace egk::plugins
+}  // namespace egk::loader

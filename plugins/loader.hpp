@@ -5,7 +5,7 @@
 
 #include "egk/egk_plugin.h"
 
-namespace egk::plugins {
+namespace egk::loader {
 
 struct Entry {
   egk_plugin_kind kind;
@@ -30,4 +30,4 @@ const Registry& registry();
 const Entry* find(egk_plugin_kind kind, const char* format, const char* path);
 std::string not_found_message(egk_plugin_kind kind, const char* format, const char* path);
 
-}  // namespace egk::plugins
+}  // namespace egk::loader

@@ -105,7 +105,7 @@ endif()
 if(TARGET egk_plugin_gltf)
   egk_add_test(test_gltf test_gltf.cpp)
   target_link_libraries(test_gltf PRIVATE egk TinyGLTF::TinyGLTF)
-  target_include_directories(test_gltf PRIVATE /usr/include/stb)
+  target_include_directories(test_gltf PRIVATE ${EGK_STB_INCLUDE_DIRS})
   add_dependencies(test_gltf egk_plugin_gltf)
 endif()
 

@@ -247,7 +247,7 @@ void test_vdb_merge(void**) {
 // The default voxel size caps the splat's work. 7 points (5 on a line, 2 off it) fit kernels up to ~4 wide
 // in a box 4 long: the box's longest side / 256 would mean ~3e9 voxel visits (minutes, gigabytes). The
 // default grows the voxel so that the estimated visits stay within the budget (2^26 + 2^14 per kernel,
-// exporters/vdb_export.cpp), and a given voxel size beyond it is refused with one that fits.
+// exporters/write_vdb.cpp), and a given voxel size beyond it is refused with one that fits.
 void test_vdb_voxel_budget(void**) {
   const double xyz[7][3] = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {3, 0, 0}, {4, 0, 0}, {1, 1, 0}, {2, 0, 1}};
   const double values[7] = {1, 2, 3, 4, 5, 2, 3};

@@ -175,9 +175,8 @@ static int write_slices(const evaluation* e, const cli_args* args, double* slice
     extract_slice(fields[f], s, args->slice_axis, at, image, &w, &h);
     double lo = INFINITY, hi = -INFINITY;
     for (int p = 0; p < w * h; ++p) {
-      /* density: only where the kernels reach; weight everywhere */
-      mask[p] = (unsigned char)(f == 0 || weight[0] == weight[0]);
-      if (f == 1) mask[p] = image_inside[p] != 0.0;
+      /* the weight everywhere, the density inside the mesh only */
+      mask[p] = (unsigned char)(f == 0 || image_inside[p] != 0.0);
       if (!mask[p]) continue;
       if (image[p] < lo) lo = image[p];
       if (image[p] > hi) hi = image[p];

@@ -8,20 +8,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Anchors of matplotlib's viridis at t = 0, 1/9, ..., 1 (published colour values). */
-static const unsigned char kAnchors[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
-                                              {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
-                                              {181, 222, 43}, {253, 231, 37}};
-
+/* The library's viridis (egk_viridis) as bytes. */
 void egk_colormap(double t, unsigned char rgb[3]) {
-  if (!(t >= 0.0)) t = 0.0;
-  if (t > 1.0) t = 1.0;
-  const double x = t * 9.0;
-  int i = (int)x;
-  if (i > 8) i = 8;
-  const double f = x - i;
-  for (int c = 0; c < 3; ++c)
-    rgb[c] = (unsigned char)lround(kAnchors[i][c] * (1.0 - f) + kAnchors[i + 1][c] * f);
+  double color[3];
+  egk_viridis(t, color);
+  for (int c = 0; c < 3; ++c) rgb[c] = (unsigned char)lround(255.0 * color[c]);
 }
 
 /* A 3x5 pixel font for the colour-bar labels: digits, '-', '.', 'e', '+'. */

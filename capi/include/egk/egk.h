@@ -69,6 +69,10 @@ EGK_API const char* egk_last_error_message(void);
 typedef void (*egk_error_callback)(void* user_data, egk_status status, const char* message);
 EGK_API egk_status egk_set_error_callback(egk_error_callback callback, void* user_data);
 
+/* The viridis colour map egk draws with (X-ray images, PLY and glb colours): t in [0, 1] (clamped) to sRGB
+ * in [0, 1], rgb[0..2]. For plugins and applications that colour the way egk does. */
+EGK_API egk_status egk_viridis(double t, double* rgb);
+
 /* Run-time version: EGK_VERSION_NUMBER of the library actually loaded, and as "0.2.0". */
 EGK_API unsigned egk_version(void);
 EGK_API const char* egk_version_string(void);

@@ -14,7 +14,7 @@
 
 #include "egk/egk_plugin.h"
 
-namespace egk_plugins {
+namespace egk_read {
 
 // At most this many bytes of file content are quoted in a message.
 constexpr std::size_t kQuoteLimit = 32;
@@ -99,4 +99,4 @@ inline egk_status read_file_bytes(const char* path, std::vector<unsigned char>& 
   return EGK_OK;
 }
 
-}  // namespace egk_plugins
+}  // namespace egk_read

@@ -4,7 +4,7 @@
 #include <mutex>
 
 #include "egk/egk_plugin.h"
-#include "status.hpp"
+#include "last_error.hpp"
 
 namespace egk::capi {
 namespace {

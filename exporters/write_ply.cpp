@@ -14,8 +14,8 @@
 #include <cstring>
 #include <vector>
 
-#include "atomic_file.hpp"
-#include "common.hpp"
+#include "write_atomic.hpp"
+#include "write_common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -30,7 +30,7 @@ void put_float(std::vector<unsigned char>& out, double value) {
 egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
   double lo = 0.0, hi = 0.0;
-  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, &lo, &hi);
+  const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, &lo, &hi);
   if (status != EGK_OK) return status;
   const double span = hi > lo ? hi - lo : 1.0;
   const double sigma_factor = 1.0 / std::sqrt(2.0 * std::log(4.0));
@@ -42,17 +42,17 @@ egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_o
     for (int a = 0; a < 3; ++a) put_float(body, 0.0);
     const double t = (k.value - lo) / span;
     double rgb[3];
-    egk_exporters::viridis(t, rgb);
+    egk_write::viridis(t, rgb);
     for (int c = 0; c < 3; ++c) put_float(body, (rgb[c] - 0.5) / sh0);
     for (int c = 0; c < 45; ++c) put_float(body, 0.0);
     const double alpha = std::clamp(k.amplitude * (0.05 + 0.9 * t), 1e-4, 0.9999);
     put_float(body, std::log(alpha / (1.0 - alpha)));
     for (int a = 0; a < 3; ++a) put_float(body, std::log(k.axes[a] * sigma_factor));
     double q[4];
-    egk_exporters::kernel_quaternion(k.rotation, q);
+    egk_write::kernel_quaternion(k.rotation, q);
     for (int c = 0; c < 4; ++c) put_float(body, q[c]);
   }
-  return egk_exporters::write_atomically(path, "wb", [&](std::FILE* file) {
+  return egk_write::write_atomically(path, "wb", [&](std::FILE* file) {
     std::fprintf(file, "ply\nformat binary_little_endian 1.0\nelement vertex %zu\n", kernels.size());
     const char* const names[] = {"x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"};
     for (const char* name : names) std::fprintf(file, "property float %s\n", name);

@@ -18,11 +18,11 @@
 #include <vector>
 
 #include "egk/egk_plugin.h"
-#include "file_bytes.hpp"
+#include "read_common.hpp"
 
 namespace {
 
-using egk_plugins::printable;
+using egk_read::printable;
 
 std::string quoted(std::string_view text) {
   return printable(text.data(), text.size());
@@ -186,7 +186,7 @@ egk_status read_csv_file(egk_context context, const char* path, const egk_read_o
   std::vector<double> rows;
   {
     std::vector<unsigned char> bytes;
-    egk_status status = egk_plugins::read_file_bytes(path, bytes);
+    egk_status status = egk_read::read_file_bytes(path, bytes);
     if (status != EGK_OK) return status;
     const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
     status = parse(path, text, options ? options->variable : nullptr, columns, rows);

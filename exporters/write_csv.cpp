@@ -8,7 +8,7 @@
 #include <cinttypes>
 #include <cstdio>
 
-#include "atomic_file.hpp"
+#include "write_atomic.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -42,8 +42,7 @@ egk_status write_rows(egk_ensemble ensemble, std::FILE* file) {
 
 egk_status write_csv(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   (void)options;
-  return egk_exporters::write_atomically(path, "w",
-                                         [&](std::FILE* file) { return write_rows(ensemble, file); });
+  return egk_write::write_atomically(path, "w", [&](std::FILE* file) { return write_rows(ensemble, file); });
 }
 
 const egk_exporter_desc kExporters[] = {

@@ -15,11 +15,11 @@
 #include <vector>
 
 #include "egk/egk_plugin.h"
-#include "file_bytes.hpp"
+#include "read_common.hpp"
 
 namespace {
 
-using egk_plugins::printable;
+using egk_read::printable;
 
 struct Failure {
   egk_status status;
@@ -517,7 +517,7 @@ egk_status read_vtk_file(egk_context context, const char* path, const egk_read_o
   Dataset data;
   {
     std::vector<unsigned char> bytes;
-    const egk_status status = egk_plugins::read_file_bytes(path, bytes);
+    const egk_status status = egk_read::read_file_bytes(path, bytes);
     if (status != EGK_OK) return status;
     try {
       Parser parser(bytes, path);

@@ -24,8 +24,8 @@
 #include <cstring>
 #include <fstream>
 
-#include "atomic_file.hpp"
-#include "common.hpp"
+#include "write_atomic.hpp"
+#include "write_common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -137,7 +137,7 @@ class Document {
     model_.defaultScene = 0;
     model_.asset.version = "2.0";
     model_.asset.generator = std::string("egk ") + egk_version_string();
-    return egk_exporters::write_atomically_by_name(path, [&](const std::string& temporary) {
+    return egk_write::write_atomically_by_name(path, [&](const std::string& temporary) {
       // tinygltf's own file writer ignores stream errors (a full disk gave "success"): write through a
       // stream we own and check it after the close, which flushes.
       std::ofstream stream(temporary, std::ios::binary | std::ios::trunc);
@@ -156,7 +156,7 @@ class Document {
 
 // Viridis of the normalised value, as linear RGB (glTF colours are linear).
 void linear_colour(double t, double rgb[3]) {
-  egk_exporters::viridis(t, rgb);
+  egk_write::viridis(t, rgb);
   for (int c = 0; c < 3; ++c) rgb[c] = std::pow(rgb[c], 2.2);
 }
 
@@ -243,7 +243,7 @@ egk_status write_instanced(const std::vector<egk_kernel>& kernels, double lo, do
         for (int r = 0; r < 3; ++r) mr[3 * r + col] = mapped[r];
       }
       double q[4];  // w, x, y, z
-      egk_exporters::kernel_quaternion(mr, q);
+      egk_write::kernel_quaternion(mr, q);
       translation.insert(translation.end(), {float(g[0]), float(g[1]), float(g[2])});
       rotation.insert(rotation.end(), {float(q[1]), float(q[2]), float(q[3]), float(q[0])});  // glTF: x y z w
       scales.insert(scales.end(),
@@ -277,7 +277,7 @@ egk_status write_instanced(const std::vector<egk_kernel>& kernels, double lo, do
 egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
   double lo = 0.0, hi = 0.0;
-  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, &lo, &hi);
+  const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, &lo, &hi);
   if (status != EGK_OK) return status;
   if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "glb: no kernels left to write");
   const Sphere sphere = uv_sphere(options->sphere_rings, options->sphere_segments);

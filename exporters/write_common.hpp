@@ -6,7 +6,7 @@
 
 #include "egk/egk_plugin.h"
 
-namespace egk_exporters {
+namespace egk_write {
 
 // The kernels without twins (duplicate points are exported once) and ghost points, and their value range.
 inline egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& kernels, double* lo = nullptr,
@@ -17,7 +17,8 @@ inline egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& k
   for (size_t i = 0; status == EGK_OK && i < count; ++i) {
     egk_kernel k;
     k.struct_size = sizeof k;
-    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK || (k.flags & (EGK_KERNEL_DUPLICATE | EGK_KERNEL_GHOST_POINT)))
+    if ((status = egk_ensemble_get_kernel(ensemble, i, &k)) != EGK_OK ||
+        (k.flags & (EGK_KERNEL_DUPLICATE | EGK_KERNEL_GHOST_POINT)))
       continue;
     low = std::min(low, k.value), high = std::max(high, k.value);
     kernels.push_back(k);
@@ -72,15 +73,9 @@ inline void kernel_quaternion(const double* rotation, double q[4]) {
   for (int k = 0; k < 4; ++k) q[k] /= n;
 }
 
-// The viridis colour map (anchors at t = 0, 1/9, ..., 1), sRGB in [0, 1].
+// The library's viridis colour map (egk_viridis), sRGB in [0, 1].
 inline void viridis(double t, double rgb[3]) {
-  static const double anchors[10][3] = {{68, 1, 84},    {72, 40, 120},  {62, 73, 137},  {49, 104, 142},
-                                        {38, 130, 142}, {31, 158, 137}, {53, 183, 121}, {110, 206, 88},
-                                        {181, 222, 43}, {253, 231, 37}};
-  t = std::clamp(t, 0.0, 1.0) * 9.0;
-  const int i = std::min(8, int(t));
-  for (int c = 0; c < 3; ++c)
-    rgb[c] = (anchors[i][c] * (1.0 - (t - i)) + anchors[i + 1][c] * (t - i)) / 255.0;
+  egk_viridis(t, rgb);
 }
 
-}  // namespace egk_exporters
+}  // namespace egk_write

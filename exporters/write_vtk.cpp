@@ -7,8 +7,8 @@
 #include <cstdio>
 #include <vector>
 
-#include "atomic_file.hpp"
-#include "common.hpp"
+#include "write_atomic.hpp"
+#include "write_common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -27,9 +27,9 @@ Tensor kernel_tensor(const egk_kernel& k) {
 
 egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
-  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
+  const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
   if (status != EGK_OK) return status;
-  return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
+  return egk_write::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();
     std::fprintf(f, "# vtk DataFile Version 4.2\negk kernels\nASCII\nDATASET POLYDATA\nPOINTS %zu double\n",
                  n);
@@ -54,9 +54,9 @@ egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_o
 // The same content as VTK XML (.vtu, ASCII): an UnstructuredGrid of VTK_VERTEX cells.
 egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
-  const egk_status status = egk_exporters::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
+  const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
   if (status != EGK_OK) return status;
-  return egk_exporters::write_atomically(path, "w", [&](std::FILE* f) {
+  return egk_write::write_atomically(path, "w", [&](std::FILE* f) {
     const size_t n = kernels.size();
     std::fprintf(f,
                  "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "

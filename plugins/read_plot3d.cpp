@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "egk/egk_plugin.h"
-#include "file_bytes.hpp"
+#include "read_common.hpp"
 
 namespace {
 
@@ -103,7 +103,7 @@ std::size_t point_count(const Layout& layout) {
 // The grid's coordinates (x block, y block, z block) from the xyz file.
 egk_status read_grid(const char* path, Layout& grid, std::vector<double>& coordinates) {
   std::vector<unsigned char> xyz;
-  const egk_status status = egk_plugins::read_file_bytes(path, xyz);
+  const egk_status status = egk_read::read_file_bytes(path, xyz);
   if (status != EGK_OK) return status;
   if (!detect(xyz, 3, 0, true, grid))
     return egk_plugin_error(EGK_ERROR_FORMAT,
@@ -120,7 +120,7 @@ egk_status read_grid(const char* path, Layout& grid, std::vector<double>& coordi
 egk_status read_solution(const char* path, const char* aux_path, int variable, const Layout& grid,
                          std::vector<double>& values) {
   std::vector<unsigned char> q;
-  const egk_status status = egk_plugins::read_file_bytes(aux_path, q);
+  const egk_status status = egk_read::read_file_bytes(aux_path, q);
   if (status != EGK_OK) return status;
   Layout solution;
   if (!detect(q, 5, 4, false, solution))

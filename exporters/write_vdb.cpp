@@ -38,8 +38,8 @@
 #include <thread>
 #include <vector>
 
-#include "atomic_file.hpp"
-#include "common.hpp"
+#include "write_atomic.hpp"
+#include "write_common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -375,7 +375,7 @@ openvdb::FloatGrid::Ptr make_grid(const char* name, double voxel) {
 }
 
 egk_status write_grids(const char* path, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) {
-  return egk_exporters::write_atomically_by_name(path, [&](const std::string& temporary) {
+  return egk_write::write_atomically_by_name(path, [&](const std::string& temporary) {
     // io::File writes through a stream it never checks (a full disk gave "success"): write the same
     // archive through a stream we own and check it after the close, which flushes.
     std::ofstream stream(temporary, std::ios::binary | std::ios::trunc);
@@ -454,7 +454,7 @@ egk_status inside_mask_of(egk_ensemble ensemble, const Binning& bins, const egk_
 
 egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
-  egk_status status = egk_exporters::data_kernels(ensemble, kernels);
+  egk_status status = egk_write::data_kernels(ensemble, kernels);
   if (status != EGK_OK) return status;
   if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: no kernels to write");
   double voxel = 0.0;

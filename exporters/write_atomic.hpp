@@ -10,7 +10,7 @@
 
 #include "egk/egk_plugin.h"
 
-namespace egk_exporters {
+namespace egk_write {
 
 // For writers that open files by name (OpenVDB, tinygltf): write(temporary_path) -> egk_status writes the
 // whole file; it is renamed over path on success and removed on failure.
@@ -42,4 +42,4 @@ egk_status write_atomically(const char* path, const char* mode, Write&& write) {
   });
 }
 
-}  // namespace egk_exporters
+}  // namespace egk_write
