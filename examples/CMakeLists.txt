@@ -37,3 +37,7 @@ if(TARGET egk_fortran)
   target_link_libraries(egk_fortran_example PRIVATE egk_fortran)
   set_target_properties(egk_fortran_example PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 endif()
+
+# The reconstruction study (docs/evaluation.md): errors at random points inside the cells.
+add_executable(egk_reconstruct_probe bench/reconstruct_probe.cpp)
+target_link_libraries(egk_reconstruct_probe PRIVATE egk egk_impl)

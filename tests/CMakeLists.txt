@@ -33,6 +33,9 @@ endfunction()
 egk_add_test(test_core test_core.cpp)
 target_link_libraries(test_core PRIVATE egk_impl)
 
+egk_add_test(test_reconstruct test_reconstruct.cpp)
+target_link_libraries(test_reconstruct PRIVATE egk_impl)
+
 # Tests through the C ABI
 egk_add_test(test_fit test_fit.c)
 target_link_libraries(test_fit PRIVATE egk m)

@@ -1,0 +1,527 @@
+#include "reconstruct.hpp"
+
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/Sparse>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <numeric>
+
+#include "errors.hpp"
+#include "evaluate.hpp"
+#include "parallel.hpp"
+
+namespace egk {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+constexpr std::size_t kChunk = 256;
+const double kLn4 = std::log(4.0);
+
+void for_range(std::size_t count, unsigned threads, const std::function<void(std::size_t)>& body) {
+  parallel_for(
+      count, std::max(1u, threads), kChunk,
+      [&](std::size_t begin, std::size_t end) {
+        for (std::size_t i = begin; i < end; ++i) body(i);
+      },
+      ProgressPoll());
+}
+
+bool takes_part(const Kernel& kernel) {
+  return (kernel.flags & (kFlagDuplicate | kFlagGhostPoint)) == 0;
+}
+
+// Points sharing a tetrahedron, as CSR over the point indices (the tetrahedra hold representatives).
+struct Neighbours {
+  std::vector<std::size_t> start;
+  std::vector<Index> items;
+  const Index* begin(std::size_t i) const { return items.data() + start[i]; }
+  const Index* end(std::size_t i) const { return items.data() + start[i + 1]; }
+};
+
+Neighbours mesh_neighbours(std::size_t count, const std::vector<Tet>& tets) {
+  Neighbours n;
+  n.start.assign(count + 1, 0);
+  for (const Tet& t : tets)
+    for (int a = 0; a < 4; ++a) n.start[t[a] + 1] += 3;
+  for (std::size_t i = 0; i < count; ++i) n.start[i + 1] += n.start[i];
+  n.items.resize(n.start[count]);
+  std::vector<std::size_t> fill(n.start.begin(), n.start.end() - 1);
+  for (const Tet& t : tets)
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b)
+        if (a != b) n.items[fill[t[a]]++] = t[b];
+  // Sort, drop repeats and the point itself (flat tetrahedra at twins repeat a vertex), compact.
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < count; ++i) {
+    Index* first = n.items.data() + n.start[i];
+    Index* last = n.items.data() + n.start[i + 1];
+    std::sort(first, last);
+    last = std::unique(first, last);
+    last = std::remove(first, last, Index(i));
+    const std::size_t begin = out;
+    for (Index* p = first; p != last; ++p) n.items[out++] = *p;
+    n.start[i] = begin;
+  }
+  n.start[count] = out;
+  n.items.resize(out);
+  return n;
+}
+
+// The data value at each representative position: its kernel's, or the ghost point's own.
+std::vector<double> position_values(const std::vector<Kernel>& kernels,
+                                    const std::vector<Index>& representative, std::vector<char>& owned) {
+  std::vector<double> values(kernels.size());
+  owned.assign(kernels.size(), 0);
+  for (std::size_t i = 0; i < kernels.size(); ++i) values[i] = kernels[i].value;
+  for (std::size_t i = 0; i < kernels.size(); ++i)
+    if (takes_part(kernels[i])) {
+      values[representative[i]] = kernels[i].value;
+      owned[representative[i]] = 1;
+    }
+  return values;
+}
+
+// Weighted least-squares gradient at point i (normal equations, pseudo-inverse). Returns false if a
+// direction was dropped.
+bool plane_gradient(std::size_t i, const std::vector<Kernel>& kernels, const std::vector<double>& values,
+                    const Neighbours& neighbours, Vec3& gradient) {
+  Mat3 normal = Mat3::Zero();
+  Vec3 moment = Vec3::Zero();
+  const Vec3& x0 = kernels[i].center;
+  for (const Index* j = neighbours.begin(i); j != neighbours.end(i); ++j) {
+    const Vec3 d = kernels[*j].center - x0;
+    const double d2 = d.squaredNorm();
+    if (!(d2 > 0.0)) continue;
+    normal += d * d.transpose() / d2;  // weight |d|^-2: unit directions
+    moment += d * ((values[*j] - values[i]) / d2);
+  }
+  gradient.setZero();
+  const Eigen::SelfAdjointEigenSolver<Mat3> eigen(normal);
+  const Vec3 lambda = eigen.eigenvalues();
+  const double largest = lambda.cwiseAbs().maxCoeff();
+  if (!(largest > 0.0)) return false;
+  bool full = true;
+  for (int a = 0; a < 3; ++a) {
+    if (!(lambda[a] > 1e-6 * largest)) {
+      full = false;
+      continue;
+    }
+    const Vec3 v = eigen.eigenvectors().col(a);
+    gradient += v * (v.dot(moment) / lambda[a]);
+  }
+  return full;
+}
+
+// Half extents of the truncated ellipsoid x^T Q x <= q_max: sqrt(q_max (R diag(a^2) R^T)_ii).
+Vec3 truncated_extent(const Kernel& kernel, double q_max) {
+  const Mat3 covariance =
+      kernel.rotation * kernel.axes.cwiseAbs2().asDiagonal() * kernel.rotation.transpose();
+  return (q_max * covariance.diagonal()).cwiseSqrt();
+}
+
+// Max of grad . d over the truncated ellipsoid d^T Q d <= q_max: sqrt(q_max grad^T Q^-1 grad).
+double linear_extent(const Kernel& kernel, const Vec3& gradient, double q_max) {
+  const Vec3 local = kernel.rotation.transpose() * gradient;
+  return std::sqrt(q_max * local.cwiseProduct(kernel.axes).squaredNorm());
+}
+
+// Sparse normalised weights Phi_st = w_t(x_s) / sum_u w_u(x_s) at the terms' own points, row-major.
+struct RowWeights {
+  std::vector<std::size_t> start;
+  std::vector<std::uint32_t> column;
+  std::vector<double> phi;
+};
+
+RowWeights point_weights(const Reconstruction& r, unsigned threads) {
+  const std::size_t n = r.terms.size();
+  std::vector<std::vector<std::pair<std::uint32_t, double>>> rows(n);
+  for_range(n, threads, [&](std::size_t s) {
+    const Vec3& x = r.terms[s].center;
+    double total = 0.0;
+    r.tree.for_each_containing(x, [&](std::uint32_t t) {
+      const KernelTerm& k = r.terms[t];
+      const Vec3 d = x - k.center;
+      const double q = d.dot(k.quadric * d);
+      if (q > r.q_max) return;
+      const double w = k.amplitude * std::exp(-kLn4 * q);
+      rows[s].emplace_back(t, w);
+      total += w;
+    });
+    std::sort(rows[s].begin(), rows[s].end());
+    for (auto& entry : rows[s]) entry.second /= total;
+  });
+  RowWeights phi;
+  phi.start.assign(n + 1, 0);
+  for (std::size_t s = 0; s < n; ++s) phi.start[s + 1] = phi.start[s] + rows[s].size();
+  phi.column.resize(phi.start[n]);
+  phi.phi.resize(phi.start[n]);
+  for (std::size_t s = 0; s < n; ++s)
+    for (std::size_t e = 0; e < rows[s].size(); ++e) {
+      phi.column[phi.start[s] + e] = rows[s][e].first;
+      phi.phi[phi.start[s] + e] = rows[s][e].second;
+    }
+  return phi;
+}
+
+// (R1) at the terms' own points from the stored weights: out_s = sum_t Phi_st (c_t + grad_t . (x_s - x_t)).
+void apply_rows(const Reconstruction& r, const RowWeights& phi, const std::vector<double>& coefficient,
+                std::vector<double>& out, unsigned threads) {
+  out.resize(r.terms.size());
+  for_range(r.terms.size(), threads, [&](std::size_t s) {
+    double sum = 0.0;
+    for (std::size_t e = phi.start[s]; e < phi.start[s + 1]; ++e) {
+      const KernelTerm& t = r.terms[phi.column[e]];
+      sum += phi.phi[e] * (coefficient[phi.column[e]] + t.gradient.dot(r.terms[s].center - t.center));
+    }
+    out[s] = sum;
+  });
+}
+
+double rms(const std::vector<double>& a, const std::vector<double>& b) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);
+  return a.empty() ? 0.0 : std::sqrt(sum / double(a.size()));
+}
+
+struct Bounds {
+  std::vector<double> lo, hi;  // per term
+  void clamp(std::vector<double>& c) const {
+    for (std::size_t s = 0; s < c.size(); ++s) c[s] = std::clamp(c[s], lo[s], hi[s]);
+  }
+};
+
+// Projected residual correction (iterated approximate MLS, Fasshauer & Zhang 2007):
+//   c <- P(c + f - R(c)),
+// stopped after max_sweeps, or once a sweep lowers the RMS residual by less than `stall` (kept), or raises
+// it (undone).
+void solve_sweeps(const Reconstruction& r, const RowWeights& phi, const std::vector<double>& f,
+                  const Bounds& bounds, const ReconstructSettings& settings, std::vector<double>& c,
+                  ReconstructStats& stats) {
+  std::vector<double> fitted;
+  apply_rows(r, phi, c, fitted, settings.threads);
+  double residual = rms(fitted, f);
+  stats.residual_before = residual;
+  for (int sweep = 0; sweep < settings.max_sweeps; ++sweep) {
+    std::vector<double> next = c;
+    for (std::size_t s = 0; s < c.size(); ++s) next[s] += f[s] - fitted[s];
+    bounds.clamp(next);
+    std::vector<double> next_fitted;
+    apply_rows(r, phi, next, next_fitted, settings.threads);
+    const double next_residual = rms(next_fitted, f);
+    if (!(next_residual < residual)) break;
+    c.swap(next);
+    fitted.swap(next_fitted);
+    ++stats.sweeps;
+    const bool stalled = next_residual > settings.sweep_stall * residual;
+    residual = next_residual;
+    if (stalled) break;
+  }
+  stats.residual_after = residual;
+}
+
+using SparseRows = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+SparseRows sparse_phi(const RowWeights& phi, std::size_t n) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(phi.phi.size());
+  for (std::size_t s = 0; s < n; ++s)
+    for (std::size_t e = phi.start[s]; e < phi.start[s + 1]; ++e)
+      triplets.emplace_back(int(s), int(phi.column[e]), phi.phi[e]);
+  SparseRows matrix{Eigen::Index(n), Eigen::Index(n)};
+  matrix.setFromTriplets(triplets.begin(), triplets.end());
+  return matrix;
+}
+
+// Krylov solves of Phi c = f - G (G: the gradient terms at the points) or of its Tikhonov form, then
+// projected onto the bounds.
+void solve_krylov(const Reconstruction& r, const RowWeights& phi, const std::vector<double>& f,
+                  const Bounds& bounds, const ReconstructSettings& settings, std::vector<double>& c,
+                  ReconstructStats& stats) {
+  const std::size_t n = r.terms.size();
+  std::vector<double> fitted, zero(n, 0.0);
+  apply_rows(r, phi, c, fitted, settings.threads);
+  stats.residual_before = rms(fitted, f);
+  std::vector<double> gradient_part;
+  apply_rows(r, phi, zero, gradient_part, settings.threads);
+  const SparseRows matrix = sparse_phi(phi, n);
+  Eigen::VectorXd rhs(n), start(n);
+  for (std::size_t s = 0; s < n; ++s) rhs[s] = f[s] - gradient_part[s], start[s] = c[s];
+  Eigen::VectorXd solution;
+  if (settings.solver == CoefficientSolver::BiCgStab) {
+    Eigen::BiCGSTAB<SparseRows> solver(matrix);
+    solver.setMaxIterations(settings.max_krylov_iterations);
+    solver.setTolerance(settings.krylov_tolerance);
+    solution = solver.solveWithGuess(rhs, start);
+    stats.sweeps = int(solver.iterations());
+  } else {
+    // min |Phi d - rho|^2 + lambda |d|^2 with d = c - f, rho = rhs - Phi f: least squares on [Phi;
+    // sqrt(lambda) I].
+    std::vector<Eigen::Triplet<double>> triplets;
+    for (int row = 0; row < matrix.outerSize(); ++row)
+      for (SparseRows::InnerIterator it(matrix, row); it; ++it)
+        triplets.emplace_back(row, int(it.col()), it.value());
+    const double root = std::sqrt(settings.tikhonov);
+    for (std::size_t s = 0; s < n; ++s) triplets.emplace_back(int(n + s), int(s), root);
+    Eigen::SparseMatrix<double> stacked(int(2 * n), int(n));
+    stacked.setFromTriplets(triplets.begin(), triplets.end());
+    Eigen::VectorXd stacked_rhs = Eigen::VectorXd::Zero(2 * n);
+    stacked_rhs.head(n) = rhs - matrix * start;
+    Eigen::LeastSquaresConjugateGradient<Eigen::SparseMatrix<double>> solver(stacked);
+    solver.setMaxIterations(settings.max_krylov_iterations);
+    solver.setTolerance(settings.krylov_tolerance);
+    solution = start + solver.solve(stacked_rhs);
+    stats.sweeps = int(solver.iterations());
+  }
+  // Safeguard: the projected solution replaces the start only if it is finite and fits the data better.
+  std::vector<double> projected(c);
+  for (std::size_t s = 0; s < n; ++s) projected[s] = solution[s];
+  bounds.clamp(projected);
+  apply_rows(r, phi, projected, fitted, settings.threads);
+  const double residual = rms(fitted, f);
+  stats.residual_after = stats.residual_before;
+  if (solution.allFinite() && residual < stats.residual_before) {
+    c.swap(projected);
+    stats.residual_after = residual;
+  }
+}
+
+// Scales each term's gradient by alpha in [0, 1] (Barth & Jespersen 1989) so that its linear part
+// c + alpha grad . d stays in a band: for Support, [band.lo, band.hi] over the whole truncated support,
+// where max grad . d = sqrt(q_max grad^T Q^-1 grad); for Vertex, [local.lo, local.hi] (widened to contain
+// c) at the mesh neighbours. Returns the number of gradients scaled down.
+std::size_t limit_gradients(Reconstruction& r, const std::vector<Kernel>& kernels, const Bounds& band,
+                            bool support, const Neighbours& neighbours,
+                            const std::vector<Index>& representative, unsigned threads) {
+  std::vector<char> limited(r.terms.size(), 0);
+  for_range(r.terms.size(), threads, [&](std::size_t s) {
+    KernelTerm& t = r.terms[s];
+    const double c = t.coefficient;
+    const double lo = std::min(band.lo[s], c), hi = std::max(band.hi[s], c);
+    double alpha = 1.0;
+    if (support) {
+      const double extent = linear_extent(kernels[t.kernel], t.gradient, r.q_max);
+      if (extent > 0.0) alpha = std::min({alpha, (hi - c) / extent, (c - lo) / extent});
+    } else {
+      const std::size_t p = std::size_t(representative[t.kernel]);
+      for (const Index* j = neighbours.begin(p); j != neighbours.end(p); ++j) {
+        const double rise = t.gradient.dot(kernels[*j].center - t.center);
+        if (rise > 0.0) alpha = std::min(alpha, (hi - c) / rise);
+        if (rise < 0.0) alpha = std::min(alpha, (lo - c) / rise);
+      }
+    }
+    if (alpha < 1.0) {
+      t.gradient *= std::max(0.0, alpha);
+      limited[s] = 1;
+    }
+  });
+  return std::size_t(std::count(limited.begin(), limited.end(), 1));
+}
+
+// Per representative position that has a kernel: the least-squares gradient.
+std::vector<Vec3> position_gradients(const std::vector<Kernel>& kernels, const std::vector<double>& values,
+                                     const std::vector<char>& owned, const Neighbours& neighbours,
+                                     const std::vector<Index>& representative, unsigned threads,
+                                     std::size_t* flat) {
+  std::vector<Vec3> gradient(kernels.size(), Vec3::Zero());
+  std::vector<char> dropped(kernels.size(), 0);
+  for_range(kernels.size(), threads, [&](std::size_t i) {
+    if (representative[i] == Index(i) && owned[i])
+      dropped[i] = !plane_gradient(i, kernels, values, neighbours, gradient[i]);
+  });
+  if (flat) *flat = std::size_t(std::count(dropped.begin(), dropped.end(), 1));
+  return gradient;
+}
+
+}  // namespace
+
+void KernelTree::build(const std::vector<Vec3>& lo, const std::vector<Vec3>& hi) {
+  nodes.clear();
+  order.resize(lo.size());
+  std::iota(order.begin(), order.end(), 0u);
+  if (lo.empty()) return;
+  std::vector<Vec3> middle(lo.size());
+  for (std::size_t i = 0; i < lo.size(); ++i) middle[i] = 0.5 * (lo[i] + hi[i]);
+  // Iterative build: (node, begin, end) on a work list, children appended in a fixed order.
+  struct Work {
+    std::uint32_t node, begin, end;
+  };
+  std::vector<Work> work{{0, 0, std::uint32_t(lo.size())}};
+  nodes.emplace_back();
+  while (!work.empty()) {
+    const Work w = work.back();
+    work.pop_back();
+    Vec3 box_lo = lo[order[w.begin]], box_hi = hi[order[w.begin]];
+    Vec3 mid_lo = middle[order[w.begin]], mid_hi = mid_lo;
+    for (std::uint32_t s = w.begin; s < w.end; ++s) {
+      box_lo = box_lo.cwiseMin(lo[order[s]]);
+      box_hi = box_hi.cwiseMax(hi[order[s]]);
+      mid_lo = mid_lo.cwiseMin(middle[order[s]]);
+      mid_hi = mid_hi.cwiseMax(middle[order[s]]);
+    }
+    nodes[w.node].lo = box_lo;
+    nodes[w.node].hi = box_hi;
+    nodes[w.node].begin = w.begin;
+    nodes[w.node].end = w.end;
+    if (w.end - w.begin <= 4) continue;
+    int axis = 0;
+    (mid_hi - mid_lo).maxCoeff(&axis);
+    const std::uint32_t split = w.begin + (w.end - w.begin) / 2;
+    std::nth_element(order.begin() + w.begin, order.begin() + split, order.begin() + w.end,
+                     [&](std::uint32_t a, std::uint32_t b) {
+                       return middle[a][axis] < middle[b][axis] ||
+                              (middle[a][axis] == middle[b][axis] && a < b);
+                     });
+    const std::uint32_t left = std::uint32_t(nodes.size());
+    nodes.emplace_back();
+    nodes.emplace_back();
+    nodes[w.node].left = left;
+    nodes[w.node].right = left + 1;
+    work.push_back({left + 1, split, w.end});
+    work.push_back({left, w.begin, split});
+  }
+}
+
+std::vector<Vec3> estimate_gradients(const std::vector<Kernel>& kernels, const std::vector<Tet>& tets,
+                                     const std::vector<Index>& representative, unsigned threads,
+                                     std::size_t* flat) {
+  std::vector<char> owned;
+  const std::vector<double> values = position_values(kernels, representative, owned);
+  const Neighbours neighbours = mesh_neighbours(kernels.size(), tets);
+  std::vector<Vec3> gradient =
+      position_gradients(kernels, values, owned, neighbours, representative, threads, flat);
+  for (std::size_t i = 0; i < kernels.size(); ++i)
+    gradient[i] = (kernels[i].flags & kFlagGhostPoint) ? Vec3::Zero() : gradient[representative[i]];
+  return gradient;
+}
+
+Reconstruction prepare_reconstruction(const std::vector<Kernel>& kernels, const std::vector<Tet>& tets,
+                                      const std::vector<Index>& representative,
+                                      const ReconstructSettings& settings) {
+  if (representative.size() != kernels.size())
+    throw Error(ErrorCode::InvalidArgument, "reconstruction: one representative per kernel expected");
+  if (!(settings.cutoff > 0.0 && settings.cutoff < 1.0))
+    throw Error(ErrorCode::InvalidArgument, "reconstruction: cutoff must lie in (0, 1)");
+  Reconstruction r;
+  r.q_max = truncation_level(settings.cutoff);
+  const unsigned threads = std::max(1u, settings.threads);
+
+  // 1. Neighbours, values at the positions, gradients.
+  auto start = Clock::now();
+  const Neighbours neighbours = mesh_neighbours(kernels.size(), tets);
+  std::vector<char> owned;
+  const std::vector<double> values = position_values(kernels, representative, owned);
+  std::vector<Vec3> gradient(kernels.size(), Vec3::Zero());
+  if (settings.gradients)
+    gradient = position_gradients(kernels, values, owned, neighbours, representative, threads,
+                                  &r.stats.flat_gradients);
+  r.stats.seconds_gradients = seconds_since(start);
+
+  // 2. Terms (kernels that take part, each at its position's gradient) and their tree.
+  start = Clock::now();
+  std::vector<Vec3> lo, hi;
+  r.terms.reserve(kernels.size());
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    if (!takes_part(kernels[i])) continue;
+    KernelTerm t;
+    t.center = kernels[i].center;
+    t.quadric = quadric_of(kernels[i]);
+    t.amplitude = kernels[i].amplitude;
+    t.coefficient = kernels[i].value;
+    t.gradient = gradient[representative[i]];
+    t.kernel = Index(i);
+    r.terms.push_back(t);
+    const Vec3 extent = truncated_extent(kernels[i], r.q_max);
+    lo.push_back(t.center - extent);
+    hi.push_back(t.center + extent);
+  }
+  r.stats.kernels = r.terms.size();
+  r.tree.build(lo, hi);
+  const std::size_t n = r.terms.size();
+  if (n == 0) return r;
+
+  // 3. Ranges: the point's and its neighbours' values (coefficient bounds, Vertex), the data's (Clamp,
+  // Support).
+  std::vector<double> f(n);
+  Bounds range{std::vector<double>(n), std::vector<double>(n)};
+  double data_lo = HUGE_VAL, data_hi = -HUGE_VAL;
+  for (std::size_t s = 0; s < n; ++s) {
+    const std::size_t p = std::size_t(representative[r.terms[s].kernel]);
+    f[s] = r.terms[s].coefficient;
+    range.lo[s] = range.hi[s] = f[s];
+    for (const Index* j = neighbours.begin(p); j != neighbours.end(p); ++j) {
+      range.lo[s] = std::min(range.lo[s], values[*j]);
+      range.hi[s] = std::max(range.hi[s], values[*j]);
+    }
+    data_lo = std::min(data_lo, range.lo[s]);
+    data_hi = std::max(data_hi, range.hi[s]);
+  }
+  const double slack = settings.limiter_margin * (data_hi - data_lo);
+  const Bounds band{std::vector<double>(n, data_lo - slack), std::vector<double>(n, data_hi + slack)};
+  Bounds coefficient_bounds = range, local = range;
+  for (std::size_t s = 0; s < n; ++s) {
+    const double width = range.hi[s] - range.lo[s];
+    coefficient_bounds.lo[s] = std::max(range.lo[s] - settings.coefficient_margin * width, band.lo[s]);
+    coefficient_bounds.hi[s] = std::min(range.hi[s] + settings.coefficient_margin * width, band.hi[s]);
+    local.lo[s] = range.lo[s] - settings.vertex_margin * width;
+    local.hi[s] = range.hi[s] + settings.vertex_margin * width;
+  }
+  const bool limit = settings.limiter == Limiter::Vertex || settings.limiter == Limiter::Support;
+  const bool support = settings.limiter == Limiter::Support;
+  const Bounds& limiter_band = support ? band : local;
+  if (limit) limit_gradients(r, kernels, limiter_band, support, neighbours, representative, threads);
+  if (settings.limiter != Limiter::None && !support) r.lo = band.lo[0], r.hi = band.hi[0];
+
+  // 4. Coefficients, then the limiter again at the final coefficients.
+  std::vector<double> c = f;
+  RowWeights phi;
+  if (settings.solver != CoefficientSolver::None) phi = point_weights(r, threads);
+  r.stats.seconds_weights = seconds_since(start);
+  start = Clock::now();
+  if (settings.solver != CoefficientSolver::None) {
+    if (settings.solver == CoefficientSolver::Sweeps)
+      solve_sweeps(r, phi, f, coefficient_bounds, settings, c, r.stats);
+    else
+      solve_krylov(r, phi, f, coefficient_bounds, settings, c, r.stats);
+    for (std::size_t s = 0; s < n; ++s) {
+      r.terms[s].coefficient = c[s];
+      r.stats.clamped +=
+          (c[s] == coefficient_bounds.lo[s] || c[s] == coefficient_bounds.hi[s]) && c[s] != f[s];
+    }
+  }
+  if (limit)
+    r.stats.limited = limit_gradients(r, kernels, limiter_band, support, neighbours, representative, threads);
+  r.stats.seconds_coefficients = seconds_since(start);
+  return r;
+}
+
+double reconstruct_at(const Reconstruction& r, const Vec3& x, double* weight) {
+  double total = 0.0, sum = 0.0;
+  r.tree.for_each_containing(x, [&](std::uint32_t s) {
+    const KernelTerm& t = r.terms[s];
+    const Vec3 d = x - t.center;
+    const double q = d.dot(t.quadric * d);
+    if (q > r.q_max) return;
+    const double w = t.amplitude * std::exp(-kLn4 * q);
+    total += w;
+    sum += w * (t.coefficient + t.gradient.dot(d));
+  });
+  if (weight) *weight = total;
+  return total > 0.0 ? std::clamp(sum / total, r.lo, r.hi) : 0.0;
+}
+
+void reconstruct_points(const Reconstruction& r, const std::vector<Vec3>& points, std::vector<double>& values,
+                        std::vector<double>* weights, unsigned threads) {
+  values.resize(points.size());
+  if (weights) weights->resize(points.size());
+  for_range(points.size(), threads, [&](std::size_t i) {
+    values[i] = reconstruct_at(r, points[i], weights ? &(*weights)[i] : nullptr);
+  });
+}
+
+}  // namespace egk
