@@ -266,6 +266,16 @@ egk_status export_settings_of(const egk_export_options& o, egk::ExportSettings& 
   return EGK_OK;
 }
 
+// An option struct checked as its call checks it: struct_size, the C-level checks, the core's ranges.
+template <class Settings, class Options>
+egk_status check_options(const Options* options, egk_status (*convert)(const Options&, Settings&)) {
+  EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(Options), "options"));
+  Settings settings;
+  EGK_TRY(convert(*options, settings));
+  egk::check(settings);
+  return EGK_OK;
+}
+
 // Every export option is checked once, here and in the core, so that exporter plugins can rely on them.
 egk_status check_export_options(const egk_export_options& o) {
   egk::ExportSettings settings;
@@ -774,7 +784,7 @@ egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, doub
           out[i] = v.value_sum[i];
           break;
         case EGK_FIELD_DENSITY:
-          out[i] = v.weight[i] > 1e-9 ? v.value_sum[i] / v.weight[i] : 0.0;
+          out[i] = egk::density_at(v, i);
           break;
         case EGK_FIELD_INSIDE:
           out[i] = v.inside[i] ? 1.0 : 0.0;
@@ -867,12 +877,11 @@ egk_status egk_image_copy_channel(egk_image image, egk_image_channel channel, do
     if (image->rendered.is_composite && channel != EGK_IMAGE_WEIGHT)
       return fail(EGK_ERROR_INVALID_ARGUMENT,
                   "a composited image has the weight channel only (use egk_image_copy_rgba8)");
-    const double peak = count ? *std::max_element(x.weight.begin(), x.weight.end()) : 0.0;
+    const double peak = egk::peak_weight(x);
     for (std::size_t i = 0; i < count; ++i)
-      out[i] = channel == EGK_IMAGE_WEIGHT ? x.weight[i]
-               : channel == EGK_IMAGE_VALUE
-                   ? x.value_sum[i]
-                   : (x.weight[i] > 1e-12 * peak ? x.value_sum[i] / x.weight[i] : 0.0);
+      out[i] = channel == EGK_IMAGE_WEIGHT  ? x.weight[i]
+               : channel == EGK_IMAGE_VALUE ? x.value_sum[i]
+                                            : egk::normalised_at(x, i, peak);
     return EGK_OK;
   });
 }
@@ -1037,43 +1046,19 @@ egk_status egk_check_output(const char* path) {
 /* ---- option checks -------------------------------------------------------------------------- */
 
 egk_status egk_fit_options_check(const egk_fit_options* options) {
-  return fenced([&] {
-    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_fit_options), "options"));
-    egk::FitSettings settings;
-    EGK_TRY(fit_settings_of(*options, settings));
-    egk::check(settings);
-    return EGK_OK;
-  });
+  return fenced([&] { return check_options<egk::FitSettings>(options, fit_settings_of); });
 }
 
 egk_status egk_refine_options_check(const egk_refine_options* options) {
-  return fenced([&] {
-    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_refine_options), "options"));
-    egk::RefineSettings settings;
-    EGK_TRY(refine_settings_of(*options, settings));
-    egk::check(settings);
-    return EGK_OK;
-  });
+  return fenced([&] { return check_options<egk::RefineSettings>(options, refine_settings_of); });
 }
 
 egk_status egk_eval_options_check(const egk_eval_options* options) {
-  return fenced([&] {
-    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_eval_options), "options"));
-    egk::EvalSettings settings;
-    EGK_TRY(eval_settings_of(*options, settings));
-    egk::check(settings);
-    return EGK_OK;
-  });
+  return fenced([&] { return check_options<egk::EvalSettings>(options, eval_settings_of); });
 }
 
 egk_status egk_render_options_check(const egk_render_options* options) {
-  return fenced([&] {
-    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_render_options), "options"));
-    egk::RenderSettings settings;
-    EGK_TRY(render_settings_of(*options, settings));
-    egk::check(settings);
-    return EGK_OK;
-  });
+  return fenced([&] { return check_options<egk::RenderSettings>(options, render_settings_of); });
 }
 
 egk_status egk_export_options_check(const egk_export_options* options) {

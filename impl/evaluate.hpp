@@ -49,6 +49,13 @@ void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& 
 void mark_inside(const std::vector<Vec3>& points, const std::vector<double>& values,
                  const std::vector<Tet>& tets, unsigned threads, Volume& volume);
 
+// The normalised density value_sum / weight at voxel i, 0 where the weight is below kDensityWeightFloor
+// (no kernel reaches).
+constexpr double kDensityWeightFloor = 1e-9;
+inline double density_at(const Volume& volume, std::size_t i) {
+  return volume.weight[i] > kDensityWeightFloor ? volume.value_sum[i] / volume.weight[i] : 0.0;
+}
+
 struct VolumeStats {
   std::size_t inside_points = 0;
   double S = 0.0;            // eq. 10 over inside points

@@ -503,14 +503,19 @@ RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>
   return rendered;
 }
 
-void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t stride) {
-  const XrayImage& image = rendered.image;
+double peak_weight(const XrayImage& image) {
   double peak = 0.0;
   for (double w : image.weight) peak = std::max(peak, w);
+  return peak;
+}
+
+void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t stride) {
+  const XrayImage& image = rendered.image;
+  const double peak = peak_weight(image);
   double lo = HUGE_VAL, hi = -HUGE_VAL;
   if (!rendered.is_composite)
     for (std::size_t v = 0; v < image.weight.size(); ++v)
-      if (image.weight[v] > 1e-12 * peak) {
+      if (image.weight[v] > kNormalisedWeightFloor * peak) {
         const double n = image.value_sum[v] / image.weight[v];
         lo = std::min(lo, n), hi = std::max(hi, n);
       }
@@ -525,11 +530,11 @@ void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t s
       } else {
         const double w = image.weight[v];
         double t = 0.0;
-        if (w > 1e-12 * peak && hi > lo) t = (image.value_sum[v] / w - lo) / (hi - lo);
+        if (w > kNormalisedWeightFloor * peak && hi > lo) t = (image.value_sum[v] / w - lo) / (hi - lo);
         double rgb[3];
         viridis(t, rgb);
         for (int k = 0; k < 3; ++k)
-          p[k] = w > 1e-12 * peak ? to_byte(rgb[k]) : to_byte(rendered.background[k]);
+          p[k] = w > kNormalisedWeightFloor * peak ? to_byte(rgb[k]) : to_byte(rendered.background[k]);
         p[3] = 255;
       }
     }

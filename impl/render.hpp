@@ -95,6 +95,15 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
 
 // A rendered image as egk_render makes it: the camera of the settings (orbit around the kernel centres,
 // then target and extent), the X-ray channels or the composite, and the background for RGBA output.
+// A pixel's normalised value (value / weight) is defined where its weight exceeds this fraction of the
+// image's peak weight, 0 elsewhere.
+constexpr double kNormalisedWeightFloor = 1e-12;
+// The image's peak weight, and the normalised value of pixel v given it.
+double peak_weight(const XrayImage& image);
+inline double normalised_at(const XrayImage& image, std::size_t v, double peak) {
+  return image.weight[v] > kNormalisedWeightFloor * peak ? image.value_sum[v] / image.weight[v] : 0.0;
+}
+
 struct RenderedImage {
   XrayImage image;           // X-ray channels (composite: the weight only)
   CompositeImage composite;  // composite mode
