@@ -64,6 +64,14 @@ if(EGK_VALGRIND AND NOT EGK_SANITIZE)
     ENVIRONMENT "EGK_CLI_WRAPPER=${wrapper};EGK_CAP_SECONDS=300;EGK_CAP_MEMORY_KB=0" LABELS valgrind TIMEOUT 3600)
 endif()
 
+# The datasets' kernels, bit for bit (tests/pinned/kernels.sha256). Release build only: the pin is of the
+# build setup.sh makes.
+if(NOT EGK_SANITIZE)
+  add_test(NAME test_kernels_pinned COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/kernels_pinned.sh $<TARGET_FILE:egk_cli>
+                                            ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/test_kernels_pinned.tmp)
+  set_tests_properties(test_kernels_pinned PROPERTIES SKIP_RETURN_CODE 77 LABELS cli)
+endif()
+
 # docs/cli.md lists each command's flags exactly as the program's flag table does.
 add_test(NAME test_cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help_check.sh $<TARGET_FILE:egk_cli>
                                     ${CMAKE_SOURCE_DIR}/docs/cli.md)
