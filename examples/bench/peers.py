@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The peers of egk on one task (issue 7): Blunt Fin's 40,960 points carrying the analytic "wave" field,
+"""The peers of egk on one task: Blunt Fin's 40,960 points carrying the analytic "wave" field,
 resampled to the same N^3 grid over the points' box, timed and scored side by side.
 
 Run by examples/bench/peers.sh after `egk_bench --mode peers` wrote OUT/points.bin, OUT/egk_density.bin,

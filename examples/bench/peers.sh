@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# egk against VTK 9.1's point interpolators and SciPy on one task (docs/benchmarks.md, issue 7):
+# egk against VTK 9.1's point interpolators and SciPy on one task (docs/benchmarks.md):
 #   examples/bench/peers.sh [DATA_DIR] [OUT_DIR] [REPEATS]
 # Needs Debian's python3-vtk9 and python3-scipy (apt-get install python3-vtk9 python3-scipy).
 # EGK_PEERS_SKIP_SCIPY=1 leaves out SciPy's row (minutes per run).

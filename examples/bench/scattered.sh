@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Scattered points (issue 7): uniform and clustered, N = 10k, 100k, 1M; median fit time, time per point and
+# Scattered points: uniform and clustered, N = 10k, 100k, 1M; median fit time, time per point and
 # peak RSS (/usr/bin/time -v of one process per row). Prints a Markdown table for docs/benchmarks.md.
 #   examples/bench/scattered.sh [REPEATS]
 set -euo pipefail
