@@ -99,4 +99,17 @@ inline egk_status read_file_bytes(const char* path, std::vector<unsigned char>& 
   return EGK_OK;
 }
 
+// Runs a reader's read(context, path, options), turning what it throws into a status with a message: no
+// exception leaves a plugin.
+template <class Read>
+egk_status guarded_read(Read&& read, egk_context context, const char* path, const egk_read_options* options) {
+  try {
+    return read(context, path, options);
+  } catch (const std::bad_alloc&) {
+    return egk_plugin_error(EGK_ERROR_OUT_OF_MEMORY, "%s: out of memory while reading", path);
+  } catch (const std::exception& error) {
+    return egk_plugin_error(EGK_ERROR_FORMAT, "%s: %s", path, error.what());
+  }
+}
+
 }  // namespace egk_read

@@ -203,11 +203,7 @@ egk_status read_csv_file(egk_context context, const char* path, const egk_read_o
 }
 
 egk_status read_csv(egk_context context, const char* path, const egk_read_options* options) {
-  try {
-    return read_csv_file(context, path, options);
-  } catch (const std::bad_alloc&) {
-    return egk_plugin_error(EGK_ERROR_OUT_OF_MEMORY, "%s: out of memory while reading", path);
-  }
+  return egk_read::guarded_read(read_csv_file, context, path, options);
 }
 
 const egk_reader_desc kReaders[] = {

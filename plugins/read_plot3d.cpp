@@ -169,11 +169,7 @@ egk_status read_plot3d_files(egk_context context, const char* path, const egk_re
 }
 
 egk_status read_plot3d(egk_context context, const char* path, const egk_read_options* options) {
-  try {
-    return read_plot3d_files(context, path, options);
-  } catch (const std::bad_alloc&) {
-    return egk_plugin_error(EGK_ERROR_OUT_OF_MEMORY, "%s: out of memory while reading", path);
-  }
+  return egk_read::guarded_read(read_plot3d_files, context, path, options);
 }
 
 const egk_reader_desc kReaders[] = {

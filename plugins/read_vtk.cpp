@@ -539,13 +539,7 @@ egk_status read_vtk_file(egk_context context, const char* path, const egk_read_o
 }
 
 egk_status read_vtk(egk_context context, const char* path, const egk_read_options* options) {
-  try {
-    return read_vtk_file(context, path, options);
-  } catch (const std::bad_alloc&) {
-    return egk_plugin_error(EGK_ERROR_OUT_OF_MEMORY, "%s: out of memory while reading", path);
-  } catch (const std::exception& error) {
-    return egk_plugin_error(EGK_ERROR_FORMAT, "%s: %s", path, error.what());
-  }
+  return egk_read::guarded_read(read_vtk_file, context, path, options);
 }
 
 const egk_reader_desc kReaders[] = {
