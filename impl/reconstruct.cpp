@@ -126,6 +126,12 @@ Vec3 truncated_extent(const Kernel& kernel, double q_max) {
 }
 
 // Max of grad . d over the truncated ellipsoid d^T Q d <= q_max: sqrt(q_max grad^T Q^-1 grad).
+// w_k(x) = amp_k 0.25^q, 0 beyond the truncation level (q > q_max); d = x - x_k.
+double term_weight(const KernelTerm& term, const Vec3& d, double q_max) {
+  const double q = d.dot(term.quadric * d);
+  return q > q_max ? 0.0 : term.amplitude * std::exp(-kLn4 * q);
+}
+
 double linear_extent(const Kernel& kernel, const Vec3& gradient, double q_max) {
   const Vec3 local = kernel.rotation.transpose() * gradient;
   return std::sqrt(q_max * local.cwiseProduct(kernel.axes).squaredNorm());
@@ -145,11 +151,8 @@ RowWeights point_weights(const Reconstruction& r, unsigned threads) {
     const Vec3& x = r.terms[s].center;
     double total = 0.0;
     r.tree.for_each_containing(x, [&](std::uint32_t t) {
-      const KernelTerm& k = r.terms[t];
-      const Vec3 d = x - k.center;
-      const double q = d.dot(k.quadric * d);
-      if (q > r.q_max) return;
-      const double w = k.amplitude * std::exp(-kLn4 * q);
+      const double w = term_weight(r.terms[t], x - r.terms[t].center, r.q_max);
+      if (w == 0.0) return;
       rows[s].emplace_back(t, w);
       total += w;
     });
@@ -505,9 +508,8 @@ double reconstruct_at(const Reconstruction& r, const Vec3& x, double* weight) {
   r.tree.for_each_containing(x, [&](std::uint32_t s) {
     const KernelTerm& t = r.terms[s];
     const Vec3 d = x - t.center;
-    const double q = d.dot(t.quadric * d);
-    if (q > r.q_max) return;
-    const double w = t.amplitude * std::exp(-kLn4 * q);
+    const double w = term_weight(t, d, r.q_max);
+    if (w == 0.0) return;
     total += w;
     sum += w * (t.coefficient + t.gradient.dot(d));
   });
