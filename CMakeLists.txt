@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-project(egk VERSION 0.2.0 LANGUAGES C CXX)
+project(egk VERSION 0.3.0 LANGUAGES C CXX)
 include(GNUInstallDirs)
 # egk.h carries the same version (EGK_VERSION_MAJOR/MINOR/PATCH): refuse to build if they drift apart.
 file(STRINGS capi/include/egk/egk.h egk_version_lines REGEX "^#define EGK_VERSION_(MAJOR|MINOR|PATCH) ")
@@ -58,7 +58,7 @@ add_library(egk_impl STATIC
   impl/geometry.cpp impl/ellipsoid_distance.cpp impl/triangulation.cpp impl/guides.cpp
   impl/pca.cpp impl/energy.cpp impl/minimize.cpp impl/parallel.cpp impl/pipeline.cpp impl/ghosts.cpp
   impl/evaluate.cpp impl/refine.cpp impl/render.cpp impl/transfer.cpp impl/output_file.cpp
-  impl/settings.cpp impl/reconstruct.cpp)
+  impl/settings.cpp impl/reconstruct.cpp impl/sampling.cpp)
 target_include_directories(egk_impl PUBLIC ${CMAKE_SOURCE_DIR}/impl)
 target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL CGAL::TBB_support NLopt::nlopt Threads::Threads)
 target_compile_options(egk_impl PRIVATE -Wall -Wextra)

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <memory>
@@ -15,7 +16,9 @@
 #include "../plugins/loader.hpp"
 #include "egk/egk_plugin.h"
 #include "../impl/output_file.hpp"
+#include "../impl/reconstruct.hpp"
 #include "../impl/refine.hpp"
+#include "../impl/sampling.hpp"
 #include "../impl/settings.hpp"
 #include "../impl/transfer.hpp"
 #include "handles.hpp"
@@ -88,29 +91,78 @@ void zero_after_size(Struct* out) {
               sizeof(Struct) - sizeof out->struct_size);
 }
 
-egk_status check_struct(const void* options, std::size_t given, std::size_t expected, const char* name) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, std::string(name) + " is NULL");
-  if (given != expected)
-    return fail(EGK_ERROR_STRUCT_SIZE, std::string(name) + ".struct_size is " + std::to_string(given) +
-                                           ", this library expects " + std::to_string(expected) +
-                                           " (use the _default() function)");
-  return EGK_OK;
-}
-
-// Optional option structs: NULL means the defaults; a given struct must have a known struct_size.
-template <class Options>
-egk_status options_or_defaults(const Options*& options, Options& defaults,
-                               egk_status (*make_defaults)(Options*)) {
-  make_defaults(&defaults);
-  if (!options) options = &defaults;
-  return check_struct(options, options->struct_size, sizeof(Options), "options");
-}
-
 #define EGK_TRY(expression)                        \
   do {                                             \
     const egk_status egk_status_ = (expression);   \
     if (egk_status_ != EGK_OK) return egk_status_; \
   } while (0)
+
+// The struct_size an older caller's struct has (fields are only ever appended): 0.2's where it differs.
+template <class Struct>
+constexpr std::size_t kOlderSize = sizeof(Struct);
+template <>
+constexpr std::size_t kOlderSize<egk_fit_options> = offsetof(egk_fit_options, refine);
+template <>
+constexpr std::size_t kOlderSize<egk_kernel> = offsetof(egk_kernel, coefficient);
+template <>
+constexpr std::size_t kOlderSize<egk_fit_stats> = offsetof(egk_fit_stats, terms);
+
+template <class Struct>
+egk_status check_struct(const Struct* given, const char* name) {
+  if (!given) return fail(EGK_ERROR_NULL_POINTER, std::string(name) + " is NULL");
+  const std::size_t size = given->struct_size;
+  if (size != sizeof(Struct) && size != kOlderSize<Struct>)
+    return fail(EGK_ERROR_STRUCT_SIZE, std::string(name) + ".struct_size is " + std::to_string(size) +
+                                           ", this library expects " + std::to_string(sizeof(Struct)) +
+                                           " (use the _default() function)");
+  return EGK_OK;
+}
+
+// A caller's struct as this library's: an older one's fields, `full`'s (defaults) for the rest.
+template <class Struct>
+const Struct& widened(const Struct& given, Struct& full) {
+  if (given.struct_size == sizeof(Struct)) return given;
+  std::memcpy(static_cast<void*>(&full), &given, given.struct_size);
+  full.struct_size = sizeof(Struct);
+  return full;
+}
+
+// Hands `full` out to a caller's struct of its own struct_size (an older one gets the fields it has).
+template <class Struct>
+void hand_out(Struct* out, Struct full) {
+  full.struct_size = out->struct_size;
+  std::memcpy(static_cast<void*>(out), &full, out->struct_size);
+}
+
+// Each option struct's defaults.
+egk_status make_defaults(egk_fit_options* o) {
+  return egk_fit_options_default_v2(o);
+}
+egk_status make_defaults(egk_refine_options* o) {
+  return egk_refine_options_default(o);
+}
+egk_status make_defaults(egk_eval_options* o) {
+  return egk_eval_options_default(o);
+}
+egk_status make_defaults(egk_render_options* o) {
+  return egk_render_options_default(o);
+}
+egk_status make_defaults(egk_read_options* o) {
+  return egk_read_options_default(o);
+}
+egk_status make_defaults(egk_export_options* o) {
+  return egk_export_options_default(o);
+}
+
+// Optional option structs: NULL means the defaults; a given struct must have a known struct_size.
+template <class Options>
+egk_status options_or_defaults(const Options*& options, Options& defaults) {
+  make_defaults(&defaults);
+  if (!options) options = &defaults;
+  EGK_TRY(check_struct(options, "options"));
+  options = &widened(*options, defaults);
+  return EGK_OK;
+}
 
 // count * factor, or false where the product does not fit a size_t (nor the address space: arrays
 // larger than PTRDIFF_MAX bytes cannot exist).
@@ -196,6 +248,12 @@ egk_status fit_settings_of(const egk_fit_options& o, egk::FitSettings& settings)
   if (o.ghosts != 0 && o.ghosts != 1)
     return fail(EGK_ERROR_INVALID_ARGUMENT, "options.ghosts must be 0 or 1");
   settings.ghosts = o.ghosts == 1;
+  if (o.refine != 0 && o.refine != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.refine must be 0 or 1");
+  settings.refine = o.refine == 1;
+  if (unsigned(enum_bits(o.terms)) > EGK_TERMS_INTERPOLATING)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.terms is not an egk_terms");
+  settings.terms = static_cast<egk::Terms>(o.terms);
   return EGK_OK;
 }
 
@@ -269,7 +327,9 @@ egk_status export_settings_of(const egk_export_options& o, egk::ExportSettings& 
 // An option struct checked as its call checks it: struct_size, the C-level checks, the core's ranges.
 template <class Settings, class Options>
 egk_status check_options(const Options* options, egk_status (*convert)(const Options&, Settings&)) {
-  EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(Options), "options"));
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  Options defaults;
+  EGK_TRY(options_or_defaults(options, defaults));
   Settings settings;
   EGK_TRY(convert(*options, settings));
   egk::check(settings);
@@ -468,21 +528,33 @@ egk_status egk_context_get_info(egk_context context, size_t* point_count, int* h
   });
 }
 
-egk_status egk_fit_options_default(egk_fit_options* options) {
+egk_status egk_fit_options_default_v2(egk_fit_options* options) {
   if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
   const egk::FitSettings defaults;
   *options = egk_fit_options{};
   options->struct_size = sizeof(egk_fit_options);
-  options->method = EGK_METHOD_LM;
-  options->energy = EGK_ENERGY_DEFAULT;
-  options->topology = EGK_TOPOLOGY_AUTO;
-  options->threads = 0;
+  options->method = static_cast<egk_method>(defaults.method);
+  options->energy = static_cast<egk_energy>(defaults.energy);
+  options->topology = static_cast<egk_topology>(defaults.topology);
+  options->threads = defaults.threads;
   options->far_factor = defaults.far_factor;
   options->axis_bound = defaults.axis_bound;
   options->penalty = defaults.penalty;
   options->tolerance = defaults.tolerance;
   options->max_iterations = defaults.max_iterations;
   options->restarts = defaults.restarts;
+  options->ghosts = defaults.ghosts ? 1 : 0;
+  options->refine = defaults.refine ? 1 : 0;
+  options->terms = static_cast<egk_terms>(defaults.terms);
+  return EGK_OK;
+}
+
+egk_status egk_fit_options_default(egk_fit_options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  egk_fit_options full;
+  egk_fit_options_default_v2(&full);
+  full.struct_size = kOlderSize<egk_fit_options>;
+  std::memcpy(static_cast<void*>(options), &full, kOlderSize<egk_fit_options>);
   return EGK_OK;
 }
 
@@ -491,7 +563,7 @@ egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ense
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     egk_fit_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
     egk::FitSettings settings;
     EGK_TRY(fit_settings_of(*options, settings));
@@ -535,31 +607,34 @@ egk_status egk_ensemble_count(egk_ensemble ensemble, size_t* out_count) {
 egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kernel* out) {
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
-    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_kernel), "kernel"));
+    EGK_TRY(check_struct(out, "kernel"));
     const auto& kernels = ensemble->result.kernels;
     if (index >= kernels.size())
       return fail(EGK_ERROR_OUT_OF_RANGE,
                   "kernel index " + std::to_string(index) + " >= count " + std::to_string(kernels.size()));
     const egk::Kernel& k = kernels[index];
     const egk::Mat3 quadric = egk::quadric_of(k);
-    zero_after_size(out);  // padding too: no stale bytes reach the caller
+    egk_kernel full{};  // padding zeroed too: no stale bytes reach the caller
     for (int r = 0; r < 3; ++r) {
-      out->center[r] = k.center[r];
-      out->axes[r] = k.axes[r];
+      full.center[r] = k.center[r];
+      full.axes[r] = k.axes[r];
+      full.gradient[r] = k.gradient[r];
       for (int c = 0; c < 3; ++c) {
-        out->rotation[3 * r + c] = k.rotation(r, c);
-        out->quadric[3 * r + c] = quadric(r, c);
+        full.rotation[3 * r + c] = k.rotation(r, c);
+        full.quadric[3 * r + c] = quadric(r, c);
       }
     }
-    out->value = k.value;
-    out->energy = k.energy;
-    out->initial_energy = k.initial_energy;
-    out->paper_energy = k.paper_energy;
-    out->guide_radius = k.guide_radius;
-    out->guide_count = k.guide_count;
-    out->iterations = k.iterations;
-    out->flags = k.flags;
-    out->amplitude = k.amplitude;
+    full.value = k.value;
+    full.energy = k.energy;
+    full.initial_energy = k.initial_energy;
+    full.paper_energy = k.paper_energy;
+    full.guide_radius = k.guide_radius;
+    full.guide_count = k.guide_count;
+    full.iterations = k.iterations;
+    full.flags = k.flags;
+    full.amplitude = k.amplitude;
+    full.coefficient = k.coefficient;
+    hand_out(out, full);
     return EGK_OK;
   });
 }
@@ -567,33 +642,41 @@ egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kern
 egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
-    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_fit_stats), "stats"));
-    zero_after_size(out);  // no stale padding bytes reach the caller
+    EGK_TRY(check_struct(out, "stats"));
+    egk_fit_stats full{};  // padding zeroed too: no stale bytes reach the caller
     const egk::FitStats& s = ensemble->result.stats;
-    out->points = s.points;
-    out->unique_points = s.unique_points;
-    out->tetrahedra = s.tetrahedra;
-    out->topology = static_cast<egk_topology>(s.topology);
-    out->method = ensemble->method;
-    out->energy = ensemble->energy;
-    out->threads = s.threads;
-    out->seconds_triangulate = s.seconds_triangulate;
-    out->seconds_guides = s.seconds_guides;
-    out->seconds_fit = s.seconds_fit;
-    out->seconds_total = s.seconds_total;
-    out->energy_mean = s.energy_mean;
-    out->energy_median = s.energy_median;
-    out->paper_energy_mean = s.paper_energy_mean;
-    out->initial_energy_mean = s.initial_energy_mean;
-    out->fallbacks = s.fallbacks;
-    out->degenerate = s.degenerate;
-    out->bounded = s.bounded;
-    out->boundary = s.boundary;
-    out->far_guides = s.far_guides;
-    out->ghosts = s.ghosts;
-    out->ghost_points = s.ghost_points;
-    out->iterations = s.iterations;
-    out->refined = ensemble->refined;
+    const egk::ReconstructStats& terms = ensemble->result.terms_stats;
+    full.terms = static_cast<egk_terms>(ensemble->result.terms);
+    full.sweeps = terms.sweeps;
+    full.seconds_terms = s.seconds_terms;
+    full.residual_before = terms.residual_before;
+    full.residual_after = terms.residual_after;
+    full.flat_gradients = terms.flat_gradients;
+    full.points = s.points;
+    full.unique_points = s.unique_points;
+    full.tetrahedra = s.tetrahedra;
+    full.topology = static_cast<egk_topology>(s.topology);
+    full.method = ensemble->method;
+    full.energy = ensemble->energy;
+    full.threads = s.threads;
+    full.seconds_triangulate = s.seconds_triangulate;
+    full.seconds_guides = s.seconds_guides;
+    full.seconds_fit = s.seconds_fit;
+    full.seconds_total = s.seconds_total;
+    full.energy_mean = s.energy_mean;
+    full.energy_median = s.energy_median;
+    full.paper_energy_mean = s.paper_energy_mean;
+    full.initial_energy_mean = s.initial_energy_mean;
+    full.fallbacks = s.fallbacks;
+    full.degenerate = s.degenerate;
+    full.bounded = s.bounded;
+    full.boundary = s.boundary;
+    full.far_guides = s.far_guides;
+    full.ghosts = s.ghosts;
+    full.ghost_points = s.ghost_points;
+    full.iterations = s.iterations;
+    full.refined = ensemble->result.refined;
+    hand_out(out, full);
     return EGK_OK;
   });
 }
@@ -604,19 +687,33 @@ egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options*
   return fenced([&] {
     EGK_TRY(check_handle(context, "context"));
     egk_fit_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_fit_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
     if (count > 0 && !kernels) return fail(EGK_ERROR_NULL_POINTER, "kernels is NULL");
-    std::size_t bytes = 0;
-    if (!checked_product(count, sizeof(egk_kernel), bytes))
-      return too_large("kernels", count, sizeof(egk_kernel));
+    // The array's element size is the first kernel's struct_size (this library's, or an older one).
+    std::size_t element = sizeof(egk_kernel), bytes = 0;
+    if (count > 0) {
+      EGK_TRY(check_struct(kernels, "kernel"));
+      element = kernels->struct_size;
+    }
+    if (!checked_product(count, element, bytes)) return too_large("kernels", count, element);
     if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
     std::vector<egk::Kernel> given(count);
-    bool refined = false;
     for (std::size_t i = 0; i < count; ++i) {
-      const egk_kernel& k = kernels[i];
-      EGK_TRY(check_struct(&k, k.struct_size, sizeof(egk_kernel), "kernel"));
+      const auto* bytes_i = reinterpret_cast<const unsigned char*>(kernels) + i * element;
+      std::size_t size_i = 0;
+      std::memcpy(&size_i, bytes_i, sizeof size_i);
+      if (size_i != element)
+        return fail(EGK_ERROR_STRUCT_SIZE, "kernel " + std::to_string(i) + ".struct_size is " +
+                                               std::to_string(size_i) + ", kernel 0's is " +
+                                               std::to_string(element) + " (one size for the array)");
+      egk_kernel k{};
+      std::memcpy(static_cast<void*>(&k), bytes_i, element);
+      if (element < sizeof(egk_kernel)) {  // an older struct: the paper's normalised sum
+        k.coefficient = k.value;
+        k.gradient[0] = k.gradient[1] = k.gradient[2] = 0.0;
+      }
       egk::Kernel& g = given[i];
       for (int r = 0; r < 3; ++r) {
         g.center[r] = k.center[r];
@@ -632,14 +729,14 @@ egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options*
       g.guide_count = k.guide_count;
       g.flags = k.flags;
       g.iterations = k.iterations;
-      refined = refined || k.amplitude != 1.0;
+      g.coefficient = k.coefficient;
+      g.gradient = egk::Vec3(k.gradient[0], k.gradient[1], k.gradient[2]);
     }
     egk::FitSettings settings;
     settings.topology = static_cast<egk::Topology>(options->topology);
     settings.threads = options->threads;
     auto ensemble = std::make_unique<egk_ensemble_t>();
     ensemble->result = egk::with_kernels(gather_input(*context), settings, std::move(given));
-    ensemble->refined = refined;
     register_handle(ensemble.get());
     *out_ensemble = ensemble.release();
     return EGK_OK;
@@ -650,16 +747,12 @@ egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, 
                                    size_t stride_bytes) {
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
-    auto& kernels = ensemble->result.kernels;
-    if (count != kernels.size())
-      return fail(EGK_ERROR_INVALID_ARGUMENT, "values: count " + std::to_string(count) +
-                                                  " differs from the kernel count " +
-                                                  std::to_string(kernels.size()));
     if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
     std::size_t stride = 0;
     EGK_TRY(array_step<double>(count, stride_bytes, "values", stride));
-    for (std::size_t i = 0; i < count; ++i) egk::check_value(i, strided(values, i, stride));
-    for (std::size_t i = 0; i < count; ++i) kernels[i].value = strided(values, i, stride);
+    std::vector<double> given(count);
+    for (std::size_t i = 0; i < count; ++i) given[i] = strided(values, i, stride);
+    egk::set_values(ensemble->result, given);
     return EGK_OK;
   });
 }
@@ -681,13 +774,12 @@ egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* 
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_refine_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_refine_options_default));
-    if (out) EGK_TRY(check_struct(out, out->struct_size, sizeof(egk_refine_stats), "stats"));
+    EGK_TRY(options_or_defaults(options, defaults));
+    if (out) EGK_TRY(check_struct(out, "stats"));
     egk::RefineSettings settings;
     EGK_TRY(refine_settings_of(*options, settings));
     const egk::RefineStats stats =
         egk::refine_ensemble(ensemble->result, twin_mask(ensemble->result), settings);
-    ensemble->refined = true;
     if (out) {
       out->samples = stats.samples;
       out->iterations = stats.iterations;
@@ -717,7 +809,7 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_eval_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_eval_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     if (!out_volume) return fail(EGK_ERROR_NULL_POINTER, "out_volume is NULL");
     egk::EvalSettings settings;
     EGK_TRY(eval_settings_of(*options, settings));
@@ -741,7 +833,7 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
 egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out) {
   return fenced([&] {
     EGK_TRY(check_handle(volume, "volume"));
-    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_eval_stats), "stats"));
+    EGK_TRY(check_struct(out, "stats"));
     zero_after_size(out);  // no stale padding bytes reach the caller
     const egk::Grid& grid = volume->volume.grid;
     for (int a = 0; a < 3; ++a) {
@@ -757,6 +849,52 @@ egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out) {
     out->mean_weight = s.mean_weight;
     out->leakage = s.leakage;
     out->seconds = volume->seconds;
+    return EGK_OK;
+  });
+}
+
+egk_status egk_ensemble_sample(egk_ensemble ensemble, const egk_eval_options* options, const double* x,
+                               const double* y, const double* z, size_t count, size_t stride_bytes,
+                               double* values, double* weights) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    egk_eval_options defaults;
+    EGK_TRY(options_or_defaults(options, defaults));
+    egk::EvalSettings settings;
+    EGK_TRY(eval_settings_of(*options, settings));
+    egk::check(settings);
+    if (count > 0 && (!x || !y || !z)) return fail(EGK_ERROR_NULL_POINTER, "x, y or z is NULL");
+    if (count > 0 && !values) return fail(EGK_ERROR_NULL_POINTER, "values is NULL");
+    std::size_t stride = 0, bytes = 0;
+    EGK_TRY(array_step<double>(count, stride_bytes, "points", stride));
+    if (!checked_product(count, sizeof(double), bytes)) return too_large("values", count, sizeof(double));
+    std::vector<egk::Vec3> points(count);
+    for (std::size_t i = 0; i < count; ++i) {
+      points[i] = egk::Vec3(strided(x, i, stride), strided(y, i, stride), strided(z, i, stride));
+      egk::check_point(i, points[i]);
+    }
+    std::vector<double> sampled, sampled_weights;
+    egk::sample_ensemble(ensemble->result, twin_mask(ensemble->result), settings, points, sampled,
+                         weights ? &sampled_weights : nullptr);
+    std::copy(sampled.begin(), sampled.end(), values);
+    if (weights) std::copy(sampled_weights.begin(), sampled_weights.end(), weights);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_ensemble_cell_points(egk_ensemble ensemble, size_t count, uint64_t seed, double* xyz,
+                                    double* linear) {
+  return fenced([&] {
+    EGK_TRY(check_handle(ensemble, "ensemble"));
+    if (count > 0 && !xyz) return fail(EGK_ERROR_NULL_POINTER, "xyz is NULL");
+    std::size_t bytes = 0;
+    if (!checked_product(count, 3 * sizeof(double), bytes))
+      return too_large("xyz", count, 3 * sizeof(double));
+    const egk::CellSamples samples = egk::sample_cells(ensemble->result, count, seed);
+    for (std::size_t i = 0; i < count; ++i) {
+      for (int a = 0; a < 3; ++a) xyz[3 * i + a] = samples.points[i][a];
+      if (linear) linear[i] = samples.linear[i];
+    }
     return EGK_OK;
   });
 }
@@ -831,7 +969,7 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
   return fenced([&] {
     EGK_TRY(check_handle(ensemble, "ensemble"));
     egk_render_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_render_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
     egk::RenderSettings settings;
     EGK_TRY(render_settings_of(*options, settings));
@@ -848,7 +986,7 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
 egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
   return fenced([&] {
     EGK_TRY(check_handle(image, "image"));
-    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_image_info), "info"));
+    EGK_TRY(check_struct(out, "info"));
     zero_after_size(out);  // no stale padding bytes reach the caller
     const egk::RenderedImage& rendered = image->rendered;
     out->width = unsigned(rendered.image.width);
@@ -917,7 +1055,7 @@ egk_status egk_plugin_count(size_t* out_count) {
 
 egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
   return fenced([&] {
-    EGK_TRY(check_struct(out, out ? out->struct_size : 0, sizeof(egk_plugin_info), "info"));
+    EGK_TRY(check_struct(out, "info"));
     zero_after_size(out);  // no stale padding bytes reach the caller
     const auto& entries = egk::loader::registry().entries;
     if (index >= entries.size())
@@ -965,7 +1103,7 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     EGK_TRY(check_handle(context, "context"));
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_read_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_read_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     struct stat status_of_path;
     if (stat(path, &status_of_path) == 0 && S_ISDIR(status_of_path.st_mode))
       return fail(EGK_ERROR_IO, std::string(path) + " is a folder, not a file");
@@ -987,7 +1125,7 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     EGK_TRY(check_handle(ensemble, "ensemble"));
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_export_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     EGK_TRY(check_export_options(*options));
     const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
@@ -1008,7 +1146,7 @@ egk_status egk_merge_files(const char* const* inputs, size_t input_count, const 
         return fail(EGK_ERROR_INVALID_ARGUMENT, std::string("the output ") + path + " is the input " +
                                                     inputs[i] + ": egk never overwrites an input");
     egk_export_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults, egk_export_options_default));
+    EGK_TRY(options_or_defaults(options, defaults));
     EGK_TRY(check_export_options(*options));
     const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
@@ -1063,7 +1201,7 @@ egk_status egk_render_options_check(const egk_render_options* options) {
 
 egk_status egk_export_options_check(const egk_export_options* options) {
   return fenced([&] {
-    EGK_TRY(check_struct(options, options ? options->struct_size : 0, sizeof(egk_export_options), "options"));
+    EGK_TRY(check_struct(options, "options"));
     return check_export_options(*options);
   });
 }

@@ -35,7 +35,6 @@ struct egk_ensemble_t {
   egk::FitResult result;
   egk_method method = EGK_METHOD_LM;
   egk_energy energy = EGK_ENERGY_DEFAULT;
-  bool refined = false;
 };
 
 struct egk_volume_t {

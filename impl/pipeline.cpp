@@ -16,6 +16,8 @@
 #include "minimize.hpp"
 #include "parallel.hpp"
 #include "pca.hpp"
+#include "reconstruct.hpp"
+#include "refine.hpp"
 #include "settings.hpp"
 
 namespace egk {
@@ -423,7 +425,7 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
   for (std::size_t i = 0; i < kernels.size(); ++i) {
     const Kernel& k = kernels[i];
     if (!k.center.allFinite() || !k.rotation.allFinite() || !k.axes.allFinite() || !std::isfinite(k.value) ||
-        !std::isfinite(k.amplitude))
+        !std::isfinite(k.amplitude) || !std::isfinite(k.coefficient) || !k.gradient.allFinite())
       throw Error(ErrorCode::NonFinite, "kernel " + std::to_string(i) + " has a NaN or infinite number");
     if (!(k.axes.minCoeff() > 0.0) || !(k.amplitude >= 0.0))
       throw Error(ErrorCode::InvalidArgument,
@@ -437,10 +439,20 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
     if ((k.center - input.points[i]).norm() > tolerance)
       throw Error(ErrorCode::InvalidArgument, "kernel " + std::to_string(i) + " is not centred on point " +
                                                   std::to_string(i) + " of the input");
+    // The linear term stays finite across the data: |c| and |gradient| x diagonal within the limit.
+    if (std::abs(k.coefficient) > kMagnitudeLimit || k.gradient.norm() * (hi - lo).norm() > kMagnitudeLimit)
+      throw Error(ErrorCode::OutOfRange, "kernel " + std::to_string(i) +
+                                             " has a coefficient or gradient beyond 1e100 across the data");
   }
-  for (std::size_t i = 0; i < kernels.size(); ++i) kernels[i].center = input.points[i];
+  bool plain = true;
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    kernels[i].center = input.points[i];
+    plain = plain && kernels[i].coefficient == kernels[i].value && kernels[i].gradient.isZero(0.0);
+    result.refined = result.refined || kernels[i].amplitude != 1.0;
+  }
   flag_twins_and_ghosts(input, result.representative, kernels);
   result.kernels = std::move(kernels);
+  result.terms = plain ? Terms::Plain : Terms::Interpolating;
   return result;
 }
 
@@ -579,8 +591,10 @@ void unscale(Kernel& kernel, double scale) {
 
 }  // namespace
 
-FitResult fit(const FitInput& input, const FitSettings& settings) {
-  validate(input, settings);
+namespace {
+
+// Steps 1-5 in the caller's units.
+FitResult fit_kernels(const FitInput& input, const FitSettings& settings) {
   const double scale = power_of_two_scale(input.points);
   if (scale == 1.0) return fit_as_given(input, settings);
   FitInput scaled = input;
@@ -602,6 +616,31 @@ FitResult fit(const FitInput& input, const FitSettings& settings) {
   result.stats.energy_median *= energy_scale;
   result.stats.paper_energy_mean *= energy_scale;
   result.stats.initial_energy_mean *= energy_scale;
+  return result;
+}
+
+std::vector<char> twins_and_ghosts(const std::vector<Kernel>& kernels) {
+  std::vector<char> skip(kernels.size());
+  for (std::size_t i = 0; i < kernels.size(); ++i)
+    skip[i] = (kernels[i].flags & (kFlagDuplicate | kFlagGhostPoint)) != 0;
+  return skip;
+}
+
+}  // namespace
+
+FitResult fit(const FitInput& input, const FitSettings& settings) {
+  validate(input, settings);
+  FitResult result = fit_kernels(input, settings);
+  const auto start = Clock::now();
+  const unsigned threads = resolved(settings, input).threads;
+  if (settings.refine) {
+    RefineSettings refine;
+    refine.threads = threads;
+    refine_ensemble(result, twins_and_ghosts(result.kernels), refine);
+  }
+  store_terms(result, settings.terms, threads);
+  result.stats.seconds_terms = seconds_since(start);
+  result.stats.seconds_total += result.stats.seconds_terms;
   return result;
 }
 

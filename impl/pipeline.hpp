@@ -12,6 +12,12 @@ enum class Method { Lm, Praxis, Pca, Isotropic };
 enum class EnergyKind { Default, Paper };
 enum class Topology { Auto, Delaunay, Cells };
 enum class Phase { Triangulate, Guides, Fit };
+// The kernels' first-order terms (reconstruct.hpp, R1).
+enum class Terms {
+  Plain,          // coefficient = value, gradient 0: the paper's normalised sum
+  FirstOrder,     // gradients by least squares over the mesh neighbours, coefficient = value
+  Interpolating,  // gradients, and coefficients solved so that (R1) meets the data at the points
+};
 
 struct FitInput {
   std::vector<Vec3> points;
@@ -32,8 +38,10 @@ struct FitSettings {
   double penalty = 0.05;
   double tolerance = 1e-6;
   int max_iterations = 100;
-  int restarts = 4;     // extra LM runs from rotated starts where the fit stays poor (LM only)
-  bool ghosts = false;  // mirror tetrahedra across the boundary to close boundary cells (ghosts.hpp)
+  int restarts = 4;    // extra LM runs from rotated starts where the fit stays poor (LM only)
+  bool ghosts = true;  // mirror tetrahedra across the boundary to close boundary cells (ghosts.hpp)
+  bool refine = true;  // partition-of-unity amplitudes (refine.hpp) after the fit, RefineSettings' defaults
+  Terms terms = Terms::Interpolating;  // the kernels' first-order terms, computed last
   // Warm start: one kernel per input point (a previous fit of the same points, maybe moved); the
   // minimiser starts from its axes and rotation instead of the PCA guess. The energy is unchanged.
   const std::vector<Kernel>* warm_start = nullptr;
@@ -62,6 +70,7 @@ struct FitStats {
   Topology topology = Topology::Delaunay;
   unsigned threads = 1;
   double seconds_triangulate = 0, seconds_guides = 0, seconds_fit = 0, seconds_total = 0;
+  double seconds_terms = 0;  // refinement and the kernels' terms, after the fit
   double energy_mean = 0, energy_median = 0;
   double paper_energy_mean = 0, initial_energy_mean = 0;  // eq. 6 at the result; objective at the PCA guess
   std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0, ghosts = 0;
@@ -69,11 +78,28 @@ struct FitStats {
   std::size_t iterations = 0;    // minimiser iterations summed over the fitted points
 };
 
+// What computing the kernels' terms did (reconstruct.hpp).
+struct ReconstructStats {
+  std::size_t kernels = 0;            // kernels that take part (not twins, not ghost points)
+  std::size_t flat_gradients = 0;     // kernels whose neighbours left a direction undetermined (set to 0)
+  std::size_t limited = 0;            // kernels whose gradient the limiter scaled down
+  std::size_t clamped = 0;            // coefficients held at their bounds
+  int sweeps = 0;                     // sweeps or Krylov iterations done
+  double residual_before = 0.0;       // RMS of f - R at the points with c = f (gradients included)
+  double residual_after = 0.0;        // the same with the final coefficients
+  double seconds_gradients = 0.0;     // neighbours and gradients
+  double seconds_weights = 0.0;       // terms, tree and Phi at the points
+  double seconds_coefficients = 0.0;  // the solve and the limiter
+};
+
 struct FitResult {
   std::vector<Kernel> kernels;        // one per input point, input order
   std::vector<Tet> tets;              // the mesh of the data points (representative indices), no ghosts
   std::vector<Index> representative;  // first occurrence of each point's position
   FitStats stats;
+  bool refined = false;        // amplitudes set by refine_ensemble
+  Terms terms = Terms::Plain;  // what the kernels' coefficients and gradients hold
+  ReconstructStats terms_stats;
 };
 
 // Validates the input (throws Error) and fits. Deterministic: the result does not depend on threads.

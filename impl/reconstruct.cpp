@@ -341,6 +341,17 @@ std::vector<Vec3> position_gradients(const std::vector<Kernel>& kernels, const s
   return gradient;
 }
 
+// The contract's clamp (kClampMargin) over the values of the kernels that take part.
+void clamp_band(const std::vector<Kernel>& kernels, double& lo, double& hi) {
+  double v_lo = HUGE_VAL, v_hi = -HUGE_VAL;
+  for (const Kernel& k : kernels)
+    if (takes_part(k)) v_lo = std::min(v_lo, k.value), v_hi = std::max(v_hi, k.value);
+  if (v_lo > v_hi) return;
+  const double slack = kClampMargin * (v_hi - v_lo);
+  lo = v_lo - slack;
+  hi = v_hi + slack;
+}
+
 }  // namespace
 
 void KernelTree::build(const std::vector<Vec3>& lo, const std::vector<Vec3>& hi) {
@@ -478,7 +489,7 @@ Reconstruction prepare_reconstruction(const std::vector<Kernel>& kernels, const 
   const bool support = settings.limiter == Limiter::Support;
   const Bounds& limiter_band = support ? band : local;
   if (limit) limit_gradients(r, kernels, limiter_band, support, neighbours, representative, threads);
-  if (settings.limiter != Limiter::None && !support) r.lo = band.lo[0], r.hi = band.hi[0];
+  if (settings.limiter != Limiter::None && !support) clamp_band(kernels, r.lo, r.hi);
 
   // 4. Coefficients, then the limiter again at the final coefficients.
   std::vector<double> c = f;
@@ -524,6 +535,81 @@ void reconstruct_points(const Reconstruction& r, const std::vector<Vec3>& points
   for_range(points.size(), threads, [&](std::size_t i) {
     values[i] = reconstruct_at(r, points[i], weights ? &(*weights)[i] : nullptr);
   });
+}
+
+Reconstruction stored_reconstruction(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                                     double cutoff) {
+  if (!skip.empty() && skip.size() != kernels.size())
+    throw Error(ErrorCode::InvalidArgument, "reconstruction: one skip flag per kernel expected");
+  Reconstruction r;
+  r.q_max = truncation_level(cutoff);
+  std::vector<Vec3> lo, hi;
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    if (!skip.empty() && skip[i]) continue;
+    const Kernel& k = kernels[i];
+    KernelTerm t;
+    t.center = k.center;
+    t.quadric = quadric_of(k);
+    t.amplitude = k.amplitude;
+    t.coefficient = k.coefficient;
+    t.gradient = k.gradient;
+    t.kernel = Index(i);
+    r.terms.push_back(t);
+    const Vec3 extent = truncated_extent(k, r.q_max);
+    lo.push_back(t.center - extent);
+    hi.push_back(t.center + extent);
+  }
+  r.stats.kernels = r.terms.size();
+  r.tree.build(lo, hi);
+  clamp_band(kernels, r.lo, r.hi);
+  return r;
+}
+
+ReconstructSettings settings_of(Terms terms, unsigned threads) {
+  ReconstructSettings settings;
+  settings.threads = std::max(1u, threads);
+  settings.gradients = terms != Terms::Plain;
+  settings.solver = terms == Terms::Interpolating ? CoefficientSolver::Sweeps : CoefficientSolver::None;
+  return settings;
+}
+
+ReconstructStats store_terms(FitResult& result, Terms terms, unsigned threads) {
+  std::vector<Kernel>& kernels = result.kernels;
+  set_plain_terms(kernels);
+  result.terms = terms;
+  if (terms == Terms::Plain) return result.terms_stats = ReconstructStats{};
+  const Reconstruction r =
+      prepare_reconstruction(kernels, result.tets, result.representative, settings_of(terms, threads));
+  for (const KernelTerm& t : r.terms) {
+    kernels[t.kernel].coefficient = t.coefficient;
+    kernels[t.kernel].gradient = t.gradient;
+  }
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    const Index rep = result.representative[i];
+    if ((kernels[i].flags & kFlagDuplicate) && rep != Index(i) && !(kernels[i].flags & kFlagGhostPoint)) {
+      kernels[i].coefficient = kernels[rep].coefficient;
+      kernels[i].gradient = kernels[rep].gradient;
+    }
+  }
+  return result.terms_stats = r.stats;
+}
+
+void set_values(FitResult& result, const std::vector<double>& values) {
+  if (values.size() != result.kernels.size())
+    throw Error(ErrorCode::InvalidArgument, "values: count " + std::to_string(values.size()) +
+                                                " differs from the kernel count " +
+                                                std::to_string(result.kernels.size()));
+  for (std::size_t i = 0; i < values.size(); ++i) check_value(i, values[i]);
+  for (std::size_t i = 0; i < values.size(); ++i) result.kernels[i].value = values[i];
+  store_terms(result, result.terms, result.stats.threads);
+}
+
+void sample_ensemble(const FitResult& result, const std::vector<char>& skip, const EvalSettings& settings,
+                     const std::vector<Vec3>& points, std::vector<double>& values,
+                     std::vector<double>* weights) {
+  check(settings);
+  const Reconstruction r = stored_reconstruction(result.kernels, skip, settings.cutoff);
+  reconstruct_points(r, points, values, weights, worker_threads(settings.threads));
 }
 
 }  // namespace egk

@@ -11,6 +11,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "pipeline.hpp"
+#include "settings.hpp"
 #include "triangulation.hpp"
 
 namespace egk {
@@ -53,19 +55,6 @@ struct ReconstructSettings {
   double limiter_margin = 0.05;  // fraction of the data's range allowed outside it
   double vertex_margin = 0.0;    // Vertex: fraction of the local range allowed outside it
   unsigned threads = 1;          // >= 1
-};
-
-struct ReconstructStats {
-  std::size_t kernels = 0;            // kernels that take part (not twins, not ghost points)
-  std::size_t flat_gradients = 0;     // kernels whose neighbours left a direction undetermined (set to 0)
-  std::size_t limited = 0;            // kernels whose gradient the limiter scaled down
-  std::size_t clamped = 0;            // coefficients held at their bounds
-  int sweeps = 0;                     // sweeps or Krylov iterations done
-  double residual_before = 0.0;       // RMS of f - R at the points with c = f (gradients included)
-  double residual_after = 0.0;        // the same with the final coefficients
-  double seconds_gradients = 0.0;     // neighbours and gradients
-  double seconds_weights = 0.0;       // terms, tree and Phi at the points
-  double seconds_coefficients = 0.0;  // the solve and the limiter
 };
 
 // Stabbing queries over the kernels' truncated bounding boxes: a bounding-volume hierarchy (median
@@ -128,6 +117,32 @@ double reconstruct_at(const Reconstruction& reconstruction, const Vec3& x, doubl
 // (R1) at every point, in parallel; weights may be null.
 void reconstruct_points(const Reconstruction& reconstruction, const std::vector<Vec3>& points,
                         std::vector<double>& values, std::vector<double>* weights, unsigned threads);
+
+// The clamp of (R1) that every consumer applies (the contract, docs/evaluation.md): f(x) is kept within
+// [lo - m (hi - lo), hi + m (hi - lo)], lo and hi the smallest and largest value of the kernels that take
+// part, m = kClampMargin. The plain normalised sum never reaches it (a convex combination of values).
+constexpr double kClampMargin = 0.05;
+
+// Terms, tree and clamp of (R1) from the kernels' stored coefficients and gradients: what the resampler,
+// the renderers and the exporters use. Kernels with skip[i] (twins, ghost points) take no part.
+Reconstruction stored_reconstruction(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                                     double cutoff);
+
+// The settings that a FitSettings::terms mode stands for.
+ReconstructSettings settings_of(Terms terms, unsigned threads);
+
+// Computes and stores every kernel's coefficient and gradient (twins their representative's, ghost
+// points plain) for `terms` on the result's mesh. Plain stores c = value, gradient 0.
+ReconstructStats store_terms(FitResult& result, Terms terms, unsigned threads);
+
+// egk_ensemble_sample: (R1) of the stored terms at the points (the settings' cutoff and threads).
+void sample_ensemble(const FitResult& result, const std::vector<char>& skip, const EvalSettings& settings,
+                     const std::vector<Vec3>& points, std::vector<double>& values,
+                     std::vector<double>* weights);
+
+// The in-situ update: every kernel's value replaced (checked as check_value does), and the terms
+// computed again as result.terms says, on the fit's mesh and threads. No refit.
+void set_values(FitResult& result, const std::vector<double>& values);
 
 template <class Visit>
 void KernelTree::for_each_containing(const Vec3& x, Visit&& visit) const {

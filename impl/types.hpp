@@ -35,7 +35,20 @@ struct Kernel {
   std::uint32_t guide_count = 0;
   std::uint32_t flags = 0;
   std::uint32_t iterations = 0;  // minimiser iterations (LM steps incl. restarts; PRAXIS evaluations)
+  // The kernel's first-order term of the reconstruction (reconstruct.hpp, R1): the field near the kernel
+  // is coefficient + gradient . (x - center). coefficient = value and gradient = 0 give the paper's
+  // normalised sum; set_plain_terms() restores that.
+  double coefficient = 0.0;
+  Vec3 gradient = Vec3::Zero();
 };
+
+// coefficient = value, gradient = 0 for every kernel: the paper's normalised sum.
+inline void set_plain_terms(std::vector<Kernel>& kernels) {
+  for (Kernel& k : kernels) {
+    k.coefficient = k.value;
+    k.gradient = Vec3::Zero();
+  }
+}
 
 // Q = R diag(1/a^2, 1/b^2, 1/c^2) R^T (paper eq. 4).
 inline Mat3 quadric_of(const Kernel& k) {

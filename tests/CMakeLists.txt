@@ -171,6 +171,10 @@ endif()
 # The ABI lock: pinned enum values and struct sizes (compile time), the exported-symbol list, the SONAME.
 egk_add_test(test_abi_layout test_abi_layout.c)
 target_link_libraries(test_abi_layout PRIVATE egk)
+# A consumer compiled against the frozen 0.2 header runs against this library.
+egk_add_test(test_abi_old_consumer test_abi_old_consumer.c)
+target_include_directories(test_abi_old_consumer BEFORE PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/abi/egk-0.2)
+target_link_libraries(test_abi_old_consumer PRIVATE egk m)
 add_test(NAME test_abi_symbols COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/abi_check.sh $<TARGET_FILE:egk>
                                        ${CMAKE_CURRENT_SOURCE_DIR}/abi/egk.symbols ${CMAKE_SOURCE_DIR}/capi/include/egk
                                        ${PROJECT_VERSION_MAJOR})

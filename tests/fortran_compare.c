@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
   egk_context context = NULL;
   egk_ensemble ensemble = NULL;
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.topology = EGK_TOPOLOGY_CELLS;
   if (egk_context_create(&context) != EGK_OK ||
       egk_context_set_points(context, xyz, xyz + 1, xyz + 2, n, 24, EGK_ARRAY_BORROW) != EGK_OK ||

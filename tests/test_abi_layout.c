@@ -63,11 +63,18 @@ PIN(sizeof(egk_eval_options) == 104);
 PIN(sizeof(egk_eval_stats) == 136);
 PIN(sizeof(egk_export_options) == 152);
 PIN(sizeof(egk_exporter_desc) == 40);
-PIN(sizeof(egk_fit_options) == 96);
-PIN(sizeof(egk_fit_stats) == 184);
+PIN(sizeof(egk_fit_options) == 104);
+/* 0.2 structs end where the fields appended in 0.3 begin. */
+PIN(offsetof(egk_fit_options, refine) == 96);
+PIN(offsetof(egk_kernel, coefficient) == 264);
+PIN(offsetof(egk_fit_stats, terms) == 184);
+PIN(EGK_TERMS_PLAIN == 0);
+PIN(EGK_TERMS_FIRST_ORDER == 1);
+PIN(EGK_TERMS_INTERPOLATING == 2);
+PIN(sizeof(egk_fit_stats) == 224);
 PIN(sizeof(egk_image_channel) == 4);
 PIN(sizeof(egk_image_info) == 128);
-PIN(sizeof(egk_kernel) == 264);
+PIN(sizeof(egk_kernel) == 296);
 PIN(sizeof(egk_method) == 4);
 PIN(sizeof(egk_plugin_desc) == 48);
 PIN(sizeof(egk_plugin_info) == 48);
@@ -96,7 +103,7 @@ int main(void) {
       ++failures;                                                                                \
     }                                                                                            \
   } while (0)
-  DEFAULT_SIZE(egk_fit_options, egk_fit_options_default);
+  DEFAULT_SIZE(egk_fit_options, egk_fit_options_default_v2);
   DEFAULT_SIZE(egk_eval_options, egk_eval_options_default);
   DEFAULT_SIZE(egk_refine_options, egk_refine_options_default);
   DEFAULT_SIZE(egk_render_options, egk_render_options_default);

@@ -43,7 +43,7 @@ static void check_dataset(const dataset* d) {
   for (int topology = quick ? EGK_TOPOLOGY_CELLS : EGK_TOPOLOGY_DELAUNAY; topology <= EGK_TOPOLOGY_CELLS;
        ++topology) {
     egk_fit_options options;
-    egk_fit_options_default(&options);
+    egk_fit_options_default_v2(&options);
     options.topology = (egk_topology)topology;
     egk_ensemble ensemble = NULL;
     CHECK_OK(egk_fit(context, &options, &ensemble));

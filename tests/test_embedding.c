@@ -47,7 +47,7 @@ static egk_ensemble fit_grid(const double* xyz, const double* values, size_t nx,
   CHECK_OK(egk_context_set_structured(context, nx, ny, nz));
   if (ghost) CHECK_OK(egk_context_set_ghost_points(context, ghost, n, 0, EGK_ARRAY_BORROW));
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.warm_start = warm;
   options.ghosts = ghost_splats;
   egk_ensemble ensemble = NULL;
@@ -156,7 +156,7 @@ static void test_warm_start_grid(void** state) {
   CHECK_OK(egk_context_create(&context));
   CHECK_OK(egk_context_set_points(context, moved, moved + 1, moved + 2, N - 1, 24, EGK_ARRAY_BORROW));
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.warm_start = first;
   egk_ensemble none = NULL;
   assert_int_equal(egk_fit(context, &options, &none), EGK_ERROR_INVALID_ARGUMENT);
@@ -182,7 +182,7 @@ static void test_warm_start_blunt_fin(void** state) {
   int has_values = 0, has_cells = 0;
   CHECK_OK(egk_context_get_info(context, &n, &has_values, &has_cells));
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   egk_ensemble first = NULL, cold = NULL, warm = NULL;
   CHECK_OK(egk_fit(context, &options, &first));
   /* Move every point by <= 5 % of its spacing (the distance to its nearest grid neighbour) along a smooth

@@ -147,7 +147,7 @@ static egk_ensemble small_ensemble(void) {
   for (int i = 0; i < 64; ++i) values[i] = xyz[3 * i] + 2 * xyz[3 * i + 2];
   CHECK_OK(egk_context_set_values(context, values, 64, 0, EGK_ARRAY_COPY));
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.threads = 1;
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
@@ -200,7 +200,7 @@ static void test_cells(void** state) {
   double* xyz = grid_points(2, 2, 2);
   egk_context context = context_with(xyz, 8);
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.topology = EGK_TOPOLOGY_CELLS;
   const int64_t out_of_range[8] = {0, 1, 2, 3, 4, 5, 6, 8};
   record("E10", egk_context_set_tetrahedra(context, out_of_range, 2, EGK_ARRAY_COPY));
@@ -324,7 +324,7 @@ static int cancel_in_fit(void* user, egk_phase phase, double fraction) {
 static void test_api_misuse(void** state) {
   (void)state;
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   egk_ensemble ensemble = NULL;
   record("E29", egk_fit(NULL, &options, &ensemble));
   assert_null(ensemble);
@@ -333,11 +333,11 @@ static void test_api_misuse(void** state) {
   record("E30", egk_fit(context, &options, NULL));
   options.struct_size = sizeof options - 8;
   expect_fit_refused("E31", context, &options);
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.far_factor = -1.0;
   expect_fit_refused("E32", context, &options);
 
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   int calls = 0;
   options.progress = cancel_in_fit;
   options.progress_user_data = &calls;
@@ -629,7 +629,7 @@ static void test_release_in_progress(void** state) {
   (void)state;
   double* xyz = grid_points(4, 4, 4);
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.threads = 1;
   egk_ensemble warm = small_ensemble();
   options.warm_start = warm;
@@ -741,7 +741,7 @@ static void test_numeric_guards(void** state) {
   egk_context context = context_with(xyz, 5);
   CHECK_OK(egk_context_set_tetrahedra(context, tets, 2, EGK_ARRAY_COPY));
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.topology = EGK_TOPOLOGY_CELLS;
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
@@ -768,7 +768,7 @@ static void test_numeric_guards(void** state) {
       for (int d = 0; d < 3; ++d) points[3 * i + d] = scales[s][d] * 1.9 * (test_random(&seed) - 0.5);
     context = context_with(points, n);
     for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PCA; ++method) {
-      CHECK_OK(egk_fit_options_default(&options));
+      CHECK_OK(egk_fit_options_default_v2(&options));
       options.method = (egk_method)method;
       options.max_iterations = method == EGK_METHOD_PRAXIS ? 20 : 100;
       CHECK_OK(egk_fit(context, &options, &ensemble));

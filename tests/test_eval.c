@@ -17,7 +17,7 @@ static egk_ensemble fit_grid(const double* xyz, size_t nx, size_t ny, size_t nz,
       egk_context_set_points(context, xyz, xyz + 1, xyz + 2, nz ? nx * ny * nz : nx, 24, EGK_ARRAY_BORROW));
   if (nz > 0) CHECK_OK(egk_context_set_structured(context, nx, ny, nz));
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.topology = topology;
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
@@ -343,7 +343,7 @@ static void test_ensemble_from_kernels(void** state) {
   CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, 216, 24, EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_structured(context, 6, 6, 6));
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   egk_ensemble fitted = NULL, given = NULL;
   CHECK_OK(egk_fit(context, &options, &fitted));
   CHECK_OK(egk_ensemble_refine(fitted, NULL, NULL));

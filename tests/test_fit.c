@@ -34,7 +34,7 @@ static egk_ensemble fit_lattice(const lattice* l, egk_topology topology, egk_met
                                   EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_structured(context, l->n, l->n, l->n));
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.topology = topology;
   options.method = method;
   egk_ensemble ensemble = NULL;
@@ -118,7 +118,7 @@ static egk_ensemble fit_points(const double* xyz, size_t count, egk_method metho
   CHECK_OK(
       egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 3 * sizeof(double), EGK_ARRAY_BORROW));
   egk_fit_options options;
-  CHECK_OK(egk_fit_options_default(&options));
+  CHECK_OK(egk_fit_options_default_v2(&options));
   options.method = method;
   options.threads = threads;
   egk_ensemble ensemble = NULL;
@@ -169,7 +169,7 @@ static void test_scattered_lm_against_praxis(void** state) {
   egk_ensemble lm = fit_points(xyz, count, EGK_METHOD_LM, 0);
   egk_ensemble praxis = fit_points(xyz, count, EGK_METHOD_PRAXIS, 0);
   egk_fit_options defaults;
-  egk_fit_options_default(&defaults);
+  egk_fit_options_default_v2(&defaults);
   size_t lm_worse = 0;
   for (size_t i = 0; i < count; ++i) {
     const egk_kernel a = test_kernel(lm, i), b = test_kernel(praxis, i);
@@ -228,7 +228,7 @@ static void test_strides_and_copies(void** state) {
   CHECK_OK(egk_context_set_points(context, soa, soa + count, soa + 2 * count, count, 0, EGK_ARRAY_COPY));
   memset(soa, 0, sizeof(double) * 3 * count); /* a copied array may be reused at once */
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   egk_ensemble separate = NULL;
   CHECK_OK(egk_fit(context, &options, &separate));
   assert_same_ensembles(interleaved, separate);
@@ -253,7 +253,7 @@ static void test_duplicates_share_kernels(void** state) {
   CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count + 2, 24, EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_values(context, values, count + 2, 0, EGK_ARRAY_BORROW));
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
   const egk_fit_stats stats = test_stats(ensemble);
@@ -286,7 +286,7 @@ static void test_structured_counts_through_abi(void** state) {
     CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, n, 24, EGK_ARRAY_BORROW));
     CHECK_OK(egk_context_set_structured(context, nx, ny, nz));
     egk_fit_options options;
-    egk_fit_options_default(&options);
+    egk_fit_options_default_v2(&options);
     options.method = EGK_METHOD_PCA;
     options.topology = EGK_TOPOLOGY_CELLS;
     egk_ensemble ensemble = NULL;
@@ -316,7 +316,7 @@ static void expect_fit_failure(const double* xyz, size_t count, const egk_fit_op
   CHECK_OK(egk_context_create(&context));
   CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 24, EGK_ARRAY_BORROW));
   egk_fit_options defaults;
-  egk_fit_options_default(&defaults);
+  egk_fit_options_default_v2(&defaults);
   egk_ensemble ensemble = NULL;
   const egk_status status = egk_fit(context, options ? options : &defaults, &ensemble);
   if (status != expected)
@@ -363,23 +363,23 @@ static void test_bad_calls(void** state) {
   expect_fit_failure(bad, 200, NULL, EGK_ERROR_NONFINITE);
 
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.struct_size = sizeof options - 8;
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_STRUCT_SIZE);
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.far_factor = 0.0;
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_INVALID_ARGUMENT);
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.axis_bound = 0.5;
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_INVALID_ARGUMENT);
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.method = (egk_method)7;
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_INVALID_ARGUMENT);
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.topology = EGK_TOPOLOGY_CELLS; /* no cells given */
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_INVALID_ARGUMENT);
   int calls = 0;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.progress = cancel_at_fit;
   options.progress_user_data = &calls;
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_CANCELLED);
@@ -394,7 +394,7 @@ static void test_bad_calls(void** state) {
   egk_kernel kernel;
   kernel.struct_size = sizeof kernel;
   assert_int_equal(egk_ensemble_get_kernel(NULL, 0, &kernel), EGK_ERROR_NULL_POINTER);
-  assert_int_equal(egk_fit_options_default(NULL), EGK_ERROR_NULL_POINTER);
+  assert_int_equal(egk_fit_options_default_v2(NULL), EGK_ERROR_NULL_POINTER);
   egk_context_release(NULL);
   egk_ensemble_release(NULL);
 
@@ -409,7 +409,7 @@ static void test_bad_calls(void** state) {
   double nan_values[200];
   for (int i = 0; i < 200; ++i) nan_values[i] = i == 50 ? NAN : 1.0;
   CHECK_OK(egk_context_set_values(context, nan_values, 200, 0, EGK_ARRAY_BORROW));
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   assert_int_equal(egk_fit(context, &options, &ensemble), EGK_ERROR_NONFINITE);
   const int64_t tets[8] = {0, 1, 2, 3, 0, 1, 2, 200};
   assert_int_equal(egk_context_set_tetrahedra(context, tets, 2, EGK_ARRAY_COPY), EGK_ERROR_OUT_OF_RANGE);

@@ -64,7 +64,7 @@ int setup(void** state) {
       egk_context_set_values(f->context, f->values.data(), kPoints + 1, 0, EGK_ARRAY_BORROW) != EGK_OK)
     return -1;
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
   if (egk_fit(f->context, &fit, &f->ensemble) != EGK_OK) return -1;
   for (std::size_t i = 0; i < kPoints; ++i) {
     egk_kernel k;

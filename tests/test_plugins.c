@@ -65,7 +65,7 @@ static void write_plot3d(const char* xyz_path, const char* q_path, int big, int 
 
 static egk_ensemble fit_context(egk_context context, egk_method method) {
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.method = method;
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
@@ -93,7 +93,7 @@ static void test_plot3d_layouts(void** state) {
       assert_int_equal(points, N);
       assert_true(has_values && has_cells);
       egk_fit_options options;
-      egk_fit_options_default(&options);
+      egk_fit_options_default_v2(&options);
       options.method = EGK_METHOD_PCA;
       options.topology = EGK_TOPOLOGY_CELLS;
       egk_ensemble ensemble = NULL;
@@ -406,7 +406,7 @@ static void test_vtk_reader(void** state) {
     CHECK_OK(egk_context_create(&context));
     CHECK_OK(egk_read_file(context, path, NULL));
     egk_fit_options options;
-    egk_fit_options_default(&options);
+    egk_fit_options_default_v2(&options);
     options.method = EGK_METHOD_PCA;
     options.topology = EGK_TOPOLOGY_CELLS;
     egk_ensemble ensemble = NULL;
@@ -448,7 +448,7 @@ static void test_vtk_reader(void** state) {
     assert_int_equal(points, 8);
     assert_true(has_cells);
     egk_fit_options options;
-    egk_fit_options_default(&options);
+    egk_fit_options_default_v2(&options);
     options.method = EGK_METHOD_PCA;
     egk_ensemble ensemble = NULL;
     CHECK_OK(egk_fit(context, &options, &ensemble));
@@ -476,7 +476,7 @@ static void test_vtk_reader(void** state) {
     CHECK_OK(egk_context_create(&mesh));
     CHECK_OK(egk_read_file(mesh, path, NULL));
     egk_fit_options options;
-    egk_fit_options_default(&options);
+    egk_fit_options_default_v2(&options);
     options.method = EGK_METHOD_PCA;
     egk_ensemble ensemble = NULL;
     CHECK_OK(egk_fit(mesh, &options, &ensemble));

@@ -154,7 +154,7 @@ static void test_sheets_sum_to_xray(void** state) {
   CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 24, EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_values(context, values, count, 0, EGK_ARRAY_BORROW));
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   egk_render_options options;

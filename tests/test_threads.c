@@ -34,7 +34,7 @@ static egk_ensemble fit_job(const Job* job) {
   if (egk_context_create(&context) != EGK_OK) return NULL;
   egk_ensemble ensemble = NULL;
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.threads = job->threads;
   if (egk_context_set_points(context, job->xyz, job->xyz + 1, job->xyz + 2, kPoints, 3 * sizeof(double),
                              EGK_ARRAY_BORROW) == EGK_OK &&

@@ -31,6 +31,7 @@ module egk
                                    EGK_KERNEL_BOUNDED = 4, EGK_KERNEL_DEGENERATE = 8, &
                                    EGK_KERNEL_BOUNDARY = 16, EGK_KERNEL_FAR_GUIDE = 32, &
                                    EGK_KERNEL_GHOST_POINT = 64
+  integer(c_int), parameter :: EGK_TERMS_PLAIN = 0, EGK_TERMS_FIRST_ORDER = 1, EGK_TERMS_INTERPOLATING = 2
 
   type, bind(C) :: egk_fit_options_t
     integer(c_size_t) :: struct_size
@@ -42,6 +43,7 @@ module egk
     type(c_ptr) :: progress_user_data
     integer(c_int) :: ghosts
     type(c_ptr) :: warm_start ! an egk ensemble or c_null_ptr
+    integer(c_int) :: refine, terms ! EGK_TERMS_*
   end type
 
   type, bind(C) :: egk_kernel_t
@@ -53,6 +55,7 @@ module egk
     integer(c_int32_t) :: guide_count, flags
     real(c_double) :: amplitude
     integer(c_int32_t) :: iterations
+    real(c_double) :: coefficient, gradient(3)
   end type
 
   type, bind(C) :: egk_fit_stats_t
@@ -63,6 +66,9 @@ module egk
     integer(c_size_t) :: fallbacks, degenerate, bounded, boundary, far_guides, ghosts
     integer(c_int) :: refined
     integer(c_size_t) :: ghost_points, iterations
+    integer(c_int) :: terms, sweeps
+    real(c_double) :: seconds_terms, residual_before, residual_after
+    integer(c_size_t) :: flat_gradients
   end type
 
   type, bind(C) :: egk_export_options_t
@@ -140,7 +146,7 @@ module egk
       integer(c_size_t), value :: nx, ny, nz
       integer(c_int) :: status
     end function
-    function egk_fit_options_default(options) bind(C, name="egk_fit_options_default") result(status)
+    function egk_fit_options_default(options) bind(C, name="egk_fit_options_default_v2") result(status)
       import :: c_int, egk_fit_options_t
       type(egk_fit_options_t), intent(out) :: options
       integer(c_int) :: status

@@ -89,7 +89,7 @@ static int bench_insitu(const char* data, int repeats) {
   size_t n = 0;
   egk_context_get_info(context, &n, NULL, NULL);
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   double fit_seconds[99], set_seconds[999], warm_seconds[99];
   egk_ensemble first = NULL;
   for (int r = 0; r < repeats; ++r) {
@@ -186,7 +186,7 @@ static int bench_peers(const char* data, int repeats, const char* out, size_t gr
   egk_context context = read_dataset(data, "bluntfinxyz.bin", "bluntfinq.bin");
   if (!context) return 1;
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
   egk_ensemble ensemble = NULL;
   if (egk_fit(context, &fit, &ensemble) != EGK_OK) return 1;
   size_t n = 0;
@@ -294,7 +294,7 @@ static int bench_scattered(const char* kind, size_t n, int repeats) {
   egk_context_create(&context);
   if (egk_context_set_points(context, xyz, xyz + 1, xyz + 2, n, 24, EGK_ARRAY_BORROW) != EGK_OK) return 1;
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   double seconds[99];
   egk_fit_stats stats;
   stats.struct_size = sizeof stats;
@@ -381,7 +381,7 @@ int main(int argc, char** argv) {
           double seconds[99], energy = 0.0;
           for (int r = 0; r < repeats; ++r) {
             egk_fit_options options;
-            egk_fit_options_default(&options);
+            egk_fit_options_default_v2(&options);
             options.method = (egk_method)method;
             options.topology = (egk_topology)topology;
             options.threads = threads;

@@ -490,7 +490,7 @@ void init_args(cli_args* args, const char* command) {
   memset(args, 0, sizeof *args);
   args->command = command;
   args->command_bit = command_bit(command);
-  egk_fit_options_default(&args->fit);
+  egk_fit_options_default_v2(&args->fit);
   egk_export_options_default(&args->export_options);
   egk_eval_options_default(&args->eval);
   egk_refine_options_default(&args->refine);

@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
   failed |= failed ||
             check(egk_context_set_ghost_points(context, ghost, count, 0, EGK_ARRAY_BORROW), "ghosts", rank);
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
   fit.topology = EGK_TOPOLOGY_CELLS;
   fit.threads = 1; /* one core per rank */
   failed |= failed || check(egk_fit(context, &fit, &ensemble), "fit", rank);

@@ -90,7 +90,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
 
   egk_fit_options options;
-  egk_fit_options_default(&options);
+  egk_fit_options_default_v2(&options);
   options.method = (egk_method)(choice % 4);
   options.topology = (egk_topology)((choice >> 2) % 3);
   options.energy = (egk_energy)((choice >> 4) & 1);

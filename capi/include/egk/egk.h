@@ -33,7 +33,7 @@ extern "C" {
 #endif
 
 #define EGK_VERSION_MAJOR 0
-#define EGK_VERSION_MINOR 2
+#define EGK_VERSION_MINOR 3
 #define EGK_VERSION_PATCH 0
 #define EGK_VERSION_NUMBER (EGK_VERSION_MAJOR * 10000 + EGK_VERSION_MINOR * 100 + EGK_VERSION_PATCH)
 
@@ -147,6 +147,14 @@ typedef enum egk_topology {
   EGK_TOPOLOGY_CELLS = 2     /* the context's tetrahedra or structured grid (hex -> 5 tets) */
 } egk_topology;
 
+/* The kernels' first-order terms of the reconstruction (egk_kernel.coefficient, .gradient). */
+typedef enum egk_terms {
+  EGK_TERMS_PLAIN = 0,        /* coefficient = value, gradient 0: the paper's normalised sum (section 4) */
+  EGK_TERMS_FIRST_ORDER = 1,  /* gradients by least squares over the mesh neighbours, coefficient = value */
+  EGK_TERMS_INTERPOLATING = 2 /* gradients, and coefficients solved so that the reconstruction meets the
+                                 data at the points (default) */
+} egk_terms;
+
 typedef enum egk_phase { EGK_PHASE_TRIANGULATE = 0, EGK_PHASE_GUIDES = 1, EGK_PHASE_FIT = 2 } egk_phase;
 
 /* Progress: called on the thread that called egk_fit, fraction in [0,1] within the phase. Return
@@ -176,15 +184,24 @@ typedef struct egk_fit_options {
   void* progress_user_data;
   int ghosts;              /* 1: ghost splats, mirrored tetrahedra across the mesh boundary close the
                               boundary points' cells (guide points only; no ghost kernel is made);
-                              default 0 */
+                              default 1 */
   egk_ensemble warm_start; /* NULL (default), or an ensemble of the same number of points (e.g. the
                               previous time step's, before the points moved): each minimisation starts
                               from that kernel instead of the PCA guess. The energy is the same, so the
                               result differs only where the energy has several minima; iterations in
                               egk_fit_stats tell the saving. */
+  /* Since 0.3 (a 0.2 struct ends before these: egk_fit then uses their defaults). */
+  int refine;      /* 1: partition-of-unity amplitudes after the fit, egk_refine_options' defaults
+                      (egk_ensemble_refine with other options replaces them); default 1 */
+  egk_terms terms; /* the kernels' first-order terms, computed last; default EGK_TERMS_INTERPOLATING */
 } egk_fit_options;
 
-/* Fills *options with the defaults above (and struct_size). */
+/* Fills *options with the defaults above (and struct_size = sizeof(egk_fit_options)). */
+EGK_API egk_status egk_fit_options_default_v2(egk_fit_options* options);
+
+/* The 0.2 function, kept for programs built against 0.2: fills only the fields a 0.2 struct has (up
+ * to warm_start) and sets struct_size to that struct's size, so that egk_fit gives the fields after it
+ * their defaults. New code calls egk_fit_options_default_v2. */
 EGK_API egk_status egk_fit_options_default(egk_fit_options* options);
 
 /* Fits one kernel per point (options NULL = the defaults). On success *out_ensemble is a new ensemble
@@ -219,9 +236,21 @@ typedef struct egk_kernel {
   double guide_radius;   /* largest distance from the point to one of its guide points */
   uint32_t guide_count;  /* number of guide points used */
   uint32_t flags;        /* EGK_KERNEL_* bits */
-  double amplitude;      /* the kernel is amplitude * g(x); 1 unless egk_ensemble_refine changed it */
+  double amplitude;      /* the kernel is amplitude * g(x); 1 unless refinement changed it */
   uint32_t iterations;   /* minimiser iterations (LM steps incl. restarts; PRAXIS evaluations) */
+  /* Since 0.3 (a 0.2 struct ends before these: it is read and written without them). */
+  double coefficient; /* c_k of the reconstruction below; = value for EGK_TERMS_PLAIN */
+  double gradient[3]; /* grad_k of the reconstruction below; 0 for EGK_TERMS_PLAIN */
 } egk_kernel;
+
+/* The reconstruction contract: the field an ensemble stands for, used by egk_evaluate, egk_render and
+ * every exporter, and reproducible by any renderer from the kernels alone. With
+ *   w_k(x) = amplitude_k * 0.25^q_k(x),  q_k(x) = (x - center_k)^T Q_k (x - center_k),
+ * truncated (w_k = 0) where 0.25^q_k < cutoff (egk_eval_options.cutoff, default 1e-3),
+ *   f(x) = sum_k w_k(x) (coefficient_k + gradient_k . (x - center_k)) / sum_k w_k(x),
+ * clamped to [lo - 0.05 (hi - lo), hi + 0.05 (hi - lo)], lo and hi the smallest and largest value of the
+ * kernels that are neither EGK_KERNEL_DUPLICATE nor EGK_KERNEL_GHOST_POINT (those take no part), and 0
+ * where sum_k w_k(x) = 0. */
 
 typedef struct egk_fit_stats {
   size_t struct_size;    /* = sizeof(egk_fit_stats) */
@@ -242,9 +271,16 @@ typedef struct egk_fit_stats {
   size_t boundary;                   /* kernels flagged BOUNDARY */
   size_t far_guides;                 /* replaced circumcenters, summed over all points */
   size_t ghosts;                     /* ghost points added (options.ghosts) */
-  int refined;                       /* 1 after egk_ensemble_refine */
+  int refined;                       /* 1: amplitudes refined (egk_fit_options.refine, egk_ensemble_refine) */
   size_t ghost_points;               /* points flagged ghost (egk_context_set_ghost_points) */
   size_t iterations;                 /* minimiser iterations summed over the fitted points */
+  /* Since 0.3 (a 0.2 struct ends before these: it is written without them). */
+  egk_terms terms;          /* what the kernels' coefficients and gradients hold */
+  int sweeps;               /* coefficient correction sweeps done (EGK_TERMS_INTERPOLATING) */
+  double seconds_terms;     /* refinement and terms after the fit (included in seconds_total) */
+  double residual_before;   /* RMS of (data - reconstruction) at the points with coefficient = value */
+  double residual_after;    /* the same with the final coefficients */
+  size_t flat_gradients;    /* kernels whose neighbours left a direction undetermined (slope 0 there) */
 } egk_fit_stats;
 
 EGK_API void egk_ensemble_release(egk_ensemble ensemble); /* NULL is a no-op */
@@ -253,15 +289,18 @@ EGK_API egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, 
 EGK_API egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out);
 
 /* An ensemble from given kernels (one per point of context, in order; e.g. read back from a kernel CSV),
- * for evaluation: only the mesh is built (options->topology, ->threads; options may be NULL). Every
- * kernel's struct_size must be sizeof(egk_kernel); each must be finite, with axes > 0, amplitude >= 0,
- * R orthonormal (1e-6) and its center on its point (1e-6 of the bounding-box diagonal). */
+ * for evaluation: only the mesh is built (options->topology, ->threads; options may be NULL). The array's
+ * element size is kernels[0].struct_size: sizeof(egk_kernel), or the 0.2 struct's (then coefficient =
+ * value and gradient = 0), the same for every kernel. Each must be finite, with axes > 0, amplitude >= 0,
+ * R orthonormal (1e-6), its center on its point (1e-6 of the bounding-box diagonal), |coefficient| and
+ * |gradient| x the diagonal at most 1e100. */
 EGK_API egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options* options,
                                              const egk_kernel* kernels, size_t count,
                                              egk_ensemble* out_ensemble);
 
 /* Replaces every kernel's value (one per input point, stride in bytes, 0 = sizeof(double)) without
- * refitting: O(n). The values must be finite. */
+ * refitting, and computes the kernels' terms again as the ensemble's were made (fast: no fit, no mesh).
+ * The values must be finite. */
 EGK_API egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, size_t count,
                                            size_t stride_bytes);
 
@@ -289,7 +328,8 @@ typedef struct egk_refine_stats {
 } egk_refine_stats;
 
 EGK_API egk_status egk_refine_options_default(egk_refine_options* options);
-/* Sets the amplitudes of ensemble (from 1, whatever they were). stats may be NULL. */
+/* Sets the amplitudes of ensemble (from 1, whatever they were) and computes the kernels' terms again.
+ * stats may be NULL. */
 EGK_API egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* options,
                                        egk_refine_stats* stats);
 
@@ -337,6 +377,20 @@ EGK_API egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out);
 EGK_API egk_status egk_volume_copy_field(egk_volume volume, egk_volume_field field, double* out,
                                          size_t count);
 EGK_API void egk_volume_release(egk_volume volume); /* NULL is a no-op */
+
+/* The ensemble's field (the reconstruction contract at egk_kernel) at count points: x, y, z arrays with
+ * stride_bytes between elements (0 = sizeof(double)); values receives f, weights (may be NULL) sum_k w_k.
+ * options may be NULL; its cutoff and threads are used (the grid fields are not). Since 0.3. */
+EGK_API egk_status egk_ensemble_sample(egk_ensemble ensemble, const egk_eval_options* options, const double* x,
+                                       const double* y, const double* z, size_t count, size_t stride_bytes,
+                                       double* values, double* weights);
+
+/* Held-out test points: count points drawn uniformly by volume inside the fit's tetrahedra (the same
+ * points for the same seed on every platform), interleaved into xyz (3 * count doubles), and in linear
+ * (may be NULL) the piecewise-linear interpolation of the kernels' values there, the simple
+ * alternative to measure egk_ensemble_sample against. Since 0.3. */
+EGK_API egk_status egk_ensemble_cell_points(egk_ensemble ensemble, size_t count, uint64_t seed, double* xyz,
+                                            double* linear);
 
 /* ---------------------------------------------------------------------------------------------- */
 /* Rendering (paper section 5). */
