@@ -159,7 +159,9 @@ install(EXPORT egkTargets NAMESPACE egk:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cm
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/egkConfig.cmake.in ${CMAKE_BINARY_DIR}/egkConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/egk)
-write_basic_package_version_file(${CMAKE_BINARY_DIR}/egkConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+# Fields and functions are only ever appended within a major version (an older consumer keeps working):
+# a request for 0.2 is met by 0.3.
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/egkConfigVersion.cmake COMPATIBILITY SameMajorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/egkConfig.cmake ${CMAKE_BINARY_DIR}/egkConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/egk)
 # The .pc files are relocatable: prefix is found from the file's own folder (<prefix>/<libdir>/pkgconfig),

@@ -1,7 +1,8 @@
 // Exporter plugin: the kernels as a legacy VTK file (and, as "vtu", the same as VTK XML) (ASCII, version 4.2)
 // for ParaView: POLYDATA with one vertex per kernel (twins once; egk_export_options' thinning applies) and
 // POINT_DATA
-//   SCALARS value, SCALARS amplitude, TENSORS kernel = R diag(a, b, c) R^T
+//   SCALARS value, SCALARS amplitude, SCALARS coefficient, VECTORS gradient (the kernel's first-order
+//   term of the reconstruction contract, egk.h), TENSORS kernel = R diag(a, b, c) R^T
 // The tensor's eigenvalues are the semi-axes, so ParaView's Tensor Glyph filter (sphere glyph, "extract
 // eigenvalues" on, scale factor 1) draws each fitted (0.25 iso-value) ellipsoid.
 #include <cstdio>
@@ -41,6 +42,11 @@ egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_o
     for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
     std::fprintf(f, "SCALARS amplitude double 1\nLOOKUP_TABLE default\n");
     for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
+    std::fprintf(f, "SCALARS coefficient double 1\nLOOKUP_TABLE default\n");
+    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.coefficient);
+    std::fprintf(f, "VECTORS gradient double\n");
+    for (const egk_kernel& k : kernels)
+      std::fprintf(f, "%.17g %.17g %.17g\n", k.gradient[0], k.gradient[1], k.gradient[2]);
     std::fprintf(f, "TENSORS kernel double\n");
     for (const egk_kernel& k : kernels) {
       const Tensor t = kernel_tensor(k);
@@ -80,6 +86,13 @@ egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_o
     for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
     std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"amplitude\" format=\"ascii\">\n");
     for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
+    std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"coefficient\" format=\"ascii\">\n");
+    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.coefficient);
+    std::fprintf(f,
+                 "</DataArray>\n<DataArray type=\"Float64\" Name=\"gradient\" NumberOfComponents=\"3\" "
+                 "format=\"ascii\">\n");
+    for (const egk_kernel& k : kernels)
+      std::fprintf(f, "%.17g %.17g %.17g\n", k.gradient[0], k.gradient[1], k.gradient[2]);
     std::fprintf(f,
                  "</DataArray>\n<DataArray type=\"Float64\" Name=\"kernel\" NumberOfComponents=\"9\" "
                  "format=\"ascii\">\n");
@@ -92,11 +105,14 @@ egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_o
   });
 }
 
-const egk_exporter_desc kExporters[] = {
-    {"vtu", "vtu", "VTK XML UnstructuredGrid of vertices: value, amplitude, kernel tensor (ParaView)",
-     write_vtu, nullptr},
-    {"vtk", "vtk", "legacy VTK POLYDATA: value, amplitude and a kernel tensor for ParaView's Tensor Glyph",
-     write_vtk, nullptr}};
+const egk_exporter_desc kExporters[] = {{"vtu", "vtu",
+                                         "VTK XML UnstructuredGrid of vertices: value, amplitude, "
+                                         "coefficient, gradient, kernel tensor (ParaView)",
+                                         write_vtu, nullptr},
+                                        {"vtk", "vtk",
+                                         "legacy VTK POLYDATA: value, amplitude, coefficient, gradient and a "
+                                         "kernel tensor for ParaView's Tensor Glyph",
+                                         write_vtk, nullptr}};
 const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_kernels", 0, nullptr, 2, kExporters};
 
 }  // namespace

@@ -80,12 +80,16 @@ static void test_set_values(void** state) {
   for (size_t i = 0; i < N; ++i) before[i] = kernel_at(e, i);
   for (size_t i = 0; i < N; ++i) fresh[2 * i] = 100.0 + (double)i, fresh[2 * i + 1] = -1.0; /* strided */
   CHECK_OK(egk_ensemble_set_values(e, fresh, N, 2 * sizeof(double)));
+  size_t new_terms = 0;
   for (size_t i = 0; i < N; ++i) {
     egk_kernel after = kernel_at(e, i);
     assert_true(after.value == 100.0 + (double)i);
+    /* the terms follow the new values: 100 + i grows by 1 along x (i fastest) */
+    new_terms += fabs(after.gradient[0] - before[i].gradient[0]) > 1e-3;
     after.value = before[i].value;
-    assert_memory_equal(&after, &before[i], sizeof after); /* everything else bit-identical */
+    assert_memory_equal(&after, &before[i], offsetof(egk_kernel, coefficient)); /* the rest bit-identical */
   }
+  assert_true(new_terms > N / 2);
   /* refused calls change nothing */
   fresh[2 * (N - 1)] = NAN;
   assert_int_equal(egk_ensemble_set_values(e, fresh, N, 2 * sizeof(double)), EGK_ERROR_NONFINITE);

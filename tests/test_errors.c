@@ -331,7 +331,7 @@ static void test_api_misuse(void** state) {
   double* xyz = grid_points(6, 6, 6);
   egk_context context = context_with(xyz, 216);
   record("E30", egk_fit(context, &options, NULL));
-  options.struct_size = sizeof options - 8;
+  options.struct_size = sizeof options + 8; /* a newer library's struct */
   expect_fit_refused("E31", context, &options);
   CHECK_OK(egk_fit_options_default_v2(&options));
   options.far_factor = -1.0;
@@ -743,6 +743,7 @@ static void test_numeric_guards(void** state) {
   egk_fit_options options;
   CHECK_OK(egk_fit_options_default_v2(&options));
   options.topology = EGK_TOPOLOGY_CELLS;
+  options.ghosts = 0; /* ghosts would close these cells: the guards are for the kernels of bare ones */
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
   size_t degenerate = 0;

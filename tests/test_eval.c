@@ -19,6 +19,8 @@ static egk_ensemble fit_grid(const double* xyz, size_t nx, size_t ny, size_t nz,
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
   options.topology = topology;
+  /* the paper's kernels: these tests pin the literal sums, the refinement is asked for where tested */
+  options.ghosts = 0, options.refine = 0, options.terms = EGK_TERMS_PLAIN;
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
   egk_context_release(context);

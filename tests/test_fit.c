@@ -364,7 +364,7 @@ static void test_bad_calls(void** state) {
 
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
-  options.struct_size = sizeof options - 8;
+  options.struct_size = sizeof options + 8; /* a newer library's struct */
   expect_fit_failure(xyz, 200, &options, EGK_ERROR_STRUCT_SIZE);
   egk_fit_options_default_v2(&options);
   options.far_factor = 0.0;

@@ -257,25 +257,33 @@ static void test_csv_kernel_export(void** state) {
   assert_non_null(f);
   char line[4096];
   assert_non_null(fgets(line, sizeof line, f));
-  assert_string_equal(line, "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n");
-  size_t rows = 0;
+  /* the default ensemble is refined and has first-order terms: both column groups */
+  assert_string_equal(line,
+                      "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags,amplitude,"
+                      "coefficient,gx,gy,gz\n");
+  size_t rows = 0, sloped = 0;
   while (fgets(line, sizeof line, f)) {
-    double field[19];
+    double field[24];
     char* cursor = line;
-    for (int c = 0; c < 19; ++c) {
+    for (int c = 0; c < 24; ++c) {
       field[c] = strtod(cursor, &cursor);
-      if (c < 18) assert_true(*cursor++ == ',');
+      if (c < 23) assert_true(*cursor++ == ',');
     }
+    assert_true(*cursor == '\n');
     const egk_kernel k = test_kernel(ensemble, rows);
     assert_true(field[0] == (double)rows);
     for (int a = 0; a < 3; ++a) assert_true(field[1 + a] == k.center[a] && field[5 + a] == k.axes[a]);
     assert_true(field[4] == k.value);
     for (int r = 0; r < 9; ++r) assert_true(field[8 + r] == k.rotation[r]); /* %.17g round-trips */
     assert_true(field[17] == k.energy && field[18] == (double)k.flags);
+    assert_true(field[19] == k.amplitude && field[20] == k.coefficient);
+    for (int a = 0; a < 3; ++a) assert_true(field[21 + a] == k.gradient[a]);
+    sloped += k.gradient[0] != 0.0 || k.gradient[1] != 0.0 || k.gradient[2] != 0.0;
     ++rows;
   }
   fclose(f);
   assert_int_equal(rows, 300);
+  assert_true(sloped > 250); /* sin(i) of a random order: nearly every plane has a slope */
 
   /* a failing export (no such folder) reports IO and leaves nothing behind */
   assert_int_equal(egk_export_file(ensemble, "/nonexistent-folder/k.csv", NULL), EGK_ERROR_IO);

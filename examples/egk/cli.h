@@ -29,7 +29,8 @@ typedef struct cli_args {
   egk_refine_options refine;
   egk_eval_options eval;
   egk_render_options render;
-  int do_refine;
+  int faithful;          /* --faithful: the paper's method for the fit fields below not set explicitly */
+  unsigned explicit_fit; /* EXPLICIT_* bits: fit fields set by their own flag */
   /* eval */
   const char* field;
   const char* kernels_path;
@@ -41,8 +42,16 @@ typedef struct cli_args {
   egk_image_channel channel;
   const char* composite_flag; /* the first composite-only flag given (--tf, --sheets) */
   const char* xray_flag;      /* the first X-ray-only flag given (--channel) */
-  const char* refine_flag;    /* the first flag that needs --refine (--outside-weight) */
+  const char* refine_flag;    /* the first flag that needs refinement (--outside-weight) */
 } cli_args;
+
+enum {
+  EXPLICIT_METHOD = 1,
+  EXPLICIT_ENERGY = 2,
+  EXPLICIT_GHOSTS = 4,
+  EXPLICIT_REFINE = 8,
+  EXPLICIT_TERMS = 16
+};
 
 typedef struct progress_state {
   double start;

@@ -133,6 +133,7 @@ static int set_method(cli_args* a, const char* flag, const char* value) {
   int choice = 0;
   if (!parse_choice(value, names, 4, &choice)) return bad_value(flag, "lm, praxis, pca or isotropic", value);
   a->fit.method = (egk_method)choice;
+  a->explicit_fit |= EXPLICIT_METHOD;
   return 0;
 }
 static int set_energy(cli_args* a, const char* flag, const char* value) {
@@ -140,6 +141,7 @@ static int set_energy(cli_args* a, const char* flag, const char* value) {
   int choice = 0;
   if (!parse_choice(value, names, 2, &choice)) return bad_value(flag, "default or paper", value);
   a->fit.energy = (egk_energy)choice;
+  a->explicit_fit |= EXPLICIT_ENERGY;
   return 0;
 }
 static int set_topology(cli_args* a, const char* flag, const char* value) {
@@ -165,9 +167,30 @@ static int set_penalty(cli_args* a, const char* flag, const char* value) {
 static int set_restarts(cli_args* a, const char* flag, const char* value) {
   return parse_int(value, &a->fit.restarts) ? 0 : bad_value(flag, "a whole number", value);
 }
-static int set_ghosts(cli_args* a, const char* flag, const char* value) {
+static int set_no_ghosts(cli_args* a, const char* flag, const char* value) {
   (void)flag, (void)value;
-  a->fit.ghosts = 1;
+  a->fit.ghosts = 0;
+  a->explicit_fit |= EXPLICIT_GHOSTS;
+  return 0;
+}
+static int set_no_refine(cli_args* a, const char* flag, const char* value) {
+  (void)flag, (void)value;
+  a->fit.refine = 0;
+  a->explicit_fit |= EXPLICIT_REFINE;
+  return 0;
+}
+static int set_terms(cli_args* a, const char* flag, const char* value) {
+  static const char* const names[] = {"plain", "first-order", "interpolating"};
+  int choice = 0;
+  if (!parse_choice(value, names, 3, &choice))
+    return bad_value(flag, "plain, first-order or interpolating", value);
+  a->fit.terms = (egk_terms)choice;
+  a->explicit_fit |= EXPLICIT_TERMS;
+  return 0;
+}
+static int set_faithful(cli_args* a, const char* flag, const char* value) {
+  (void)flag, (void)value;
+  a->faithful = 1;
   return 0;
 }
 static int set_voxel_size(cli_args* a, const char* flag, const char* value) {
@@ -228,17 +251,13 @@ static int set_kernels(cli_args* a, const char* flag, const char* value) {
 static int set_grid(cli_args* a, const char* flag, const char* value) {
   return parse_count(value, &a->eval.grid) ? 0 : bad_value(flag, "a whole number", value);
 }
-static int set_refine(cli_args* a, const char* flag, const char* value) {
-  (void)flag, (void)value;
-  a->do_refine = 1;
-  return 0;
-}
 static int set_outside_weight(cli_args* a, const char* flag, const char* value) {
   if (!a->refine_flag) a->refine_flag = flag;
   NUMBER(a->refine.outside_weight, "a number");
 }
 static int set_field(cli_args* a, const char* flag, const char* value) {
-  if (strcmp(value, "wave") != 0 && strcmp(value, "ramp") != 0) return bad_value(flag, "wave or ramp", value);
+  if (strcmp(value, "wave") != 0 && strcmp(value, "ramp") != 0 && strcmp(value, "blob") != 0)
+    return bad_value(flag, "wave, ramp or blob", value);
   a->field = value;
   return 0;
 }
@@ -346,14 +365,24 @@ static const flag_spec kFlags[] = {
     {"--restarts", "K", FITTING, "fit",
      "LM, where the fit stays poor: the algebraic start, then up to K (0-6) rotated starts; 0 = no search",
      "4", set_restarts},
-    {"--ghosts", NULL, FITTING, "fit",
-     "ghost splats: mirrored tetrahedra across the boundary shape the boundary points' guide points", "off",
-     set_ghosts},
-    {"--refine", NULL, EVAL | RENDER, "fit", "partition-of-unity amplitudes after the fit", "off",
-     set_refine},
-    {"--outside-weight", "W", EVAL | RENDER, "fit",
-     "with --refine: weight of the target-0 samples just outside the boundary (less leakage, larger S)", "0",
+    {"--no-ghosts", NULL, FITTING, "fit",
+     "no ghost splats (by default mirrored tetrahedra across the boundary shape the boundary points' guide "
+     "points)",
+     "ghosts", set_no_ghosts},
+    {"--no-refine", NULL, FITTING, "fit",
+     "no partition-of-unity amplitudes after the fit (all amplitudes 1, as the paper)", "refine",
+     set_no_refine},
+    {"--outside-weight", "W", FITTING, "fit",
+     "refinement: weight of the target-0 samples just outside the boundary (less leakage, larger S)", "0",
      set_outside_weight},
+    {"--terms", "plain|first-order|interpolating", FITTING, "fit",
+     "the kernels' first-order terms: plain = the paper's normalised sum of values, first-order = gradients "
+     "from the mesh neighbours, interpolating = gradients and coefficients that meet the data at the points",
+     "interpolating", set_terms},
+    {"--faithful", NULL, FITTING, "fit",
+     "the paper's method as written: --method praxis --energy paper --no-ghosts --no-refine --terms plain "
+     "(flags given explicitly still apply)",
+     "off", set_faithful},
     {"-o", "OUT", EXPORTING | MERGE, "output",
      "output file, repeatable; format by extension: .csv kernels, .ply 3D Gaussian splats, .vtk/.vtu "
      "ParaView, "
@@ -388,9 +417,11 @@ static const flag_spec kFlags[] = {
      "kernels truncated where g < C (vdb; eval: the resampler and --refine too)", "1e-3", set_cutoff},
     {"--grid", "N", EVAL, "eval", "N points per axis spanning the bounding box of the points", "64",
      set_grid},
-    {"--field", "wave|ramp", EVAL, "eval",
-     "replace the values by an analytic field and report reconstruction errors against linear interpolation, "
-     "isotropic and PCA kernels",
+    {"--field", "wave|ramp|blob", EVAL, "eval",
+     "replace the values by an analytic field (blob: a narrow Gaussian, sigma 0.08 of the box) and report "
+     "the "
+     "errors at 100000 held-out points inside the cells and at the grid points: this ensemble, its plain "
+     "normalised sum, linear interpolation, isotropic and PCA kernels",
      "none", set_field},
     {"--slice", "AXIS=F", EVAL, "eval", "the grid slice at fraction F in [0, 1] along x, y or z", "none",
      set_slice},
@@ -498,6 +529,25 @@ void init_args(cli_args* args, const char* command) {
   args->channel = EGK_IMAGE_VALUE;
 }
 
+/* Flags that became the default: refused with what to use instead. */
+static int retired_flag(const char* word) {
+  const char* instead = NULL;
+  if (strcmp(word, "--ghosts") == 0) instead = "ghost splats are the default (--no-ghosts turns them off)";
+  if (strcmp(word, "--refine") == 0) instead = "refinement is the default (--no-refine turns it off)";
+  if (!instead) return 0;
+  fprintf(stderr, "egk: %s is no flag any more: %s\n", word, instead);
+  return 1;
+}
+
+/* --faithful: the paper's method for every fit field not set by its own flag. */
+static void apply_faithful(cli_args* a) {
+  if (!(a->explicit_fit & EXPLICIT_METHOD)) a->fit.method = EGK_METHOD_PRAXIS;
+  if (!(a->explicit_fit & EXPLICIT_ENERGY)) a->fit.energy = EGK_ENERGY_PAPER;
+  if (!(a->explicit_fit & EXPLICIT_GHOSTS)) a->fit.ghosts = 0;
+  if (!(a->explicit_fit & EXPLICIT_REFINE)) a->fit.refine = 0;
+  if (!(a->explicit_fit & EXPLICIT_TERMS)) a->fit.terms = EGK_TERMS_PLAIN;
+}
+
 int parse_args(int argc, char** argv, cli_args* args) {
   init_args(args, argv[1]);
   if (!args->command_bit) {
@@ -513,6 +563,7 @@ int parse_args(int argc, char** argv, cli_args* args) {
     if (word[0] == '-' && word[1] != '\0') {
       int elsewhere = 0;
       const flag_spec* flag = find_flag(word, args->command_bit, &elsewhere);
+      if (!flag && retired_flag(word)) return 2;
       if (!flag) {
         fprintf(stderr, "egk: %s is %s of 'egk %s' (egk %s --help lists its flags)\n", word,
                 elsewhere ? "not a flag" : "no flag", args->command, args->command);
@@ -540,6 +591,7 @@ int parse_args(int argc, char** argv, cli_args* args) {
     fprintf(stderr, "egk: --format %s names the exporter of the next -o, but none follows\n", args->format);
     return 2;
   }
+  if (args->faithful) apply_faithful(args);
   return 0;
 }
 
@@ -550,7 +602,9 @@ static int check_combinations(const cli_args* args) {
   const char* needs = NULL;
   if (args->composite_flag && !composite) idle = args->composite_flag, needs = "--mode composite";
   if (args->xray_flag && composite) idle = args->xray_flag, needs = "--mode xray";
-  if (args->refine_flag && !args->do_refine) idle = args->refine_flag, needs = "--refine";
+  if (args->refine_flag && !args->fit.refine)
+    idle = args->refine_flag, needs = "refinement (not --no-refine)";
+  if (args->refine_flag && args->kernels_path) idle = args->refine_flag, needs = "a fit (not --kernels)";
   if ((args->png_weight || args->png_density) && !args->has_slice)
     idle = args->png_weight ? "--png-weight" : "--png-density", needs = "--slice";
   if (!idle) return 0;
@@ -566,8 +620,7 @@ int check_options(cli_args* args) {
   args->eval.threads = args->refine.threads = args->render.threads = args->export_options.threads =
       args->fit.threads;
   if (c & (FITTING)) status = egk_fit_options_check(&args->fit);
-  if (status == EGK_OK && (c & (EVAL | RENDER)) && args->do_refine)
-    status = egk_refine_options_check(&args->refine);
+  if (status == EGK_OK && (c & FITTING) && args->fit.refine) status = egk_refine_options_check(&args->refine);
   if (status == EGK_OK && (c & EVAL)) status = egk_eval_options_check(&args->eval);
   if (status == EGK_OK && (c & RENDER)) status = egk_render_options_check(&args->render);
   if (status == EGK_OK && (c & (EXPORTING | MERGE))) status = egk_export_options_check(&args->export_options);

@@ -1,8 +1,9 @@
 /* The kernel CSV of the csv exporter, read back for --kernels (egk eval, egk render).
  *
  * The file is untrusted input: only a regular file is read (a FIFO or device would block, a folder has no
- * lines); the header must be the exporter's (19 columns, or 20 with amplitude); every row must have
- * exactly those columns, each a finite number (the flags a whole number in [0, 2^32)), the semi-axes in
+ * lines); the header must be the exporter's (19 columns, then optionally amplitude, then optionally
+ * coefficient,gx,gy,gz: the first-order terms; without them coefficient = value, gradient 0); every row must
+ * have exactly those columns, each a finite number (the flags a whole number in [0, 2^32)), the semi-axes in
  * [1e-100, 1e100] and the other numbers within +-1e100. A refused file gets a message naming its line
  * and column; text quoted from the file is cut to 32 characters with non-printable bytes written \xNN.
  * Memory stays proportional to the file's size: the kernel array never holds more rows than the file
@@ -27,9 +28,24 @@ enum { LINE_BYTES = 8192, QUOTE_CHARS = 32 };
 
 static const char* const header_names =
     "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags";
-static const char* const column_names[20] = {"id",  "x",   "y",   "z",      "value", "a",        "b",
-                                             "c",   "r00", "r01", "r02",    "r10",   "r11",      "r12",
-                                             "r20", "r21", "r22", "energy", "flags", "amplitude"};
+enum { BASE_COLUMNS = 19, MAX_COLUMNS = 24 };
+static const char* const base_names[BASE_COLUMNS] = {"id",  "x",   "y",   "z",      "value", "a",   "b",
+                                                     "c",   "r00", "r01", "r02",    "r10",   "r11", "r12",
+                                                     "r20", "r21", "r22", "energy", "flags"};
+static const char* const term_names[4] = {"coefficient", "gx", "gy", "gz"};
+
+/* Which optional columns the header has. */
+typedef struct layout {
+  int columns;   /* 0: not a kernel CSV */
+  int amplitude; /* the column of amplitude, or 0 */
+  int terms;     /* the column of coefficient (gx, gy, gz follow), or 0 */
+} layout;
+
+static const char* column_name(const layout* l, int c) {
+  if (c < BASE_COLUMNS) return base_names[c];
+  if (c == l->amplitude) return "amplitude";
+  return term_names[c - l->terms];
+}
 
 typedef struct reader {
   const char* path;
@@ -112,25 +128,29 @@ static int read_line(const reader* r, FILE* file, char* line, size_t line_number
   return length > 0;
 }
 
-/* The header: 19 or 20 (with amplitude) columns, nothing more. The column count, or 0 with a message. */
-static int header_columns(const reader* r, const char* line) {
+/* The header: the 19 base columns, then ",amplitude" and ",coefficient,gx,gy,gz", each optional, nothing
+ * more. columns 0 with a message if it is not that. */
+static layout header_layout(const reader* r, const char* line) {
+  static const char amplitude_text[] = ",amplitude", terms_text[] = ",coefficient,gx,gy,gz";
   const size_t base = strlen(header_names);
-  int columns = 0;
+  layout l = {0, 0, 0};
   if (strncmp(line, header_names, base) == 0) {
     const char* rest = line + base;
-    if (strncmp(rest, ",amplitude", 10) == 0)
-      rest += 10, columns = 20;
-    else
-      columns = 19;
-    if (rest[strspn(rest, "\r\n")] != '\0') columns = 0;
+    l.columns = BASE_COLUMNS;
+    if (strncmp(rest, amplitude_text, sizeof amplitude_text - 1) == 0)
+      rest += sizeof amplitude_text - 1, l.amplitude = l.columns++;
+    if (strncmp(rest, terms_text, sizeof terms_text - 1) == 0)
+      rest += sizeof terms_text - 1, l.terms = l.columns, l.columns += 4;
+    if (rest[strspn(rest, "\r\n")] != '\0') l.columns = 0;
   }
-  if (columns == 0) {
+  if (l.columns == 0) {
     char quoted[4 * QUOTE_CHARS + 4];
     quote(line, 1, quoted);
-    refuse(r, "line 1: not a kernel CSV: the header must be %s[,amplitude], found \"%s\"", header_names,
-           quoted);
+    refuse(r,
+           "line 1: not a kernel CSV: the header must be %s[,amplitude][,coefficient,gx,gy,gz], found \"%s\"",
+           header_names, quoted);
   }
-  return columns;
+  return l;
 }
 
 /* The flags column: a whole number in [0, 2^32). */
@@ -153,8 +173,9 @@ static const char* out_of_range(int c, double v) {
 }
 
 /* Parses one data row of `columns` columns into k; 0 with a message naming line and column. */
-static int parse_row(const reader* r, const char* line, size_t line_number, int columns, egk_kernel* k) {
-  double field[20] = {0};
+static int parse_row(const reader* r, const char* line, size_t line_number, const layout* l, egk_kernel* k) {
+  const int columns = l->columns;
+  double field[MAX_COLUMNS] = {0};
   uint32_t flags = 0;
   const char* cursor = line;
   for (int c = 0; c < columns; ++c) {
@@ -179,7 +200,7 @@ static int parse_row(const reader* r, const char* line, size_t line_number, int 
     if (!ok) {
       char quoted[4 * QUOTE_CHARS + 4];
       quote(cursor, 0, quoted);
-      refuse(r, "line %zu, column %d (%s): \"%s\" %s", line_number, c + 1, column_names[c], quoted, why);
+      refuse(r, "line %zu, column %d (%s): \"%s\" %s", line_number, c + 1, column_name(l, c), quoted, why);
       return 0;
     }
     cursor = end + 1;
@@ -191,7 +212,9 @@ static int parse_row(const reader* r, const char* line, size_t line_number, int 
   for (int e = 0; e < 9; ++e) k->rotation[e] = field[8 + e];
   k->energy = field[17];
   k->flags = flags;
-  k->amplitude = columns == 20 ? field[19] : 1.0;
+  k->amplitude = l->amplitude ? field[l->amplitude] : 1.0;
+  k->coefficient = l->terms ? field[l->terms] : k->value;
+  for (int a = 0; a < 3; ++a) k->gradient[a] = l->terms ? field[l->terms + 1 + a] : 0.0;
   return 1;
 }
 
@@ -224,18 +247,19 @@ egk_kernel* read_kernel_csv_message(const char* path, size_t* count, char* messa
   char* line = malloc(LINE_BYTES);
   egk_kernel* kernels = NULL;
   size_t n = 0, capacity = 0, line_number = 1;
-  int columns = 0, status = line ? read_line(&r, file, line, 1) : -1;
+  layout columns = {0, 0, 0};
+  int status = line ? read_line(&r, file, line, 1) : -1;
   if (!line) refuse(&r, "out of memory");
   if (status == 0) refuse(&r, "empty file: not a kernel CSV");
-  if (status == 1) columns = header_columns(&r, line);
+  if (status == 1) columns = header_layout(&r, line);
   /* Rows the file has room for: the array is never bigger. */
   size_t limit = (size_t)size / MIN_ROW_BYTES + 1;
   if (limit > MAX_KERNELS) limit = MAX_KERNELS;
-  int ok = columns != 0;
+  int ok = columns.columns != 0;
   while (ok && (status = read_line(&r, file, line, ++line_number)) == 1) {
     if (line[strspn(line, "\r\n")] == '\0') continue; /* an empty line */
     ok = make_room(&r, &kernels, &capacity, n, limit, line_number) &&
-         parse_row(&r, line, line_number, columns, &kernels[n]);
+         parse_row(&r, line, line_number, &columns, &kernels[n]);
     n += ok;
   }
   if (ok && status < 0) ok = 0;

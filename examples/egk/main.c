@@ -140,14 +140,9 @@ int export_outputs(egk_ensemble ensemble, const cli_args* args) {
 }
 
 static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
-  progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)),
-                             0};
-  args->fit.progress = progress_callback;
-  args->fit.progress_user_data = &progress;
   egk_ensemble ensemble = NULL;
-  egk_status status = egk_fit(context, &args->fit, &ensemble);
-  if (progress.shown) fputc('\n', stderr);
-  if (status != EGK_OK) return report_failure("fit", status);
+  const int made = make_ensemble(context, args, args->fit.method, NULL, 0, &ensemble, NULL);
+  if (made != 0) return made;
   const double export_start = now_seconds();
   const int exported = export_outputs(ensemble, args);
   if (exported != 0) {

@@ -87,6 +87,12 @@ int main(int argc, char** argv) {
   egk_fit_options_default_v2(&fit);
   fit.topology = EGK_TOPOLOGY_CELLS;
   fit.threads = 1; /* one core per rank */
+  /* Refinement and interpolating coefficients are solves over the whole ensemble: a rank that sees only
+   * its slab and halo would get other amplitudes and coefficients near its slab's faces. First-order
+   * terms need only each point's mesh neighbours, which the halo provides: every owned kernel and the
+   * merged volume then equal the serial ones. */
+  fit.refine = 0;
+  fit.terms = EGK_TERMS_FIRST_ORDER;
   failed |= failed || check(egk_fit(context, &fit, &ensemble), "fit", rank);
 
   char path[4096];
