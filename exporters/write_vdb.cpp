@@ -1,19 +1,23 @@
 // Exporter plugin: the resampled ensemble as an OpenVDB file for Blender and Houdini. Float grids
-// "density" (normalised value, value / weight), "weight" (sum of the kernels) and "value" (sum of
-// value x kernel), class fog volume, background 0, a linear transform with the voxel size h (default: the
-// longest side of the kernel centres' bounding box / 256, grown where the splat would exceed its budget,
-// below) and no offset: voxel (i, j, k) is centred at world (i h, j h, k h). So every file written with
-// the same h shares one index space, and files of parts of an ensemble (MPI ranks) merge by adding voxels
-// (merge_vdb, which checks each file before OpenVDB reads it). Voxels are active where the weight exceeds
-// options->threshold (and, with inside_only, inside the mesh).
+// "density", "weight" and "value" of the reconstruction contract (egk.h): with w_k = amplitude 0.25^q_k
+// truncated where 0.25^q_k < cutoff, "weight" = sum_k w_k, "value" = sum_k w_k (coefficient_k +
+// gradient_k . (x - center_k)) and "density" = value / weight clamped to [lo - 0.05 (hi - lo),
+// hi + 0.05 (hi - lo)], lo and hi the extreme values of the kernels that are neither duplicates nor ghost
+// points (file metadata egk_value_min, egk_value_max, so that merged parts clamp alike); class fog volume,
+// background 0, a linear transform with the voxel size h (default: the longest side of the kernel centres'
+// bounding box / 256, grown where the splat would exceed its budget, below) and no offset: voxel (i, j, k) is
+// centred at world (i h, j h, k h). So every file written with the same h shares one index space, and files
+// of parts of an ensemble (MPI ranks) merge by adding voxels (merge_vdb, which checks each file before
+// OpenVDB reads it). Voxels are active where the weight exceeds options->threshold (and, with inside_only,
+// inside the mesh).
 //
 // Splatting is sparse: each kernel's truncated support (g >= cutoff, the core resampler's rule) is binned
 // by the 8^3 leaves it overlaps; worker threads fill whole leaves (no write contention), each leaf summing
 // its kernels in ensemble order, so the result does not depend on the thread count and equals the core
-// resampler (egk_evaluate) at the same voxel centres to rounding. File metadata: egk version, voxel size
-// and how it was chosen (egk_voxel_size_rule), the estimated voxel visits (egk_voxel_visits),
-// and the eq. 10 statistics of egk_evaluate on a 64^3 grid over the kernel centres. No "creator" tag is
-// written (Blender rotates files that claim to come from Houdini).
+// resampler (egk_evaluate) at the same voxel centres to rounding (float storage). File metadata: egk version,
+// voxel size and how it was chosen (egk_voxel_size_rule), the estimated voxel visits (egk_voxel_visits), and
+// the eq. 10 statistics of egk_evaluate on a 64^3 grid over the kernel centres. No "creator" tag is written
+// (Blender rotates files that claim to come from Houdini).
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Composite.h>
@@ -49,11 +53,32 @@ constexpr int kLeafLog2 = 3;  // OpenVDB's default 8^3 leaves
 constexpr int kLeafDim = 1 << kLeafLog2;
 constexpr int kMaxKernelVoxels = 4096;  // per axis: a kernel wider than this needs a larger voxel
 
-// One kernel's splat data: centre, quadric, amplitude, value and its index box (inclusive).
+// One kernel's splat data: centre, quadric, amplitude, first-order term (coefficient, gradient) and its
+// index box (inclusive).
 struct Splat {
-  double center[3], quadric[9], amplitude, value;
+  double center[3], quadric[9], amplitude, coefficient, gradient[3];
   int lo[3], hi[3];
 };
+
+// The contract's clamp of the density (egk.h, "The reconstruction contract"): [lo - m (hi - lo), hi +
+// m (hi - lo)] over the values of the kernels that take part; unbounded if there is none.
+constexpr double kClampMargin = 0.05;
+struct ClampBand {
+  double lo = -HUGE_VAL, hi = HUGE_VAL;
+};
+
+ClampBand clamp_band(double value_min, double value_max) {
+  ClampBand band;
+  if (!(value_min <= value_max)) return band;
+  const double slack = kClampMargin * (value_max - value_min);
+  band.lo = value_min - slack, band.hi = value_max + slack;
+  return band;
+}
+
+// value / weight clamped to the band, 0 where the weight is at most 1e-9 (as egk_evaluate's density).
+double density_of(double value, double weight, const ClampBand& band) {
+  return weight > 1e-9 ? std::clamp(value / weight, band.lo, band.hi) : 0.0;
+}
 
 // Floor division by the leaf size that is right for negative indices too.
 int leaf_of(int index) {
@@ -97,7 +122,8 @@ egk_status make_splats(const std::vector<egk_kernel>& kernels, double voxel, dou
     Splat s;
     for (int r = 0; r < 3; ++r) s.center[r] = k.center[r];
     std::copy(k.quadric, k.quadric + 9, s.quadric);
-    s.amplitude = k.amplitude, s.value = k.value;
+    s.amplitude = k.amplitude, s.coefficient = k.coefficient;
+    for (int a = 0; a < 3; ++a) s.gradient[a] = k.gradient[a];
     double extent[3];
     support_half_extents(k, q_max, extent);
     for (int a = 0; a < 3; ++a) {
@@ -276,10 +302,12 @@ void fill_leaf(const LeafKey& key, const std::uint32_t* members, std::size_t mem
             q += d[r] * (s.quadric[3 * r] * d[0] + s.quadric[3 * r + 1] * d[1] + s.quadric[3 * r + 2] * d[2]);
           if (q > q_max) continue;
           const double g = s.amplitude * std::exp(-ln4 * q);
+          const double term =
+              s.coefficient + (s.gradient[0] * d[0] + s.gradient[1] * d[1] + s.gradient[2] * d[2]);
           const int offset =
               ((x - origin[0]) << (2 * kLeafLog2)) + ((y - origin[1]) << kLeafLog2) + (z - origin[2]);
           weight[offset] += g;
-          value[offset] += g * s.value;
+          value[offset] += g * term;
         }
   }
 }
@@ -324,7 +352,7 @@ struct Leaves {
 
 // The three grids of the binned kernels, splatted sparsely (see the file comment); inside_mask (may be
 // null) has FloatLeaf::SIZE entries per leaf of bins.
-void splat_grids(const Binning& bins, const egk_export_options& options, double voxel,
+void splat_grids(const Binning& bins, const egk_export_options& options, double voxel, const ClampBand& band,
                  const std::vector<char>* inside_mask, Leaves& leaves) {
   const std::size_t leaf_count = bins.keys.size();
   leaves.density.assign(leaf_count, nullptr), leaves.weight.assign(leaf_count, nullptr);
@@ -348,7 +376,7 @@ void splat_grids(const Binning& bins, const egk_export_options& options, double 
       for (openvdb::Index offset = 0; offset < FloatLeaf::SIZE; ++offset) {
         if (!(weight[offset] > options.threshold)) continue;
         if (inside_mask && !(*inside_mask)[l * FloatLeaf::SIZE + offset]) continue;
-        d->setValueOn(offset, float(weight[offset] > 1e-9 ? value[offset] / weight[offset] : 0.0));
+        d->setValueOn(offset, float(density_of(value[offset], weight[offset], band)));
         w->setValueOn(offset, float(weight[offset]));
         v->setValueOn(offset, float(value[offset]));
         any = true;
@@ -454,7 +482,8 @@ egk_status inside_mask_of(egk_ensemble ensemble, const Binning& bins, const egk_
 
 egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
-  egk_status status = egk_write::data_kernels(ensemble, kernels);
+  double value_min = HUGE_VAL, value_max = -HUGE_VAL;  // of the kernels that take part
+  egk_status status = egk_write::data_kernels(ensemble, kernels, &value_min, &value_max);
   if (status != EGK_OK) return status;
   if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "vdb: no kernels to write");
   double voxel = 0.0;
@@ -471,7 +500,8 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
   try {
     openvdb::initialize();
     Leaves leaves;
-    splat_grids(bins, *options, voxel, options->inside_only ? &inside : nullptr, leaves);
+    splat_grids(bins, *options, voxel, clamp_band(value_min, value_max),
+                options->inside_only ? &inside : nullptr, leaves);
     openvdb::FloatGrid::Ptr density = make_grid("density", voxel), weight = make_grid("weight", voxel),
                             value = make_grid("value", voxel);
     for (std::size_t l = 0; l < leaves.weight.size(); ++l) {
@@ -487,6 +517,8 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
     meta.insertMeta("egk_voxel_visits", openvdb::Int64Metadata(openvdb::Int64(work.voxel_visits)));
     meta.insertMeta("egk_kernels", openvdb::Int64Metadata(openvdb::Int64(kernels.size())));
     meta.insertMeta("egk_threshold", openvdb::DoubleMetadata(options->threshold));
+    meta.insertMeta("egk_value_min", openvdb::DoubleMetadata(value_min));
+    meta.insertMeta("egk_value_max", openvdb::DoubleMetadata(value_max));
     meta.insertMeta("egk_stats_grid", openvdb::StringMetadata("64^3 over the kernel centres"));
     meta.insertMeta("egk_inside_points", openvdb::Int64Metadata(openvdb::Int64(stats.inside_points)));
     meta.insertMeta("egk_S", openvdb::DoubleMetadata(stats.S));
@@ -876,6 +908,17 @@ double egk_voxel_of(const openvdb::FloatGrid& grid) {
   return h;
 }
 
+// The part's value range (egk_value_min, egk_value_max) widened into [lo, hi]; false if the part has none
+// (a file of egk 0.2, whose density is not clamped) or it is not a range.
+bool add_value_range(const openvdb::MetaMap::Ptr& meta, double& lo, double& hi) {
+  if (!meta || !(*meta)["egk_value_min"] || !(*meta)["egk_value_max"]) return false;
+  const auto low = meta->getMetadata<openvdb::DoubleMetadata>("egk_value_min");
+  const auto high = meta->getMetadata<openvdb::DoubleMetadata>("egk_value_max");
+  if (!low || !high || !(low->value() <= high->value())) return false;
+  lo = std::min(lo, low->value()), hi = std::max(hi, high->value());
+  return true;
+}
+
 // The part's egk_kernels metadata added to total; false if it is not a count or the sum overflows.
 bool add_kernel_count(const openvdb::MetaMap::Ptr& meta, openvdb::Int64& total) {
   if (!meta || !(*meta)["egk_kernels"]) return true;
@@ -892,6 +935,9 @@ egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const c
     openvdb::FloatGrid::Ptr weight, value;
     double voxel = 0.0;
     openvdb::Int64 kernels = 0;
+    // The clamp band of the whole: from every part's value range, none if a part has none.
+    double value_min = HUGE_VAL, value_max = -HUGE_VAL;
+    bool ranged = true;
     for (std::size_t f = 0; f < input_count; ++f) {
       MergePart part;
       const egk_status status = read_part(inputs[f], part);
@@ -912,6 +958,7 @@ egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const c
       if (!add_kernel_count(part.meta, kernels))
         return egk_plugin_error(EGK_ERROR_FORMAT, "vdb merge: %s: egk_kernels is not a kernel count",
                                 inputs[f]);
+      ranged = add_value_range(part.meta, value_min, value_max) && ranged;
       if (f == 0) {
         weight = part.weight, value = part.value;
       } else {
@@ -923,12 +970,13 @@ egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const c
                             merged_value = make_grid("value", voxel);
     auto d = density->getAccessor(), w = merged_weight->getAccessor(), v = merged_value->getAccessor();
     auto value_of = value->getConstAccessor();
+    const ClampBand band = ranged ? clamp_band(value_min, value_max) : ClampBand{};
     for (auto voxel_on = weight->cbeginValueOn(); voxel_on; ++voxel_on) {
       const double sum = *voxel_on;
       if (!(sum > options->threshold)) continue;
       const openvdb::Coord c = voxel_on.getCoord();
       const double value_sum = value_of.getValue(c);
-      d.setValue(c, float(sum > 1e-9 ? value_sum / sum : 0.0));
+      d.setValue(c, float(density_of(value_sum, sum, band)));
       w.setValue(c, float(sum));
       v.setValue(c, float(value_sum));
     }
@@ -938,6 +986,10 @@ egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const c
     meta.insertMeta("egk_kernels", openvdb::Int64Metadata(kernels));
     meta.insertMeta("egk_threshold", openvdb::DoubleMetadata(options->threshold));
     meta.insertMeta("egk_merged_files", openvdb::Int64Metadata(openvdb::Int64(input_count)));
+    if (ranged) {
+      meta.insertMeta("egk_value_min", openvdb::DoubleMetadata(value_min));
+      meta.insertMeta("egk_value_max", openvdb::DoubleMetadata(value_max));
+    }
     return write_grids(path, {density, merged_weight, merged_value}, meta);
   } catch (const std::exception& error) {
     return egk_plugin_error(EGK_ERROR_IO, "vdb merge: %s", error.what());

@@ -5,6 +5,8 @@
 #include <limits>
 #include <thread>
 
+#include "reconstruct.hpp"
+
 namespace egk {
 namespace {
 
@@ -56,8 +58,8 @@ void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& 
   const Grid& grid = volume.grid;
   volume.weight.assign(grid.size(), 0.0);
   volume.value_sum.assign(grid.size(), 0.0);
+  clamp_band(kernels, volume.lo, volume.hi);
   const double q_max = truncation_level(cutoff);
-  const double ln4 = std::log(4.0);
   // Per kernel: quadric and the half extents of the truncated ellipsoid x^T Q x <= q_max, which are
   // sqrt(q_max * (Q^-1)_ii) with Q^-1 = R diag(a^2) R^T.
   std::vector<Mat3> quadrics(kernels.size());
@@ -80,13 +82,18 @@ void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& 
       lo[2] = std::max(lo[2], z_begin);
       hi[2] = std::min(hi[2], z_end);
       const Mat3& Q = quadrics[k];
+      // q(x) along a row is quadratic in x: q = q0 + 2 t (Q d)_x s + t^2 Q_xx s^2 (t in grid steps).
+      const double quadratic = Q(0, 0) * grid.spacing[0] * grid.spacing[0];
+      // g = amp 0.25^q(t) = amp 2^(-2 q(t)): g(t+1) = g(t) ratio(t), ratio(t+1) = ratio(t) step_factor.
+      const double step_factor = std::exp2(-4.0 * quadratic);
+      const double term_step = kernel.gradient[0] * grid.spacing[0];
       for (std::size_t z = lo[2]; z < hi[2]; ++z)
         for (std::size_t y = lo[1]; y < hi[1]; ++y) {
           const Vec3 row_start = grid.point(lo[0], y, z) - kernel.center;
-          // q(x) along the row is quadratic in x: q = q0 + 2 t (Q d)_x s + t^2 Q_xx s^2.
+          // The kernel's linear term along the row: c + grad . d = term0 + t term_step.
+          const double term0 = kernel.coefficient + kernel.gradient.dot(row_start);
           const double q0 = row_start.dot(Q * row_start);
           const double linear = 2.0 * Q.row(0).dot(row_start) * grid.spacing[0];
-          const double quadratic = Q(0, 0) * grid.spacing[0] * grid.spacing[0];
           // The row's part inside q <= q_max, from the quadratic's roots (t in grid steps from lo[0]).
           const double discriminant = linear * linear - 4.0 * quadratic * (q0 - q_max);
           if (!(discriminant >= 0.0) || !(quadratic > 0.0)) continue;
@@ -101,20 +108,19 @@ void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& 
           if (quadratic > 20.0) {  // steps wider than the kernel: the recurrence's ratio could overflow
             for (std::size_t x = first; x < end; ++x, ++v) {
               const double t = double(x - lo[0]);
-              const double g = kernel.amplitude * std::exp(-ln4 * (q0 + t * (linear + t * quadratic)));
+              const double g = kernel.amplitude * std::exp2(-2.0 * (q0 + t * (linear + t * quadratic)));
               volume.weight[v] += g;
-              volume.value_sum[v] += g * kernel.value;
+              volume.value_sum[v] += g * (term0 + t * term_step);
             }
             continue;
           }
-          // g = amp 4^-q(t) with q quadratic: g(t+1) = g(t) ratio(t), ratio(t+1) = ratio(t) 4^(-2 quadratic):
-          // two multiplications per grid point instead of an exp.
-          double g = kernel.amplitude * std::exp(-ln4 * (q0 + t0 * (linear + t0 * quadratic)));
-          double ratio = std::exp(-ln4 * (linear + (2.0 * t0 + 1.0) * quadratic));
-          const double step_factor = std::exp(-2.0 * ln4 * quadratic);
-          for (std::size_t x = first; x < end; ++x, ++v) {
+          // Two multiplications per grid point instead of an exp (the recurrence above).
+          double g = kernel.amplitude * std::exp2(-2.0 * (q0 + t0 * (linear + t0 * quadratic)));
+          double ratio = std::exp2(-2.0 * (linear + (2.0 * t0 + 1.0) * quadratic));
+          double t = t0;
+          for (std::size_t x = first; x < end; ++x, ++v, t += 1.0) {
             volume.weight[v] += g;
-            volume.value_sum[v] += g * kernel.value;
+            volume.value_sum[v] += g * (term0 + t * term_step);
             g *= ratio;
             ratio *= step_factor;
           }

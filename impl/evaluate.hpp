@@ -1,7 +1,9 @@
 // Evaluation of an ensemble (paper section 4): resampling onto a regular grid, the inside-mesh test,
 // piecewise-linear reference interpolation and the eq. 10 statistics.
 #pragma once
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include "pipeline.hpp"
@@ -29,17 +31,30 @@ Grid grid_over_bounds(const std::vector<Vec3>& points, std::size_t n);
 // g = amplitude * 0.25^q is truncated where g/amplitude < cutoff, i.e. beyond q_max = log_4(1/cutoff).
 double truncation_level(double cutoff);
 
+// The resampled ensemble. Its fields follow the reconstruction contract (egk.h, "The reconstruction
+// contract"; impl/reconstruct.hpp, R1): with w_k(v) = amp_k 0.25^q_k(v), truncated (0) where
+// 0.25^q_k(v) < cutoff,
+//   weight[v]    = sum_k w_k(v)                                       (eq. 10's C)
+//   value_sum[v] = sum_k w_k(v) (c_k + grad_k . (v - x_k))             (the first-order sum)
+// c_k = Kernel::coefficient, grad_k = Kernel::gradient. For plain terms (c_k = f_k, grad_k = 0)
+// value_sum is the paper's sum_k amp_k f_k g_k(v). The normalised density (density_at) is
+// value_sum / weight clamped to [lo, hi]: what reconstruct_at of stored_reconstruction gives at v.
 struct Volume {
   Grid grid;
-  std::vector<double> weight;     // C_v = sum_k amp_k g_k(v)
-  std::vector<double> value_sum;  // sum_k amp_k f_k g_k(v)
+  std::vector<double> weight;     // sum_k w_k(v)
+  std::vector<double> value_sum;  // sum_k w_k(v) (c_k + grad_k . (v - x_k))
   std::vector<char> inside;       // v lies in a tetrahedron of the mesh
   std::vector<double> linear;     // barycentric interpolation of the values (NaN outside)
+  // The contract's clamp of the density: [min - m (max - min), max + m (max - min)] over the values of
+  // the kernels that are neither duplicates nor ghost points, m = kClampMargin (reconstruct.hpp);
+  // unbounded when there is no such kernel.
+  double lo = -HUGE_VAL, hi = HUGE_VAL;
 };
 
-// Adds every kernel whose `skip` entry is false to weight/value_sum. Each kernel visits only the grid
-// points of its truncated ellipsoid's bounding box; the grid is split into z-slabs, one per worker, and
-// every voxel sums its kernels in index order, so the result does not depend on the thread count.
+// Adds every kernel whose `skip` entry is false to weight and value_sum (see Volume) and sets the clamp
+// band from the kernels. Each kernel visits only the grid points of its truncated ellipsoid's bounding
+// box; the grid is split into z-slabs, one per worker, and every voxel sums its kernels in index order,
+// so the result does not depend on the thread count.
 void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& skip, double cutoff,
                    unsigned threads, Volume& volume);
 
@@ -49,11 +64,15 @@ void splat_kernels(const std::vector<Kernel>& kernels, const std::vector<char>& 
 void mark_inside(const std::vector<Vec3>& points, const std::vector<double>& values,
                  const std::vector<Tet>& tets, unsigned threads, Volume& volume);
 
-// The normalised density value_sum / weight at voxel i, 0 where the weight is below kDensityWeightFloor
-// (no kernel reaches).
+// The normalised density at voxel i: value_sum / weight clamped to [volume.lo, volume.hi] (the
+// contract's f), 0 where the weight is at most kDensityWeightFloor (no kernel reaches; egk.h's
+// EGK_FIELD_DENSITY). Every kernel weighs at least amp cutoff where it reaches, so the floor only
+// matters for amplitudes below 1e-6.
 constexpr double kDensityWeightFloor = 1e-9;
 inline double density_at(const Volume& volume, std::size_t i) {
-  return volume.weight[i] > kDensityWeightFloor ? volume.value_sum[i] / volume.weight[i] : 0.0;
+  return volume.weight[i] > kDensityWeightFloor
+             ? std::clamp(volume.value_sum[i] / volume.weight[i], volume.lo, volume.hi)
+             : 0.0;
 }
 
 struct VolumeStats {

@@ -341,17 +341,6 @@ std::vector<Vec3> position_gradients(const std::vector<Kernel>& kernels, const s
   return gradient;
 }
 
-// The contract's clamp (kClampMargin) over the values of the kernels that take part.
-void clamp_band(const std::vector<Kernel>& kernels, double& lo, double& hi) {
-  double v_lo = HUGE_VAL, v_hi = -HUGE_VAL;
-  for (const Kernel& k : kernels)
-    if (takes_part(k)) v_lo = std::min(v_lo, k.value), v_hi = std::max(v_hi, k.value);
-  if (v_lo > v_hi) return;
-  const double slack = kClampMargin * (v_hi - v_lo);
-  lo = v_lo - slack;
-  hi = v_hi + slack;
-}
-
 }  // namespace
 
 void KernelTree::build(const std::vector<Vec3>& lo, const std::vector<Vec3>& hi) {
@@ -535,6 +524,17 @@ void reconstruct_points(const Reconstruction& r, const std::vector<Vec3>& points
   for_range(points.size(), threads, [&](std::size_t i) {
     values[i] = reconstruct_at(r, points[i], weights ? &(*weights)[i] : nullptr);
   });
+}
+
+void clamp_band(const std::vector<Kernel>& kernels, double& lo, double& hi) {
+  double v_lo = HUGE_VAL, v_hi = -HUGE_VAL;
+  for (const Kernel& k : kernels)
+    if (takes_part(k)) v_lo = std::min(v_lo, k.value), v_hi = std::max(v_hi, k.value);
+  lo = -HUGE_VAL, hi = HUGE_VAL;
+  if (v_lo > v_hi) return;
+  const double slack = kClampMargin * (v_hi - v_lo);
+  lo = v_lo - slack;
+  hi = v_hi + slack;
 }
 
 Reconstruction stored_reconstruction(const std::vector<Kernel>& kernels, const std::vector<char>& skip,

@@ -123,6 +123,9 @@ void reconstruct_points(const Reconstruction& reconstruction, const std::vector<
 // part, m = kClampMargin. The plain normalised sum never reaches it (a convex combination of values).
 constexpr double kClampMargin = 0.05;
 
+// That band over the kernels (those neither twins nor ghost points); +-HUGE_VAL where there are none.
+void clamp_band(const std::vector<Kernel>& kernels, double& lo, double& hi);
+
 // Terms, tree and clamp of (R1) from the kernels' stored coefficients and gradients: what the resampler,
 // the renderers and the exporters use. Kernels with skip[i] (twins, ghost points) take no part.
 Reconstruction stored_reconstruction(const std::vector<Kernel>& kernels, const std::vector<char>& skip,

@@ -6,7 +6,7 @@ egk=$1 data=$2 out=$3
 script_dir=$(cd "$(dirname "$0")" && pwd)
 command -v blender > /dev/null || { echo "blender is not installed (run ./setup.sh)"; exit 1; }
 if [ -r "$data/bluntfinxyz.bin" ]; then
-  "$egk" fit "$data/bluntfinxyz.bin" --q "$data/bluntfinq.bin" --ghosts -o "$out/bl.csv" -o "$out/bl.glb" -o "$out/bl.vdb" > /dev/null
+  "$egk" fit "$data/bluntfinxyz.bin" --q "$data/bluntfinq.bin" -o "$out/bl.csv" -o "$out/bl.glb" -o "$out/bl.vdb" > /dev/null
 else
   echo "NOTE: $data is absent: using the demo"
   "$egk" demo -o "$out/bl.csv" -o "$out/bl.glb" -o "$out/bl.vdb" > /dev/null

@@ -13,8 +13,8 @@ else
   echo "NOTE: $data is absent: validating the demo's glb instead"
   input=() name=demo command=demo
 fi
-"$egk" $command "${input[@]}" --ghosts -o "$out/$name.glb" > /dev/null
-"$egk" $command "${input[@]}" --ghosts --gltf-instancing -o "$out/${name}_instancing.glb" > /dev/null
+"$egk" $command "${input[@]}" -o "$out/$name.glb" > /dev/null
+"$egk" $command "${input[@]}" --gltf-instancing -o "$out/${name}_instancing.glb" > /dev/null
 passed=0 failed=0
 for file in "$out/$name.glb" "$out/${name}_instancing.glb"; do
   report=$(NODE_PATH="$node_modules" node "$script_dir/gltf_validate.js" "$file")

@@ -42,7 +42,8 @@ static size_t count_lines(const char* path, char* first_line, size_t size) {
   return lines;
 }
 
-static const char* const kHeader = "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags\n";
+static const char* const kHeader =
+    "id,x,y,z,value,a,b,c,r00,r01,r02,r10,r11,r12,r20,r21,r22,energy,flags,amplitude,coefficient,gx,gy,gz\n";
 
 static void check_json_keys(const char* json) {
   static const char* const keys[] = {"\"points\"", "\"unique_points\"", "\"tetrahedra\"", "\"topology\"",

@@ -1,8 +1,10 @@
 // The OpenVDB exporter, read back with OpenVDB: grid names, class, transform, metadata, and >= 1000
-// active voxels against the core resampler (egk_evaluate) at the same voxel centres; merging; the
-// splat's budget for the default and a given voxel size.
+// active voxels against the core resampler (egk_evaluate) at the same voxel centres; the reconstruction
+// contract (first-order terms, clamp) against a brute-force sum; merging; the splat's budget for the
+// default and a given voxel size.
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -57,7 +59,8 @@ void test_vdb_round_trip(void**) {
   CHECK_OK(egk_context_set_points(context, &xyz[0], &xyz[1], &xyz[2], count, 24, EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_values(context, values.data(), count, 0, EGK_ARRAY_BORROW));
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
+  fit.ghosts = 0;  // the kernels of bare boundary cells: the largest, the budget's case
   egk_ensemble ensemble = nullptr;
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   CHECK_OK(egk_ensemble_refine(ensemble, nullptr, nullptr));
@@ -116,7 +119,8 @@ void test_vdb_round_trip(void**) {
   CHECK_OK(egk_volume_copy_field(volume, EGK_FIELD_DENSITY, d.data(), total));
   CHECK_OK(egk_volume_copy_field(volume, EGK_FIELD_VALUE_SUM, v.data(), total));
   std::size_t compared = 0;
-  double worst = 0.0;
+  double worst = 0.0, largest_density = 0.0;
+  for (double x : d) largest_density = std::max(largest_density, std::abs(x));
   auto density_access = density->getConstAccessor();
   auto value_access = value->getConstAccessor();
   // density and value are read at the voxel's own coordinate
@@ -127,8 +131,10 @@ void test_vdb_round_trip(void**) {
     const double pairs[3][2] = {{*voxel, w[n]},
                                 {density_access.getValue(voxel.getCoord()), d[n]},
                                 {value_access.getValue(voxel.getCoord()), v[n]}};
-    for (const auto& pair : pairs)
-      worst = std::max(worst, std::abs(pair[0] - pair[1]) / std::max(std::abs(pair[1]), 1e-30));
+    // relative to the weight, to max |density| and to weight x max |density| (the value sum crosses 0)
+    const double scales[3] = {w[n], largest_density, w[n] * largest_density};
+    for (int p = 0; p < 3; ++p)
+      worst = std::max(worst, std::abs(pairs[p][0] - pairs[p][1]) / std::max(scales[p], 1e-30));
     assert_true(w[n] > options.threshold);
     ++compared;
   }
@@ -183,7 +189,11 @@ void test_vdb_merge(void**) {
   CHECK_OK(egk_context_set_points(context, &xyz[0], &xyz[1], &xyz[2], count, 24, EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_values(context, values.data(), count, 0, EGK_ARRAY_BORROW));
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
+  // Refinement and interpolating coefficients solve over the whole ensemble; first-order terms need only
+  // the mesh neighbours, which the ghost points give each part: parts then sum to the whole.
+  fit.refine = 0;
+  fit.terms = EGK_TERMS_FIRST_ORDER;
   egk_ensemble whole = nullptr;
   CHECK_OK(egk_fit(context, &fit, &whole));
   const std::string dir = tmp_dir();
@@ -244,6 +254,164 @@ void test_vdb_merge(void**) {
   egk_context_release(context);
 }
 
+// The contract (egk.h, "The reconstruction contract") at voxel centre x, brute force over the kernels.
+struct Contract {
+  double weight = 0.0, value = 0.0, density = 0.0, unclamped = 0.0, plain = 0.0;
+};
+
+Contract contract_at(const std::vector<egk_kernel>& kernels, double cutoff, const double x[3]) {
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  for (const egk_kernel& k : kernels)
+    if (!(k.flags & (EGK_KERNEL_DUPLICATE | EGK_KERNEL_GHOST_POINT)))
+      lo = std::min(lo, k.value), hi = std::max(hi, k.value);
+  Contract c;
+  double plain_sum = 0.0;
+  for (const egk_kernel& k : kernels) {
+    if (k.flags & (EGK_KERNEL_DUPLICATE | EGK_KERNEL_GHOST_POINT)) continue;
+    const double d[3] = {x[0] - k.center[0], x[1] - k.center[1], x[2] - k.center[2]};
+    double q = 0.0;
+    for (int r = 0; r < 3; ++r)
+      for (int col = 0; col < 3; ++col) q += d[r] * k.quadric[3 * r + col] * d[col];
+    if (std::pow(0.25, q) < cutoff) continue;
+    const double w = k.amplitude * std::pow(0.25, q);
+    c.weight += w;
+    c.value += w * (k.coefficient + k.gradient[0] * d[0] + k.gradient[1] * d[1] + k.gradient[2] * d[2]);
+    plain_sum += w * k.value;
+  }
+  if (c.weight > 0.0) {
+    c.unclamped = c.value / c.weight;
+    c.density = std::min(std::max(c.unclamped, lo - 0.05 * (hi - lo)), hi + 0.05 * (hi - lo));
+    c.plain = plain_sum / c.weight;
+  }
+  return c;
+}
+
+// The file follows the reconstruction contract with first-order terms: a jittered grid's step field on a
+// slope (whose interpolating coefficients ring, so the clamp binds), and a ghost point with an
+// out-of-range value (which takes no part, in the clamp band neither). At every active voxel the density
+// equals egk_evaluate's at the voxel centre to float precision; at a sample of them weight, value and density
+// equal the contract summed here from egk_ensemble_get_kernel (egk_evaluate's to 1e-12); a file written with
+// threshold 0 and merged alone gives the same density (the clamp band travels in the metadata).
+void test_vdb_contract(void**) {
+  const std::size_t nx = 12, ny = 11, nz = 10, count = nx * ny * nz;
+  std::vector<double> xyz(3 * count), values(count);
+  unsigned long long seed = 17;
+  auto random = [&] {
+    seed ^= seed >> 12, seed ^= seed << 25, seed ^= seed >> 27;
+    return double((seed * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
+  };
+  const std::size_t sides[3] = {nx, ny, nz};
+  for (std::size_t p = 0; p < count; ++p) {
+    const std::size_t ijk[3] = {p % nx, p / nx % ny, p / (nx * ny)};
+    bool inner = true;
+    for (int a = 0; a < 3; ++a) inner = inner && ijk[a] > 0 && ijk[a] + 1 < sides[a];
+    for (int a = 0; a < 3; ++a)
+      xyz[3 * p + a] = (double(ijk[a]) + (inner ? 0.6 * (random() - 0.5) : 0.0)) / double(sides[a] - 1);
+    values[p] = (xyz[3 * p] + 0.3 * xyz[3 * p + 1] > 0.55 ? 1.0 : 0.0) + 0.2 * xyz[3 * p + 2];
+  }
+  const std::size_t ghost_point = 5 + nx * (5 + ny * 5);
+  values[ghost_point] = -30.0;
+  std::vector<unsigned char> ghost(count, 0);
+  ghost[ghost_point] = 1;
+  egk_context context = nullptr;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, &xyz[0], &xyz[1], &xyz[2], count, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values.data(), count, 0, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_structured(context, nx, ny, nz));
+  CHECK_OK(egk_context_set_ghost_points(context, ghost.data(), count, 0, EGK_ARRAY_BORROW));
+  egk_fit_options fit;
+  egk_fit_options_default_v2(&fit);
+  egk_ensemble ensemble = nullptr;
+  CHECK_OK(egk_fit(context, &fit, &ensemble));
+  egk_fit_stats fit_stats;
+  fit_stats.struct_size = sizeof fit_stats;
+  CHECK_OK(egk_ensemble_get_stats(ensemble, &fit_stats));
+  assert_int_equal(fit_stats.terms, EGK_TERMS_INTERPOLATING);
+  std::vector<egk_kernel> kernels(count);
+  std::size_t sloped = 0;
+  for (std::size_t i = 0; i < count; ++i) {
+    kernels[i].struct_size = sizeof(egk_kernel);
+    CHECK_OK(egk_ensemble_get_kernel(ensemble, i, &kernels[i]));
+    sloped += kernels[i].gradient[0] != 0.0 || kernels[i].gradient[1] != 0.0 || kernels[i].gradient[2] != 0.0;
+  }
+  assert_true(kernels[ghost_point].flags & EGK_KERNEL_GHOST_POINT);
+  assert_true(sloped > count / 2);
+
+  const double h = 0.03;
+  const std::string dir = tmp_dir();
+  const std::string path = dir + "/contract.vdb", part = dir + "/contract_part.vdb",
+                    merged = dir + "/contract_merged.vdb";
+  egk_export_options options;
+  egk_export_options_default(&options);
+  options.voxel_size = h;
+  CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
+  egk_export_options part_options = options;
+  part_options.threshold = 0.0;
+  CHECK_OK(egk_export_file(ensemble, part.c_str(), &part_options));
+  const char* inputs[1] = {part.c_str()};
+  CHECK_OK(egk_merge_files(inputs, 1, merged.c_str(), &options));
+
+  openvdb::FloatGrid::Ptr density = read_grid(path, "density"), weight = read_grid(path, "weight"),
+                          value = read_grid(path, "value");
+  // egk_evaluate at the voxel centres of the active box.
+  const openvdb::CoordBBox box = weight->evalActiveVoxelBoundingBox();
+  egk_eval_options eval;
+  egk_eval_options_default(&eval);
+  eval.cutoff = options.cutoff;
+  eval.density_only = 1;
+  for (int a = 0; a < 3; ++a) {
+    eval.origin[a] = box.min()[a] * h;
+    eval.spacing[a] = h;
+    eval.dims[a] = std::size_t(box.max()[a] - box.min()[a]) + 1;
+  }
+  egk_volume volume = nullptr;
+  CHECK_OK(egk_evaluate(ensemble, &eval, &volume));
+  const std::size_t total = eval.dims[0] * eval.dims[1] * eval.dims[2];
+  std::vector<double> d(total);
+  CHECK_OK(egk_volume_copy_field(volume, EGK_FIELD_DENSITY, d.data(), total));
+  egk_volume_release(volume);
+
+  auto density_access = density->getConstAccessor(), value_access = value->getConstAccessor();
+  std::size_t compared = 0, sampled = 0, clamped = 0, sloping = 0;
+  double worst_eval = 0.0, worst_contract = 0.0, worst_core = 0.0;
+  for (auto voxel = weight->cbeginValueOn(); voxel; ++voxel) {
+    const openvdb::Coord ijk = voxel.getCoord(), c = ijk - box.min();
+    const std::size_t n =
+        std::size_t(c.x()) + eval.dims[0] * (std::size_t(c.y()) + eval.dims[1] * std::size_t(c.z()));
+    const double f = density_access.getValue(ijk);
+    worst_eval = std::max(worst_eval, std::abs(f - d[n]) / std::max(1.0, std::abs(d[n])));
+    if (compared++ % 7 != 0) continue;
+    const double x[3] = {ijk.x() * h, ijk.y() * h, ijk.z() * h};
+    const Contract k = contract_at(kernels, options.cutoff, x);
+    const double pairs[3][2] = {{*voxel, k.weight}, {value_access.getValue(ijk), k.value}, {f, k.density}};
+    for (const auto& pair : pairs)
+      worst_contract = std::max(worst_contract, std::abs(pair[0] - pair[1]) / std::max(k.weight, 1.0));
+    worst_core = std::max(worst_core, std::abs(d[n] - k.density));
+    clamped += std::abs(k.unclamped - k.density) > 1e-3;
+    sloping += std::abs(k.density - k.plain) > 1e-3;
+    ++sampled;
+  }
+  print_message(
+      "VDB contract: %zu active voxels against egk_evaluate (largest difference %.3g), %zu against the "
+      "contract (%.3g; egk_evaluate %.3g), %zu clamped, %zu off the plain sum\n",
+      compared, worst_eval, sampled, worst_contract, worst_core, clamped, sloping);
+  assert_true(compared >= 20000 && sampled >= 2000);
+  assert_true(worst_eval <= 1e-6);
+  assert_true(worst_contract <= 1e-6);
+  assert_true(worst_core <= 1e-12);
+  assert_true(clamped >= 10 && sloping >= 100);
+
+  const egk_test::GridDifference m = egk_test::compare_grids(path, merged, "density", options.threshold);
+  print_message(
+      "VDB contract, merged alone: %zu voxels compared, %zu only in one file, largest difference %.3g\n",
+      m.compared, m.missing, m.largest);
+  assert_int_equal(m.missing, 0);
+  assert_true(double(m.compared) >= 0.999 * double(compared));  // but for voxels at the threshold
+  assert_true(m.largest <= 1e-6);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
 // The default voxel size caps the splat's work. 7 points (5 on a line, 2 off it) fit kernels up to ~4 wide
 // in a box 4 long: the box's longest side / 256 would mean ~3e9 voxel visits (minutes, gigabytes). The
 // default grows the voxel so that the estimated visits stay within the budget (2^26 + 2^14 per kernel,
@@ -256,7 +424,7 @@ void test_vdb_voxel_budget(void**) {
   CHECK_OK(egk_context_set_points(context, &xyz[0][0], &xyz[0][1], &xyz[0][2], 7, 24, EGK_ARRAY_BORROW));
   CHECK_OK(egk_context_set_values(context, values, 7, 0, EGK_ARRAY_BORROW));
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
   egk_ensemble ensemble = nullptr;
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   const std::string dir = tmp_dir() + "/budget";
@@ -310,6 +478,7 @@ void test_vdb_voxel_budget(void**) {
 
 int main() {
   const struct CMUnitTest tests[] = {cmocka_unit_test(test_vdb_round_trip), cmocka_unit_test(test_vdb_merge),
+                                     cmocka_unit_test(test_vdb_contract),
                                      cmocka_unit_test(test_vdb_voxel_budget)};
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }

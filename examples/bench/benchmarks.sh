@@ -127,8 +127,8 @@ section phases; log "fit phases"
 # --- the kernels that evaluation and rendering read ------------------------------------------------
 log "kernels for evaluation and rendering"
 "$egk" fit "${bf[@]}" -o "$tmp/bf.csv" > /dev/null
-"$egk" fit "${bf[@]}" --ghosts -o "$tmp/bf_ghosts.csv" > /dev/null
-"$egk" eval "${bf[@]}" --kernels "$tmp/bf_ghosts.csv" --refine --grid 8 -o "$tmp/bf_improved.csv" > /dev/null
+"$egk" fit "${bf[@]}" -o "$tmp/bf_ghosts.csv" > /dev/null
+"$egk" eval "${bf[@]}" --kernels "$tmp/bf_ghosts.csv" --grid 8 -o "$tmp/bf_improved.csv" > /dev/null
 
 # --- evaluation -----------------------------------------------------------------------------------
 section evaluation; log "evaluation"
@@ -187,7 +187,7 @@ mkdir -p "$tmp/export"
     file=$1; shift
     name=export_${file//./_} seconds=()
     for ((r = 0; r < repeats; ++r)); do
-      timed "$name" "$egk" fit "${bf[@]}" --ghosts "$@" -o "$tmp/export/$file" --json
+      timed "$name" "$egk" fit "${bf[@]}" "$@" -o "$tmp/export/$file" --json
       seconds+=("$(json "$tmp/$name.out" seconds.export)")
     done
     printf '| `%s` | %s | %s | %s |\n' "$spec" "$(fmt "$(median "${seconds[@]}")" %.3f)" \
@@ -197,7 +197,7 @@ mkdir -p "$tmp/export"
 rm -rf "$tmp/export"
 section merge; log "merge"
 mkdir -p "$tmp/merge"
-"$egk" fit "${bf[@]}" --ghosts --vdb-threshold 0 -o "$tmp/merge/part1.vdb" > /dev/null
+"$egk" fit "${bf[@]}" --vdb-threshold 0 -o "$tmp/merge/part1.vdb" > /dev/null
 cp "$tmp/merge/part1.vdb" "$tmp/merge/part2.vdb"
 seconds=()
 for ((r = 0; r < repeats; ++r)); do
@@ -341,8 +341,8 @@ partition-of-unity amplitudes):
 
 ```sh
 build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin -o OUT/bf.csv
-build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --ghosts -o OUT/bf_ghosts.csv
-build/bin/egk eval @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf_ghosts.csv --refine \
+build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin -o OUT/bf_ghosts.csv
+build/bin/egk eval @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf_ghosts.csv \
     --grid 8 -o OUT/bf_improved.csv                                   # writes the refined amplitudes
 build/bin/egk eval @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf.csv|OUT/bf_improved.csv \
     --grid 128 --threads 1|2 --json
@@ -358,8 +358,8 @@ exponent is quadratic in the column, so its Gaussian follows a two-multiplicatio
 
 ## Rendering
 
-Blunt Fin, the improved ensemble of the evaluation above (the same image as `--kernels OUT/bf_ghosts.csv
---refine`), `seconds` of the JSON (rendering only), median of @RUNS@:
+Blunt Fin, the improved ensemble of the evaluation above (the same image as `--kernels OUT/bf_ghosts.csv`),
+`seconds` of the JSON (rendering only), median of @RUNS@:
 
 ```sh
 build/bin/egk render @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf_improved.csv \
@@ -390,7 +390,7 @@ output, median of @RUNS@, with the file's size and the process's peak RSS (`exam
 the same commands):
 
 ```sh
-build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --ghosts [EXPORT OPTIONS] -o OUT/FILE --json
+build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin [EXPORT OPTIONS] -o OUT/FILE --json
 ```
 
 EOF
@@ -409,7 +409,7 @@ Two VDB parts summed into one, as the parts of an MPI run are (docs/embedding.md
 with threshold 0 at the default voxel size, and a copy of it; `seconds` of the JSON, median of @RUNS@:
 
 ```sh
-build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --ghosts --vdb-threshold 0 -o OUT/part1.vdb
+build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --vdb-threshold 0 -o OUT/part1.vdb
 cp OUT/part1.vdb OUT/part2.vdb
 build/bin/egk merge OUT/part1.vdb OUT/part2.vdb -o OUT/merged.vdb --json
 ```

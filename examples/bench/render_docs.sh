@@ -5,11 +5,11 @@ set -euo pipefail
 data=${1:-../shared/data}
 egk=build/bin/egk
 mkdir -p docs/renders
-declare -A modes=([faithful]="--method praxis --energy paper --topology cells" [improved]="--topology cells --ghosts")
+declare -A modes=([faithful]="--faithful --topology cells" [improved]="--topology cells")
 for set in bluntfin comb; do
   for mode in faithful improved; do
     $egk fit "$data/${set}xyz.bin" --q "$data/${set}q.bin" ${modes[$mode]} -o "/tmp/egk_${set}_${mode}.csv" >/dev/null
-    refine=""; [ "$mode" = improved ] && refine="--refine"  # amplitudes (ghosts shaped the fit above)
+    refine=""  # the kernel CSV carries the amplitudes and terms of the fit
     $egk render "$data/${set}xyz.bin" --q "$data/${set}q.bin" --kernels "/tmp/egk_${set}_${mode}.csv" $refine \
       --mode xray --channel normalised --size 512x512 -o "docs/renders/${set}_${mode}_xray.png" --json
     $egk render "$data/${set}xyz.bin" --q "$data/${set}q.bin" --kernels "/tmp/egk_${set}_${mode}.csv" $refine \

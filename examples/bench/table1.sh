@@ -12,9 +12,9 @@ mkdir -p docs/slices
 declare -A names=([bluntfin]="Blunt Fin" [comb]="Combustion")
 declare -A paper=([bluntfin]="| paper (Table 1) | Blunt Fin | 40,960 | 187,395 | 27.8 min | 0.57 | 2.85 | – | – | ? |"
                   [comb]="| paper (Table 1) | Combustion | 47,025 | 215,040 | 40.8 min | 0.48 | 3.15 | – | – | ? |")
-declare -A modes=([faithful]="--method praxis --energy paper --topology cells"
-                  [default]="--topology cells"
-                  [improved]="--topology cells --refine --ghosts")
+declare -A modes=([faithful]="--faithful --topology cells"
+                  [default]="--topology cells --no-ghosts --no-refine --terms plain"
+                  [improved]="--topology cells")
 
 field() { sed -E "s/.*\"$1\": \"?([-0-9.e+a-z]+)\"?.*/\1/" <<<"$2"; }
 

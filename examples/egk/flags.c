@@ -414,7 +414,7 @@ static const flag_spec kFlags[] = {
     {"--region", "X0,Y0,Z0:X1,Y1,Z1", EXPORTING, "export",
      "glb ply vtk vtu: keep kernels whose centre lies in the box", "everywhere", set_region},
     {"--cutoff", "C", EXPORTING, "export",
-     "kernels truncated where g < C (vdb; eval: the resampler and --refine too)", "1e-3", set_cutoff},
+     "kernels truncated where g < C (vdb; eval: the resampler; the refinement too)", "1e-3", set_cutoff},
     {"--grid", "N", EVAL, "eval", "N points per axis spanning the bounding box of the points", "64",
      set_grid},
     {"--field", "wave|ramp|blob", EVAL, "eval",

@@ -363,8 +363,8 @@ typedef struct egk_eval_stats {
 
 typedef enum egk_volume_field {
   EGK_FIELD_WEIGHT = 0,    /* C = sum amp g */
-  EGK_FIELD_VALUE_SUM = 1, /* sum amp f g */
-  EGK_FIELD_DENSITY = 2,   /* normalised: value_sum / weight where weight > 1e-9, else 0 */
+  EGK_FIELD_VALUE_SUM = 1, /* sum_k w_k (coefficient_k + gradient_k . (x - center_k)): the contract's numerator */
+  EGK_FIELD_DENSITY = 2,   /* the contract's field: value_sum / weight, clamped, where weight > 1e-9, else 0 */
   EGK_FIELD_INSIDE = 3,    /* 1 inside the mesh, 0 outside */
   EGK_FIELD_LINEAR = 4     /* piecewise-linear interpolation of the values in the mesh; NaN outside */
 } egk_volume_field;
