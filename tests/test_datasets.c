@@ -45,6 +45,8 @@ static void check_dataset(const dataset* d) {
     egk_fit_options options;
     egk_fit_options_default_v2(&options);
     options.topology = (egk_topology)topology;
+    /* the fit alone: its shapes and stopping rule are what is checked */
+    options.ghosts = 0, options.refine = 0, options.terms = EGK_TERMS_PLAIN;
     egk_ensemble ensemble = NULL;
     CHECK_OK(egk_fit(context, &options, &ensemble));
     const egk_fit_stats s = test_stats(ensemble);

@@ -78,6 +78,12 @@ static size_t count_oversized(egk_ensemble ensemble, size_t count) {
   return oversized;
 }
 
+static const char* terms_name(egk_terms t) {
+  return t == EGK_TERMS_INTERPOLATING ? "interpolating"
+         : t == EGK_TERMS_FIRST_ORDER ? "first-order"
+                                      : "plain";
+}
+
 static void print_summary(egk_ensemble ensemble, const cli_args* args, const char* input_name,
                           double seconds_read, double seconds_export) {
   egk_fit_stats s;
@@ -89,23 +95,27 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
         "{\"input\": \"%s\", \"points\": %zu, \"unique_points\": %zu, \"tetrahedra\": %zu, "
         "\"topology\": \"%s\", \"method\": \"%s\", \"energy_kind\": \"%s\", \"threads\": %u, "
         "\"seconds\": {\"read\": %.6f, \"triangulate\": %.6f, \"guides\": %.6f, \"fit\": %.6f, "
-        "\"total\": %.6f, \"export\": %.6f}, "
+        "\"terms\": %.6f, \"total\": %.6f, \"export\": %.6f}, \"ghosts\": %zu, \"refined\": %d, "
+        "\"terms\": \"%s\", \"sweeps\": %d, \"residual\": {\"before\": %.6g, \"after\": %.6g}, "
         "\"energy\": {\"mean\": %.9g, \"median\": %.9g, \"paper_mean\": %.9g, \"pca_mean\": %.9g}, "
         "\"fallbacks\": %zu, \"degenerate\": %zu, \"bounded\": %zu, "
         "\"boundary\": %zu, \"far_guides\": %zu, \"oversized\": %zu, \"outputs\": [",
         input_name, s.points, s.unique_points, s.tetrahedra, topology_name(s.topology), method_name(s.method),
         s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, seconds_read, s.seconds_triangulate,
-        s.seconds_guides, s.seconds_fit, s.seconds_total, seconds_export, s.energy_mean, s.energy_median,
-        s.paper_energy_mean, s.initial_energy_mean, s.fallbacks, s.degenerate, s.bounded, s.boundary,
-        s.far_guides, oversized);
+        s.seconds_guides, s.seconds_fit, s.seconds_terms, s.seconds_total, seconds_export, s.ghosts,
+        s.refined, terms_name(s.terms), s.sweeps, s.residual_before, s.residual_after, s.energy_mean,
+        s.energy_median, s.paper_energy_mean, s.initial_energy_mean, s.fallbacks, s.degenerate, s.bounded,
+        s.boundary, s.far_guides, oversized);
     for (int k = 0; k < args->output_count; ++k) printf("%s\"%s\"", k ? ", " : "", args->outputs[k]);
     printf("]}\n");
   } else {
     printf("%s: %zu points (%zu distinct), %zu tetrahedra (%s)\n", input_name, s.points, s.unique_points,
            s.tetrahedra, topology_name(s.topology));
-    printf("fit: method %s, energy %s, %u threads: %.3f s (triangulate %.3f, guides %.3f, fit %.3f)\n",
-           method_name(s.method), s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads,
-           s.seconds_total, s.seconds_triangulate, s.seconds_guides, s.seconds_fit);
+    printf(
+        "fit: method %s, energy %s, %u threads: %.3f s (triangulate %.3f, guides %.3f, fit %.3f, "
+        "refinement and %s terms %.3f)\n",
+        method_name(s.method), s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, s.seconds_total,
+        s.seconds_triangulate, s.seconds_guides, s.seconds_fit, terms_name(s.terms), s.seconds_terms);
     printf(
         "energy: mean %.6g, median %.6g; fallbacks %zu, degenerate %zu, bounded %zu, boundary %zu, "
         "far guides %zu, largest axis > 2x guide radius: %zu\n",
