@@ -41,3 +41,7 @@ endif()
 # The reconstruction study (docs/evaluation.md): errors at random points inside the cells.
 add_executable(egk_reconstruct_probe bench/reconstruct_probe.cpp)
 target_link_libraries(egk_reconstruct_probe PRIVATE egk egk_impl)
+
+# The X-ray fidelity reference (docs/rendering.md): kernel X-ray vs exact X-rays through the tetrahedra.
+add_executable(egk_xray_reference bench/xray_reference.cpp)
+target_link_libraries(egk_xray_reference PRIVATE egk egk_impl)

@@ -1,6 +1,7 @@
 #include "render.hpp"
 
 #include "errors.hpp"
+#include "reconstruct.hpp"
 #include "settings.hpp"
 #include "transfer.hpp"
 
@@ -82,7 +83,6 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
   const Eigen::Matrix2d a_inv = a.inverse();
   p.i00 = a_inv(0, 0), p.i01 = a_inv(0, 1), p.i11 = a_inv(1, 1);
   p.peak = kernel.amplitude * obliquity * std::sqrt(2.0 * M_PI * ray.determinant() / det_a);
-  p.value = kernel.value;
   p.half_column = std::sqrt(m2_max * a(0, 0));
   p.half_row = std::sqrt(m2_max * a(1, 1));
   const Eigen::Vector2d drift = a_inv * b;  // d mu / d(column, row)
@@ -93,7 +93,23 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
   const double extent = std::sqrt(m2_max * ray(2, 2));
   p.depth_lo = p.depth - extent;
   p.depth_hi = p.depth + extent;
-  p.used = kernel.amplitude != 0.0 && std::isfinite(p.peak);
+  // The first-order term c + grad . (x - center) = c + h . dq in ray space, x - center = V^T J^-1 dq
+  // (the footprint's affine map), so h = J^-T V grad; at the conditional mean dq = (dc, dr, drift . (dc,
+  // dr)).
+  p.value = kernel.coefficient;
+  if (!kernel.gradient.isZero(0.0)) {
+    // J^-1: orthographic diag(1/s, -1/s, 1); perspective [[1/f, 0, X/Z], [0, -1/f, Y/Z], [0, 0, 1]].
+    Mat3 inverse = Mat3::Identity();
+    inverse(0, 0) = 1.0 / jacobian(0, 0);
+    inverse(1, 1) = 1.0 / jacobian(1, 1);
+    if (camera.perspective) inverse(0, 2) = c[0] / c[2], inverse(1, 2) = c[1] / c[2];
+    const Vec3 h = inverse.transpose() * (camera.view * kernel.gradient);
+    p.slope_column = h[0] + h[2] * drift[0];
+    p.slope_row = h[1] + h[2] * drift[1];
+    p.slope_depth = h[2];
+  }
+  p.used = kernel.amplitude != 0.0 && std::isfinite(p.peak) && std::isfinite(p.value) &&
+           std::isfinite(p.slope_column) && std::isfinite(p.slope_row) && std::isfinite(p.slope_depth);
   return p;
 }
 
@@ -168,13 +184,16 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
         const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
         for (int j = y0; j <= y1; ++j) {
           if (!owns_row(j, t, threads)) continue;
-          FootprintRow row(f, (j + 0.5) - f.row, x0, x1, m2_max);
+          const double dr = (j + 0.5) - f.row;
+          FootprintRow row(f, dr, x0, x1, m2_max);
           double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
           double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
-          for (int i = row.first; i <= row.last; ++i, row.next()) {
+          // The kernel's term at the conditional mean depth, linear along the row.
+          double term = f.value + f.slope_row * dr + f.slope_column * ((row.first + 0.5) - f.column);
+          for (int i = row.first; i <= row.last; ++i, row.next(), term += f.slope_column) {
             const double g = row.value();
             weight[i] += g;
-            value_sum[i] += g * f.value;
+            value_sum[i] += g * term;
           }
         }
       }
@@ -221,6 +240,8 @@ double normal_cdf(double x) {
 
 // The standard normal CDF from a table: cubic Hermite interpolation of Phi and its derivative phi on
 // [-9, 9] in steps of 1/128 (error below 2e-11, against ~25 ns for erfc). Outside, 0 or 1 (Phi(-9) = 1e-19).
+// with_pdf() also gives phi as the derivative of the same interpolant (error below 1e-8; no further table
+// reads).
 class NormalCdfTable {
  public:
   NormalCdfTable() {
@@ -238,6 +259,18 @@ class NormalCdfTable {
     const double u = t - k, u2 = u * u, u3 = u2 * u;
     return (2 * u3 - 3 * u2 + 1) * cdf_[k] + (u3 - 2 * u2 + u) * pdf_[k] + (-2 * u3 + 3 * u2) * cdf_[k + 1] +
            (u3 - u2) * pdf_[k + 1];
+  }
+  // Phi(x) (the same number as operator()) and phi(x).
+  double with_pdf(double x, double& pdf) const {
+    const double t = (x + kRange) * kPerUnit;
+    pdf = 0.0;
+    if (!(t > 0.0)) return 0.0;
+    if (!(t < kSteps)) return 1.0;
+    const int k = int(t);
+    const double u = t - k, u2 = u * u, u3 = u2 * u;
+    const double c0 = cdf_[k], p0 = pdf_[k], c1 = cdf_[k + 1], p1 = pdf_[k + 1];
+    pdf = kPerUnit * ((6 * u2 - 6 * u) * (c0 - c1) + (3 * u2 - 4 * u + 1) * p0 + (3 * u2 - 2 * u) * p1);
+    return (2 * u3 - 3 * u2 + 1) * c0 + (u3 - 2 * u2 + u) * p0 + (-2 * u3 + 3 * u2) * c1 + (u3 - u2) * p1;
   }
 
  private:
@@ -310,13 +343,51 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
     slabs.push_back(p);
   }
   const double px = camera.pixel_size;
-  if (slabs.empty()) return image;
-  std::sort(slabs.begin(), slabs.end(),
-            [](const Projected& a, const Projected& b) { return a.depth_lo < b.depth_lo; });
   const int sheets = std::max(1, settings.sheets);
+  if (settings.sample_values) settings.sample_values->assign(std::size_t(sheets) * pixels, 0.0);
+  if (slabs.empty()) return image;
+  // Kernels in the Morton order of their 16 x 16 pixel tile (ties in kernel order): consecutive kernels
+  // write neighbouring pixels, so the chunk's buffers stay in cache (in depth order they jumped across
+  // the image and the splat waited on memory; Blunt Fin 512²: about 20 % less CPU time). Each pixel still
+  // sums its kernels in one fixed order (deterministic whatever the thread count).
+  {
+    const auto tile = [&](double pixel, int size) {
+      return std::uint32_t(std::clamp(int(std::floor(pixel / 16.0)), 0, std::max(0, (size - 1) / 16)));
+    };
+    const auto spread = [](std::uint32_t x) {  // bits of x at the even positions
+      std::uint64_t v = x;
+      v = (v | (v << 16)) & 0x0000FFFF0000FFFFull;
+      v = (v | (v << 8)) & 0x00FF00FF00FF00FFull;
+      v = (v | (v << 4)) & 0x0F0F0F0F0F0F0F0Full;
+      v = (v | (v << 2)) & 0x3333333333333333ull;
+      v = (v | (v << 1)) & 0x5555555555555555ull;
+      return v;
+    };
+    std::vector<std::pair<std::uint64_t, std::size_t>> order(slabs.size());
+    for (std::size_t k = 0; k < slabs.size(); ++k)
+      order[k] = {
+          spread(tile(slabs[k].column, camera.width)) | (spread(tile(slabs[k].row, camera.height)) << 1), k};
+    std::sort(order.begin(), order.end());
+    std::vector<Projected> sorted(slabs.size());
+    for (std::size_t k = 0; k < slabs.size(); ++k) sorted[k] = slabs[order[k].second];
+    slabs.swap(sorted);
+  }
   const double thickness = (depth_hi - depth_lo) / sheets;
   image.sheet_thickness = thickness;
+  image.depth_near = depth_lo;
   check_composite_work(slabs, camera, sheets, thickness, std::sqrt(m2_max));
+  // The contract's clamp: the value range of the kernels that take part, widened by kClampMargin.
+  double clamp_lo = -HUGE_VAL, clamp_hi = HUGE_VAL;
+  {
+    double v_lo = HUGE_VAL, v_hi = -HUGE_VAL;
+    for (const Kernel& k : kernels)
+      if (!(k.flags & (kFlagDuplicate | kFlagGhostPoint)))
+        v_lo = std::min(v_lo, k.value), v_hi = std::max(v_hi, k.value);
+    if (v_lo <= v_hi) {
+      clamp_lo = v_lo - kClampMargin * (v_hi - v_lo);
+      clamp_hi = v_hi + kClampMargin * (v_hi - v_lo);
+    }
+  }
 
   // The chunk's buffers hold a pixel's sheets next to each other (slot v * chunk + sheet): a kernel
   // writes a few consecutive sheets of each pixel, so this keeps its writes in one cache line (a
@@ -327,9 +398,11 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   const std::size_t chunk =
       std::clamp<std::size_t>((std::size_t(8) << 20) / std::max<std::size_t>(pixels, 1), 1, 32);
   const double reach = std::sqrt(m2_max);
+  // Slot (v * chunk + sheet) holds the pair (W, V) at sums[2 slot], sums[2 slot + 1]: a kernel's writes
+  // to a pixel's sheets are one contiguous run (separate W and V buffers took about 10 % more CPU time).
   // Left uninitialised here: each worker zeroes its own rows' slots before each chunk, so that the
-  // 2 x 67 MB of a 512² image's chunk are first touched (and cleared) in parallel.
-  const std::unique_ptr<double[]> weight(new double[chunk * pixels]), value(new double[chunk * pixels]);
+  // 134 MB of a 512² image's chunk are first touched (and cleared) in parallel.
+  const std::unique_ptr<double[]> sums(new double[2 * chunk * pixels]);
   std::vector<double> previous(pixels, 0.0);
   std::vector<double> color(3 * pixels, 0.0), alpha(pixels, 0.0);
   const unsigned threads = std::max(1u, std::min<unsigned>(settings.threads, unsigned(camera.height)));
@@ -341,53 +414,106 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t) {
       pool.emplace_back([&, t] {
-        const std::size_t row_slots = std::size_t(camera.width) * chunk;
+        const std::size_t row_slots = 2 * std::size_t(camera.width) * chunk;
         for (int j = 0; j < camera.height; ++j)
           if (owns_row(j, t, threads)) {
-            std::fill_n(&weight[std::size_t(j) * row_slots], row_slots, 0.0);
-            std::fill_n(&value[std::size_t(j) * row_slots], row_slots, 0.0);
+            std::fill_n(&sums[std::size_t(j) * row_slots], row_slots, 0.0);
           }
         for (const Projected& k : slabs) {
-          if (k.depth_lo > c1) break;  // sorted by depth_lo
-          if (k.depth_hi < c0) continue;
+          if (k.depth_lo > c1 || k.depth_hi < c0) continue;
           const int y0 = std::max(0, int(std::ceil(k.row - k.half_row - 0.5)));
           const int y1 = std::min(camera.height - 1, int(std::floor(k.row + k.half_row - 0.5)));
           const int x0 = std::max(0, int(std::ceil(k.column - k.half_column - 0.5)));
           const int x1 = std::min(camera.width - 1, int(std::floor(k.column + k.half_column - 0.5)));
+          const double sigma = k.depth_sigma, inv_sigma = 1.0 / sigma, step = thickness * inv_sigma;
+          // Along a row mu is linear in the column: only the columns whose mu +- reach sigma meets the
+          // chunk's depths [c0, c1] can add to it (one column of slack for rounding; each pixel's sheet
+          // range below is exact).
+          const double lo_mu = c0 - reach * sigma, hi_mu = c1 + reach * sigma;
           for (int j = y0; j <= y1; ++j) {
             if (!owns_row(j, t, threads)) continue;
             const double dr = (j + 0.5) - k.row;
-            FootprintRow row(k, dr, x0, x1, m2_max);
+            const double mu_row = k.depth + k.drift_row * dr;  // at dc = 0
+            int first_column = x0, last_column = x1;
+            if (k.drift_column != 0.0) {
+              double dc_a = (lo_mu - mu_row) / k.drift_column, dc_b = (hi_mu - mu_row) / k.drift_column;
+              if (dc_a > dc_b) std::swap(dc_a, dc_b);
+              first_column = std::max(x0, int(std::clamp(std::ceil(dc_a + k.column - 0.5), -1e9, 1e9)) - 1);
+              last_column = std::min(x1, int(std::clamp(std::floor(dc_b + k.column - 0.5), -1e9, 1e9)) + 1);
+            } else if (mu_row < lo_mu || mu_row > hi_mu) {
+              continue;
+            }
+            if (first_column > last_column) continue;
+            const double row_term = k.value + k.slope_row * dr;
+            FootprintRow row(k, dr, first_column, last_column, m2_max);
             for (int i = row.first; i <= row.last; ++i, row.next()) {
               const double dc = (i + 0.5) - k.column;
               const double footprint = row.value();
-              const double mu = k.depth + k.drift_column * dc + k.drift_row * dr;
-              const int s_lo =
-                  std::max(first, int(std::floor((mu - reach * k.depth_sigma - depth_lo) / thickness)));
-              const int s_hi = std::min(first + count - 1,
-                                        int(std::floor((mu + reach * k.depth_sigma - depth_lo) / thickness)));
+              const double mu = mu_row + k.drift_column * dc;
+              const int s_lo = std::max(first, int(std::floor((mu - reach * sigma - depth_lo) / thickness)));
+              const int s_hi =
+                  std::min(first + count - 1, int(std::floor((mu + reach * sigma - depth_lo) / thickness)));
               if (s_lo > s_hi) continue;
               const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-              double below = cdf((depth_lo + s_lo * thickness - mu) / k.depth_sigma);
-              for (int sheet = s_lo; sheet <= s_hi; ++sheet) {
-                const double above = cdf((depth_lo + (sheet + 1) * thickness - mu) / k.depth_sigma);
-                const double g = footprint * (above - below);
-                below = above;
-                const std::size_t slot = v * chunk + std::size_t(sheet - first);
-                weight[slot] += g;
-                value[slot] += g * k.value;
+              double* slot = &sums[2 * (v * chunk + std::size_t(s_lo - first))];
+              // The sheets' near sides in units of sigma from mu, x = (depth_lo + sheet thickness - mu) /
+              // sigma.
+              double x = (depth_lo + s_lo * thickness - mu) * inv_sigma;
+              // The kernel's term at mu; along the ray it changes by slope_depth per unit depth, whose
+              // slab integral is F slope_depth s [phi(a) - phi(b)] (the truncated normal's first moment).
+              const double term = row_term + k.slope_column * dc;
+              if (k.slope_depth == 0.0) {
+                double below = cdf(x);
+                for (int n = s_hi - s_lo; n >= 0; --n, slot += 2) {
+                  x += step;
+                  const double above = cdf(x);
+                  const double g = footprint * (above - below);
+                  below = above;
+                  slot[0] += g;
+                  slot[1] += g * term;
+                }
+              } else {
+                const double moment = footprint * k.slope_depth * sigma;
+                double below_pdf, above_pdf;
+                double below = cdf.with_pdf(x, below_pdf);
+                for (int n = s_hi - s_lo; n >= 0; --n, slot += 2) {
+                  x += step;
+                  const double above = cdf.with_pdf(x, above_pdf);
+                  const double g = footprint * (above - below);
+                  slot[0] += g;
+                  slot[1] += g * term + moment * (below_pdf - above_pdf);
+                  below = above;
+                  below_pdf = above_pdf;
+                }
               }
+            }
+          }
+        }
+        // The worker's rows are complete: their sheet values v = clamp(V / W) min(1, W / thickness),
+        // in place of V.
+        for (int j = 0; j < camera.height; ++j) {
+          if (!owns_row(j, t, threads)) continue;
+          for (int i = 0; i < camera.width; ++i) {
+            const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+            for (int sheet = 0; sheet < count; ++sheet) {
+              const std::size_t slot = v * chunk + std::size_t(sheet);
+              const double w = sums[2 * slot];
+              const double normalised = w > 0.0 ? std::clamp(sums[2 * slot + 1] / w, clamp_lo, clamp_hi) *
+                                                      std::min(1.0, w / thickness)
+                                                : 0.0;
+              sums[2 * slot + 1] = normalised;
+              if (settings.sample_values)
+                (*settings.sample_values)[std::size_t(first + sheet) * pixels + v] = normalised;
             }
           }
         }
       });
     }
     for (auto& thread : pool) thread.join();
-    // Normalise, classify, shade and composite the chunk's sheets front to back, a band of rows per
-    // worker (neighbouring rows are read from the chunk's buffers, so bands are independent).
+    // Classify, shade and composite the chunk's sheets front to back, a band of rows per worker
+    // (neighbouring rows are read from the chunk's buffers, so bands are independent).
     const auto normalised_at = [&](int sheet, std::size_t v) {
-      const std::size_t slot = v * chunk + std::size_t(sheet);
-      return value[slot] / std::max(weight[slot], thickness);
+      return sums[2 * (v * chunk + std::size_t(sheet)) + 1];
     };
     std::vector<std::thread> compositors;
     for (unsigned t = 0; t < threads; ++t) {
@@ -398,7 +524,7 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
           for (int j = row_begin; j < row_end; ++j)
             for (int i = 0; i < camera.width; ++i) {
               const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-              image.weight_sum[v] += weight[v * chunk + std::size_t(sheet)];
+              image.weight_sum[v] += sums[2 * (v * chunk + std::size_t(sheet))];
               if (alpha[v] > 0.999) continue;  // early ray termination
               const double here = normalised_at(sheet, v);
               double rgba[4];
@@ -417,7 +543,8 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
                 const double norm = gradient.norm();
                 if (norm > 0.0) {
                   const double n_dot_l = std::abs(gradient[2]) / norm;  // headlight along the view axis
-                  light = 0.3 + 0.7 * n_dot_l + 0.2 * std::pow(n_dot_l, 20.0);
+                  const double p2 = n_dot_l * n_dot_l, p4 = p2 * p2, p5 = p4 * n_dot_l, p10 = p5 * p5;
+                  light = 0.3 + 0.7 * n_dot_l + 0.2 * (p10 * p10);  // specular exponent 20
                 }
               }
               const double weight_front = (1.0 - alpha[v]) * a;

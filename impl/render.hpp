@@ -30,11 +30,17 @@ Camera orbit_camera(const std::vector<Vec3>& points, double azimuth, double elev
 
 // A kernel in ray space (see render_xray): pixel position, inverse 2x2 pixel covariance, footprint peak,
 // extents, and the conditional depth distribution along each pixel's ray (mean depth + drift * offset,
-// deviation depth_sigma).
+// deviation depth_sigma). The kernel's first-order term (reconstruction contract, reconstruct.hpp R1)
+// c + grad . (x - center) in ray space (offsets dc, dr from the kernel's pixel, dz from its depth) is
+//   value + slope_column dc + slope_row dr + slope_depth (dz - drift . (dc, dr)),
+// i.e. value + slope_column dc + slope_row dr at the pixel's conditional mean depth, and slope_depth per
+// unit of depth along the ray from there (exact orthographic; perspective through the same local affine
+// map as the footprint).
 struct Projected {
   bool used = false;
   double column = 0, row = 0, i00 = 0, i01 = 0, i11 = 0, peak = 0, value = 0, half_column = 0, half_row = 0;
   double depth = 0, depth_sigma = 1, drift_column = 0, drift_row = 0, depth_lo = 0, depth_hi = 0;
+  double slope_column = 0, slope_row = 0, slope_depth = 0;
 };
 Projected project(const Kernel& kernel, const Camera& camera, double m2_max);
 
@@ -42,7 +48,7 @@ struct XrayImage {
   int width = 0, height = 0;
   double pixel_size = 1.0;
   std::vector<double> weight;     // sum_k  integral along the ray of amp_k g_k
-  std::vector<double> value_sum;  // sum_k f_k * the same
+  std::vector<double> value_sum;  // sum_k  integral along the ray of amp_k g_k (c_k + grad_k . (x - x_k))
 };
 
 // Each kernel's footprint is the line integral of amp * 0.25^q. With Sigma = R diag(a^2/(2 ln 4)) R^T, the
@@ -50,9 +56,12 @@ struct XrayImage {
 // local affine approximation of EWA splatting for perspective), Sigma_ray = J V Sigma V^T J^T, A its 2x2
 // pixel block, and F(p) = amp * obliquity * sqrt(2 pi det Sigma_ray / det A) exp(-p^T A^-1 p / 2), the
 // obliquity |x - eye| / Z turning the integral over depth into one over ray length (1 orthographic).
-// Evaluated at pixel centres, truncated where exp(...) < cutoff. Workers own stripes of rows; each pixel
-// sums its kernels in index order (deterministic). Kernels flagged in skip, with amplitude 0, or (in
-// perspective) not in front of the eye are left out.
+// Evaluated at pixel centres, truncated where exp(...) < cutoff. The value channel integrates the kernel's
+// first-order term too: along the ray the weight is a Gaussian in depth around the conditional mean m(p),
+// so the integral of w_k (c_k + grad_k . (x - x_k)) is F(p) (c_k + grad_k . (m(p) - x_k)), exact for
+// orthographic, with the footprint's local affine map for perspective (c = value, grad = 0: the paper's
+// f_k F). Workers own stripes of rows; each pixel sums its kernels in index order (deterministic).
+// Kernels flagged in skip, with amplitude 0, or (in perspective) not in front of the eye are left out.
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
                       double cutoff, unsigned threads);
 
@@ -72,6 +81,9 @@ struct CompositeSettings {
   double cutoff = 1e-4;  // footprint truncation, as for X-ray
   bool shading = true;   // Phong with a headlight on the per-pixel gradient
   unsigned threads = 1;
+  // If set, receives every sheet's per-pixel value v (the one classified), sheet-major: sheet s, pixel
+  // (i, j) at s * width * height + j * width + i. For tests and probes.
+  std::vector<double>* sample_values = nullptr;
 };
 
 struct CompositeImage {
@@ -80,15 +92,24 @@ struct CompositeImage {
   std::vector<float> rgba;         // premultiplied, front-to-back composited, row 0 at the top
   std::vector<double> weight_sum;  // sum over sheets of the slab weights (= the X-ray weight)
   double sheet_thickness = 0.0;
+  // View depth of the first sheet's near side: sheet s spans [depth_near + s t, depth_near + (s + 1) t],
+  // t = sheet_thickness.
+  double depth_near = 0.0;
 };
 
 // Sheet-buffer splatting: kernel k adds to sheet [z0, z1] at pixel p its exact slab integral
-//   F_k(p) [Phi((z1 - mu(p))/s) - Phi((z0 - mu(p))/s)],  mu(p) = z_k + b^T A^-1 (p - p_k), s^2 = c - b^T A^-1
-//   b
-// (docs/rendering.md), so the sheets of one kernel add up to its X-ray footprint. Each sheet's value
-// is V / max(W, thickness) — normalised by the accumulated weight where the kernels sum to 1 or more
-// (paper section 5), fading out where they sum to less — then classified, shaded and composited front
-// to back with opacity corrected for the thickness, alpha' = 1 - (1 - alpha)^(thickness/opacity_length).
+//   W_k = F_k(p) [Phi(u1) - Phi(u0)],  u0 = (z0 - mu(p))/s, u1 = (z1 - mu(p))/s,
+//   mu(p) = z_k + b^T A^-1 (p - p_k), s^2 = c - b^T A^-1 b
+// (docs/rendering.md), so the sheets of one kernel add up to its X-ray footprint, and the slab integral of
+// its first-order term w_k (c_k + grad_k . (x - x_k)),
+//   V_k = W_k t_k(p) + F_k(p) slope_depth s [phi(u0) - phi(u1)],  t_k(p) the term at mu(p).
+// Each sheet's value is the reconstruction contract's field over the slab, clamped as the contract says
+// (reconstruct.hpp: [lo - 0.05 (hi - lo), hi + 0.05 (hi - lo)] over the kernels not flagged duplicate or
+// ghost point), faded where the kernels sum to less than 1:
+//   v = clamp(V / W) min(1, W / thickness)      (V, W the sums over the kernels; 0 where W = 0)
+// — the paper's normalisation (section 5) where the kernels sum to 1 or more — then classified, shaded
+// and composited front to back with opacity corrected for the thickness, alpha' = 1 - (1 -
+// alpha)^(thickness/opacity_length).
 CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                                 const Camera& camera, const TransferFunction& transfer,
                                 const CompositeSettings& settings);

@@ -223,3 +223,12 @@ add_test(NAME test_fuzz_replay_kernels COMMAND replay_kernels ${fuzz_dir}/corpus
 add_executable(replay_fit ${fuzz_dir}/fuzz_fit.c ${fuzz_dir}/replay_main.c)
 target_link_libraries(replay_fit PRIVATE egk m)
 add_test(NAME test_fuzz_replay_fit COMMAND replay_fit ${fuzz_dir}/corpus/fit ${fuzz_dir}/regressions/fit)
+
+# The renderers with the kernels' first-order terms (the reconstruction contract), against quadrature.
+egk_add_test(test_render_terms test_render_terms.cpp)
+target_link_libraries(test_render_terms PRIVATE egk_impl)
+
+# The resampler with the kernels' first-order terms (the reconstruction contract): linear fields, one
+# kernel in closed form, the density against reconstruct_at (a synthetic fit; the Blunt Fin via the C API).
+egk_add_test(test_field_terms test_field_terms.cpp)
+target_link_libraries(test_field_terms PRIVATE egk egk_impl)

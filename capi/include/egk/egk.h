@@ -439,7 +439,8 @@ typedef struct egk_image_info {
 typedef enum egk_image_channel {
   EGK_IMAGE_WEIGHT = 0,    /* sum_k of the line integral of amp_k g_k through the pixel centre (composite:
                               the sum of all sheets' weights, which is the same up to truncation) */
-  EGK_IMAGE_VALUE = 1,     /* sum_k f_k times the same: the integrated value */
+  EGK_IMAGE_VALUE = 1,     /* the line integral of sum_k w_k (coefficient_k + gradient_k . (x - center_k)):
+                              the integrated field of the reconstruction contract (not clamped) */
   EGK_IMAGE_NORMALISED = 2 /* value / weight where weight > 1e-12 of its maximum, else 0 (X-ray only) */
 } egk_image_channel;
 
