@@ -1,5 +1,6 @@
 #include "energy.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 
@@ -104,6 +105,44 @@ EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_
   Derivatives out{&jtj, &jtr, &rows};
   if (with_earlier) out.earlier_rows = earlier_rows, out.earlier_jtr = earlier_jtr;
   return evaluate<true>(objective, log_axes, rotation, out);
+}
+
+EnergyValue defect_energy(const DefectObjective& objective, const Vec3& log_axes, const Mat3& rotation) {
+  const Vec3 s = log_axes.cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
+  const Vec3 axes = s.array().exp();
+  const Mat3 quadric = rotation * axes.cwiseInverse().cwiseAbs2().asDiagonal() * rotation.transpose();
+  const double amplitude = objective.mass / axes.prod();
+  const double ln4 = std::log(4.0);
+  // M at every point with this kernel's term added, in the normalised metric: T M T.
+  std::vector<Mat3> moment(objective.points.size());
+  for (std::size_t p = 0; p < objective.points.size(); ++p) {
+    const DefectPoint& point = objective.points[p];
+    const Vec3& d = point.offset;
+    const double q = d.dot(quadric * d);
+    const double w = q > objective.q_max ? 0.0 : amplitude * std::exp(-ln4 * q);
+    const double total = point.weight + w;
+    moment[p] = total > 0.0 ? Mat3(objective.normaliser * ((point.moment + w * d * d.transpose()) / total) *
+                                   objective.normaliser)
+                            : Mat3::Zero();
+  }
+  double defect = 0.0, weight = 0.0;
+  for (const DefectSample& sample : objective.samples) {
+    Mat3 difference = moment[sample.point];
+    for (int v = 0; v < 4; ++v)
+      if (sample.lambda[v] != 0.0) difference -= sample.lambda[v] * moment[sample.vertex[v]];
+    defect += sample.weight * difference.squaredNorm();
+    weight += sample.weight;
+  }
+  EnergyValue value;
+  value.paper = weight > 0.0 ? defect / weight : 0.0;
+  // The penalty: the affine-invariant distance of the covariance from the reference's, |log(T Sigma T)|^2 /
+  // 4, which is |s - s_ref|^2 when only the axes change, and also counts a turn of an anisotropic kernel.
+  const Mat3 relative = objective.normaliser * rotation * axes.cwiseAbs2().asDiagonal() *
+                        rotation.transpose() * objective.normaliser;
+  const Eigen::SelfAdjointEigenSolver<Mat3> eigen(relative, Eigen::EigenvaluesOnly);
+  const Vec3 log_eigen = eigen.eigenvalues().cwiseMax(1e-300).array().log();
+  value.total = value.paper + objective.penalty_weight * 0.25 * log_eigen.squaredNorm();
+  return value;
 }
 
 }  // namespace egk

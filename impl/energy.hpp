@@ -2,6 +2,7 @@
 #pragma once
 #include <Eigen/Core>
 
+#include <cstdint>
 #include <vector>
 
 #include "guides.hpp"
@@ -51,5 +52,44 @@ EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_
 EnergyValue energy_normal_equations(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                                     Mat6& jtj, Vec6& jtr, JacobianRows& rows,
                                     const JacobianRows* earlier_rows, Vec6* earlier_jtr);
+
+// A shape objective for the reconstruction (reconstruct.hpp, R1), used by refit_for_reconstruction
+// (minimize.hpp); a study, not an EnergyKind of fit() (examples/bench/reconstruct_probe.cpp measures it).
+// For a quadratic field with Hessian H, (R1) with exact gradients and c = f errs by -1/2 tr(H M(x)),
+//   M(x) = sum_j phi_j(x) (x - x_j)(x - x_j)^T,   phi_j = w_j / sum_i w_i,
+// and the interpolating coefficients remove the part of that term which they can interpolate from its
+// values at the data points. What is left is the part of M that oscillates inside the cells: the defect
+//   D(x) = M(x) - sum_v lambda_v(x) M(x_v)
+// at points x of a tetrahedron (x_v its vertices, lambda_v the barycentric coordinates), which vanishes at
+// the vertices. The objective of one kernel k, all other kernels held fixed, is the quadrature over the
+// tetrahedra incident to k (samples: centroid and edge midpoints) of |T D T|_F^2, T = Sigma_ref^(-1/2) the
+// reference (PCA) kernel's inverse square-root covariance (D measured in the cell's own metric, so for all
+// Hessians at once), normalised by the quadrature weight, plus penalty_weight * |log(T Sigma T)|_F^2 / 4
+// (Sigma the kernel's covariance R diag(a^2) R^T: = |s - s_ref|^2 when only the axes change). The kernel's
+// amplitude scales as 1 / (a b c) (its mass stays the reference's, as the refinement would keep it).
+struct DefectPoint {
+  Vec3 offset = Vec3::Zero();  // x - x_k
+  Mat3 moment = Mat3::Zero();  // sum over the other kernels j of w_j(x) (x - x_j)(x - x_j)^T
+  double weight = 0.0;         // sum over the other kernels of w_j(x)
+};
+struct DefectSample {
+  std::uint32_t point = 0;       // the sample's DefectPoint
+  std::uint32_t vertex[4] = {};  // the DefectPoints of its tetrahedron's vertices
+  double lambda[4] = {};         // its barycentric coordinates
+  double weight = 0.0;           // quadrature weight
+};
+struct DefectObjective {
+  std::vector<DefectPoint> points;
+  std::vector<DefectSample> samples;
+  Mat3 normaliser = Mat3::Identity();      // T
+  double mass = 1.0;                       // amplitude * a * b * c
+  double q_max = 0.0;                      // truncation of the kernels, as (R1)'s
+  Vec3 reference_log_axes = Vec3::Zero();  // the given (reference) kernel's log semi-axes: the start
+  double penalty_weight = 0.0;
+  double log_lower = -1e300, log_upper = 1e300;
+};
+
+// total: the objective; paper: the defect term alone.
+EnergyValue defect_energy(const DefectObjective& objective, const Vec3& log_axes, const Mat3& rotation);
 
 }  // namespace egk

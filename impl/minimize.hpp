@@ -1,6 +1,9 @@
 // Step 5 of the data flow: minimisation of the kernel energy (paper section 3.4).
 #pragma once
+#include <vector>
+
 #include "energy.hpp"
+#include "triangulation.hpp"
 
 namespace egk {
 
@@ -41,5 +44,34 @@ void continue_lm(const Objective& objective, LmRun& run, double tolerance, int m
 // results do not depend on scheduling. Never returns a worse energy than the start.
 Minimum minimize_praxis(const Objective& objective, const Vec3& log_axes, const Mat3& rotation,
                         double tolerance, int max_evaluations, unsigned long seed);
+
+// PRAXIS (as minimize_praxis) on the reconstruction's shape objective of one kernel (energy.hpp).
+Minimum minimize_defect(const DefectObjective& objective, const Vec3& log_axes, const Mat3& rotation,
+                        double tolerance, int max_evaluations, unsigned long seed);
+
+// One Jacobi pass of the shape objective of (R1) (energy.hpp, DefectObjective)
+// over an ensemble whose kernels have their shapes and amplitudes (a refined PCA or LM fit): every kernel
+// that takes part (not a twin, a ghost point or DEGENERATE) is refitted by minimize_defect against all the
+// others held at their given shapes, on the tetrahedra incident to it. Replaces axes and rotation, sets
+// amplitude = given amplitude * (given volume / new volume) and energy = the objective; twins get their
+// representative's. The caller refines again afterwards. Deterministic for any thread count.
+struct DefectSettings {
+  double penalty = 1.0;     // weight of |log(T Sigma T)|^2 / 4, the distance from the given kernel's shape
+  double cutoff = 1e-3;     // kernel truncation, as (R1)'s
+  double axis_bound = 3.0;  // semi-axes within [kAxisLowerBound, axis_bound] x the largest guide distance
+  double tolerance = 1e-4;  // PRAXIS relative tolerance
+  int max_evaluations = 400;
+  unsigned threads = 1;
+};
+struct DefectStats {
+  std::size_t kernels = 0;      // refitted
+  double mean_before = 0.0;     // mean defect term at the given shapes
+  double mean_after = 0.0;      // and at the result
+  std::size_t evaluations = 0;  // objective evaluations, summed
+  double seconds = 0.0;
+};
+DefectStats refit_for_reconstruction(std::vector<Kernel>& kernels, const std::vector<Tet>& tets,
+                                     const std::vector<Index>& representative,
+                                     const DefectSettings& settings);
 
 }  // namespace egk

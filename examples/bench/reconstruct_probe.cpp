@@ -1,6 +1,7 @@
 // Reconstruction accuracy of the ensemble (impl/reconstruct.hpp) against piecewise-linear interpolation.
 //
-//   reconstruct_probe DATA_DIR [--threads N] [--samples N] [--study] [--dataset bluntfin|comb]
+//   reconstruct_probe DATA_DIR [--threads N] [--samples N] [--study] [--timing] [--explore]
+//                     [--dataset bluntfin|comb]
 //
 // Reads the paper's datasets through the C API (egk_read_file), fits and refines them as
 // `egk eval --refine --ghosts` does (default fit options, cells topology, ghosts on, default refinement),
@@ -8,6 +9,15 @@
 // (wave = sin(2 pi (u + v/2)) cos(pi w), blob = exp(-|u - 1/2|^2 / (2 0.08^2))), and reports the RMS and
 // max error at points drawn uniformly by volume inside the fit's tetrahedra (fixed seed) for several
 // reconstructions and for linear interpolation in the tetrahedron each point was drawn from.
+//
+// Then the shape study, on the same points: the default reconstruction for the kernel shapes of every
+// method (isotropic, PCA, LM with the default energy, LM with the paper's energy, PRAXIS; each refined,
+// ghosts on), of the reconstruction objective (minimize.hpp refit_for_reconstruction after a PCA fit) and of
+// the PCA shapes scaled by 0.85 and 1.15, as a table with each fit's seconds (the last table printed).
+//
+// --explore: the experiments behind that objective, on another seed's points (EGK_EXPLORE = any of
+// scale, metric, aniso, oracle, adapt, defect; EGK_PENALTIES = comma list for defect; EGK_DEFECT=1 adds the
+// defect measure to each row).
 #include <egk/egk.h>
 
 #include <time.h>
@@ -24,7 +34,12 @@
 #include <string>
 #include <vector>
 
+#include "ghosts.hpp"
+#include "guides.hpp"
+#include "minimize.hpp"
+#include "pipeline.hpp"
 #include "reconstruct.hpp"
+#include "refine.hpp"
 #include "triangulation.hpp"
 
 using namespace egk;
@@ -49,6 +64,7 @@ struct Options {
   std::size_t samples = 100000;
   bool study = false;
   bool timing = false;
+  bool explore = false;
   std::string only;
 };
 
@@ -79,6 +95,7 @@ struct Fitted {
   std::vector<Tet> tets;
   std::vector<Index> representative;
   double seconds_fit = 0.0, seconds_refine = 0.0;
+  double seconds_shape = 0.0;  // the kernel shapes alone (guides, PCA, minimisation): stats.seconds_fit
   double cpu_fit = 0.0, cpu_refine = 0.0;
 };
 
@@ -113,7 +130,7 @@ Kernel core_kernel(const egk_kernel& k) {
 }
 
 bool fit_dataset(const std::string& xyz, const std::string& q, egk_method method, unsigned threads,
-                 Fitted& out) {
+                 Fitted& out, egk_energy energy = EGK_ENERGY_DEFAULT) {
   egk_context context = nullptr;
   if (!check(egk_context_create(&context), "context")) return false;
   egk_read_options read;
@@ -121,8 +138,9 @@ bool fit_dataset(const std::string& xyz, const std::string& q, egk_method method
   read.aux_path = q.c_str();
   bool ok = check(egk_read_file(context, xyz.c_str(), &read), "read");
   egk_fit_options fit;
-  egk_fit_options_default(&fit);
+  egk_fit_options_default_v2(&fit);
   fit.method = method;
+  fit.energy = energy;
   fit.threads = threads;
   fit.ghosts = 1;
   egk_ensemble ensemble = nullptr;
@@ -142,6 +160,7 @@ bool fit_dataset(const std::string& xyz, const std::string& q, egk_method method
   ok = ok && check(egk_ensemble_get_stats(ensemble, &stats), "stats") &&
        check(egk_ensemble_count(ensemble, &count), "count");
   out.seconds_fit = stats.seconds_total;
+  out.seconds_shape = stats.seconds_fit;
   out.kernels.resize(count);
   for (std::size_t i = 0; ok && i < count; ++i) {
     egk_kernel k;
@@ -366,7 +385,108 @@ void time_setup(const Case& c, const Fitted& fitted, const std::string& dataset)
   }
 }
 
+// ---- Exploration of kernel shapes under (R1) (--explore): variants of the PCA kernels, refined again. ----
+
+Fitted from_result(const FitResult& r) {
+  Fitted f;
+  f.kernels = r.kernels;
+  f.tets = r.tets;
+  f.representative = r.representative;
+  f.seconds_fit = r.stats.seconds_fit;
+  return f;
+}
+
+std::vector<char> skip_mask(const std::vector<Kernel>& kernels) {
+  std::vector<char> skip(kernels.size());
+  for (std::size_t i = 0; i < kernels.size(); ++i)
+    skip[i] = (kernels[i].flags & (kFlagDuplicate | kFlagGhostPoint)) != 0;
+  return skip;
+}
+
+FitResult core_fit(const std::vector<Vec3>& points, const std::size_t dims[3], Method method,
+                   EnergyKind energy, unsigned threads) {
+  FitInput input;
+  input.points = points;
+  input.nx = dims[0], input.ny = dims[1], input.nz = dims[2];
+  FitSettings settings;
+  settings.method = method;
+  settings.energy = energy;
+  settings.threads = threads;
+  settings.ghosts = true;
+  settings.refine = true;
+  settings.terms = Terms::Plain;  // the probe computes the terms per field
+  return fit(input, settings);
+}
+
+void rerefine(FitResult& r, unsigned threads) {
+  RefineSettings refine;
+  refine.threads = threads;
+  refine_ensemble(r, skip_mask(r.kernels), refine);
+}
+
+void set_shape(Kernel& k, const Mat3& covariance) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> eigen(covariance);
+  Mat3 rotation;
+  for (int j = 0; j < 3; ++j) {
+    rotation.col(j) = eigen.eigenvectors().col(2 - j);
+    k.axes[j] = std::sqrt(std::max(eigen.eigenvalues()[2 - j], 1e-300));
+  }
+  if (rotation.determinant() < 0.0) rotation.col(2) = -rotation.col(2);
+  k.rotation = rotation;
+}
+
+Mat3 covariance_of(const Kernel& k) {
+  return k.rotation * k.axes.cwiseAbs2().asDiagonal() * k.rotation.transpose();
+}
+
+struct Score {
+  double wave = 0, blob = 0, wave_max = 0, blob_max = 0;
+};
+
+// One row of the shape study: the default reconstruction (gradients + sweeps + clamp) for one method's
+// kernel shapes, every one refined and with ghosts, against linear interpolation.
+struct ShapeRow {
+  std::string dataset, shapes;
+  double seconds_shape = 0.0, seconds_total = 0.0;  // wall: the shapes alone; the whole fit
+  double cpu_total = 0.0;                           // CPU seconds of the whole fit (every thread)
+  std::vector<std::pair<Errors, Errors>> fields;    // (R1, linear) per field, in the order of `fields`
+};
+
+void print_shape_study(const std::vector<ShapeRow>& rows, const std::vector<std::string>& field_names) {
+  std::printf(
+      "\nShape study: (R1) defaults after each method's fit (refine + ghosts), RMS and max error as ratios "
+      "to "
+      "linear interpolation; 'vs PCA' = RMS / RMS of the PCA shapes. Seconds: wall time of the shape fit "
+      "alone, of the whole fit (triangulation, guides, shapes, refinement, terms), CPU time of the whole "
+      "fit.\n\n| dataset | shapes | shape fit s | fit total s | fit CPU s |");
+  for (const std::string& f : field_names)
+    std::printf(" %s RMS/lin | %s max/lin | %s vs PCA |", f.c_str(), f.c_str(), f.c_str());
+  std::printf("\n|---|---|---|---|---|");
+  for (std::size_t i = 0; i < field_names.size(); ++i) std::printf("---|---|---|");
+  std::printf("\n");
+  for (const ShapeRow& row : rows) {
+    const ShapeRow* pca = nullptr;
+    for (const ShapeRow& other : rows)
+      if (other.dataset == row.dataset && other.shapes == "PCA") pca = &other;
+    std::printf("| %s | %s | %.2f | %.2f | %.2f |", row.dataset.c_str(), row.shapes.c_str(),
+                row.seconds_shape, row.seconds_total, row.cpu_total);
+    for (std::size_t i = 0; i < row.fields.size(); ++i) {
+      const Errors& e = row.fields[i].first;
+      const Errors& linear = row.fields[i].second;
+      std::printf(" %.3f | %.3f |", e.rms / linear.rms, e.max / linear.max);
+      if (pca && i < pca->fields.size())
+        std::printf(" %.3f |", e.rms / pca->fields[i].first.rms);
+      else
+        std::printf(" |");
+    }
+    std::printf("\n");
+  }
+  std::fflush(stdout);
+}
+
 int probe(const Options& options) {
+  std::vector<ShapeRow> study;
+  std::vector<std::string> field_names;
   struct Dataset {
     std::string name, xyz, q;
   };
@@ -406,15 +526,21 @@ int probe(const Options& options) {
       time_setup(make_case(lm, fields[0].second, samples), lm, d.name);
       continue;
     }
+    field_names.clear();
+    for (const auto& field : fields) field_names.push_back(field.first);
+    ShapeRow lm_row{d.name, "LM (eq. 6 + penalty, default)", lm.seconds_shape, lm.seconds_fit, lm.cpu_fit,
+                    {}};
     for (const auto& [field_name, field] : fields) {
       const Case c = make_case(lm, field, samples);
       const Errors linear = errors_of(c.linear, c.exact, c.data_lo, c.data_hi);
       print_row(d.name, field_name, "linear", linear, linear, c.data_hi - c.data_lo, 0.0, nullptr);
       for (const char* name : {"normalised sum", "gradients", "gradients + sweeps, no limiter",
                                "default (gradients + sweeps + clamp)", "default + vertex limiter 0.5",
-                               "gradients + sweeps + support limiter"})
-        run(c, named(name, options.threads), d.name, field_name, std::string("LM ") + name, linear,
-            options.threads);
+                               "gradients + sweeps + support limiter"}) {
+        const Errors e = run(c, named(name, options.threads), d.name, field_name, std::string("LM ") + name,
+                             linear, options.threads);
+        if (std::string(name).rfind("default (", 0) == 0) lm_row.fields.emplace_back(e, linear);
+      }
       if (!options.study) continue;
       for (int sweeps : {1, 3, 5, 10, 30}) {
         ReconstructSettings s = named("", options.threads);
@@ -464,22 +590,408 @@ int probe(const Options& options) {
         run(c, s, d.name, field_name, "LM gradients + limiter " + limiter_name, linear, options.threads);
       }
     }
-    const std::vector<std::pair<std::string, egk_method>> methods = {
-        {"isotropic", EGK_METHOD_ISOTROPIC}, {"PCA", EGK_METHOD_PCA}, {"PRAXIS", EGK_METHOD_PRAXIS}};
-    for (const auto& [method_name, method] : methods) {
+    struct ShapeMethod {
+      std::string name;
+      egk_method method;
+      egk_energy energy;
+    };
+    const std::vector<ShapeMethod> methods = {{"isotropic", EGK_METHOD_ISOTROPIC, EGK_ENERGY_DEFAULT},
+                                              {"PCA", EGK_METHOD_PCA, EGK_ENERGY_DEFAULT},
+                                              {"LM paper energy", EGK_METHOD_LM, EGK_ENERGY_PAPER},
+                                              {"PRAXIS", EGK_METHOD_PRAXIS, EGK_ENERGY_DEFAULT}};
+    std::vector<ShapeRow> rows;
+    for (const ShapeMethod& m : methods) {
       Fitted other;
-      if (!fit_dataset(xyz, q, method, options.threads, other)) return 1;
-      std::fprintf(stderr, "%s %s: fit %.3f s, refine %.3f s\n", d.name.c_str(), method_name.c_str(),
+      if (!fit_dataset(xyz, q, m.method, options.threads, other, m.energy)) return 1;
+      std::fprintf(stderr, "%s %s: fit %.3f s, refine %.3f s\n", d.name.c_str(), m.name.c_str(),
                    other.seconds_fit, other.seconds_refine);
+      ShapeRow row{d.name, m.name, other.seconds_shape, other.seconds_fit, other.cpu_fit, {}};
       for (const auto& [field_name, field] : fields) {
         const Case c = make_case(other, field, samples);
         const Errors linear = errors_of(c.linear, c.exact, c.data_lo, c.data_hi);
-        run(c, named("normalised sum", options.threads), d.name, field_name, method_name + " normalised sum",
+        run(c, named("normalised sum", options.threads), d.name, field_name, m.name + " normalised sum",
             linear, options.threads);
-        run(c, named("", options.threads), d.name, field_name, method_name + " default", linear,
-            options.threads);
+        row.fields.emplace_back(run(c, named("", options.threads), d.name, field_name, m.name + " default",
+                                    linear, options.threads),
+                                linear);
+      }
+      rows.push_back(row);
+    }
+    // Study order: isotropic, PCA, LM, LM paper energy, PRAXIS, then the core's fits: the reconstruction
+    // objective (a PCA fit, then one pass of refit_for_reconstruction, refined again) and PCA shapes scaled.
+    study.push_back(rows[0]);
+    study.push_back(rows[1]);
+    study.push_back(lm_row);
+    study.push_back(rows[2]);
+    study.push_back(rows[3]);
+    std::size_t dims[3];
+    plot3d_dims(xyz, dims);
+    std::vector<Vec3> points(lm.kernels.size());
+    for (std::size_t i = 0; i < points.size(); ++i) points[i] = lm.kernels[i].center;
+    double cpu_start = cpu_seconds();
+    const FitResult pca = core_fit(points, dims, egk::Method::Pca, EnergyKind::Default, options.threads);
+    const double pca_cpu = cpu_seconds() - cpu_start;
+    auto study_row = [&](const std::string& name, const FitResult& r, double shape_seconds,
+                         double total_seconds, double cpu) {
+      const Fitted f = from_result(r);
+      ShapeRow row{d.name, name, shape_seconds, total_seconds, cpu, {}};
+      for (const auto& [field_name, field] : fields) {
+        const Case c = make_case(f, field, samples);
+        const Errors linear = errors_of(c.linear, c.exact, c.data_lo, c.data_hi);
+        row.fields.emplace_back(run(c, named("", options.threads), d.name, field_name, name + " default",
+                                    linear, options.threads),
+                                linear);
+      }
+      study.push_back(row);
+    };
+    for (double penalty : {0.3, 0.03}) {
+      FitResult r = pca;
+      DefectSettings settings;
+      settings.penalty = penalty;
+      settings.threads = options.threads;
+      cpu_start = cpu_seconds();
+      const DefectStats stats = refit_for_reconstruction(r.kernels, r.tets, r.representative, settings);
+      const auto refine_start = Clock::now();
+      rerefine(r, options.threads);
+      const double refine_seconds = seconds_since(refine_start);
+      const double cpu = pca_cpu + cpu_seconds() - cpu_start;
+      std::fprintf(
+          stderr, "%s reconstruction objective (penalty %g): defect %.4g -> %.4g, %zu evaluations, %.2f s\n",
+          d.name.c_str(), penalty, stats.mean_before, stats.mean_after, stats.evaluations, stats.seconds);
+      char label[96];
+      std::snprintf(label, sizeof label, "reconstruction objective (defect, penalty %g)", penalty);
+      study_row(label, r, pca.stats.seconds_fit + stats.seconds,
+                pca.stats.seconds_total + stats.seconds + refine_seconds, cpu);
+    }
+    for (double scale : {0.85, 1.15}) {
+      FitResult r = pca;
+      for (Kernel& k : r.kernels) k.axes *= scale;
+      rerefine(r, options.threads);
+      char label[64];
+      std::snprintf(label, sizeof label, "PCA shapes x %.2f", scale);
+      study_row(label, r, pca.stats.seconds_fit, pca.stats.seconds_total, pca_cpu);
+    }
+  }
+  if (!study.empty()) print_shape_study(study, field_names);
+  return 0;
+}
+
+Score score(const FitResult& r, const std::vector<std::pair<std::string, Field>>& fields,
+            const Samples& samples, unsigned threads) {
+  const Fitted f = from_result(r);
+  Score s;
+  for (std::size_t i = 0; i < 2; ++i) {
+    const Case c = make_case(f, fields[i].second, samples);
+    const Errors linear = errors_of(c.linear, c.exact, c.data_lo, c.data_hi);
+    ReconstructSettings settings;
+    settings.threads = threads;
+    const Reconstruction rec = prepare_reconstruction(c.kernels, f.tets, f.representative, settings);
+    std::vector<double> got;
+    reconstruct_points(rec, c.samples.points, got, nullptr, threads);
+    const Errors e = errors_of(got, c.exact, c.data_lo, c.data_hi);
+    (i == 0 ? s.wave : s.blob) = e.rms / linear.rms;
+    (i == 0 ? s.wave_max : s.blob_max) = e.max / linear.max;
+  }
+  return s;
+}
+
+// M(x) = sum_k phi_k(x) (x - x_k)(x - x_k)^T, phi the normalised weights of (R1): the curvature term of
+// (R1)'s error for a quadratic field, -1/2 tr(H M(x)), before the coefficients remove its part that they
+// can interpolate from the data points.
+Mat3 second_moment(const Reconstruction& r, const Vec3& x) {
+  Mat3 m = Mat3::Zero();
+  double total = 0.0;
+  r.tree.for_each_containing(x, [&](std::uint32_t s) {
+    const KernelTerm& t = r.terms[s];
+    const Vec3 d = x - t.center;
+    const double q = d.dot(t.quadric * d);
+    if (q > r.q_max) return;
+    const double w = t.amplitude * std::exp(-std::log(4.0) * q);
+    total += w;
+    m += w * d * d.transpose();
+  });
+  return total > 0.0 ? Mat3(m / total) : m;
+}
+
+double defect_measure(const FitResult& fr, unsigned threads, std::vector<double>* per_point);
+
+// Volume-weighted mean over the tetrahedra of |M(x) - sum_v lambda_v(x) M(x_v)|^2 / |mean M|^2 at each
+// tetrahedron's centroid and edge midpoints: how much of the curvature term oscillates inside the cells.
+double defect_measure(const FitResult& fr, unsigned threads, std::vector<double>* per_point) {
+  (void)threads;
+  std::vector<double> point_volume;
+  if (per_point) per_point->assign(fr.kernels.size(), 0.0), point_volume.assign(fr.kernels.size(), 0.0);
+  const Reconstruction r = stored_reconstruction(fr.kernels, skip_mask(fr.kernels), 1e-3);
+  std::vector<Mat3> at_vertex(fr.kernels.size(), Mat3::Zero());
+  std::vector<char> done(fr.kernels.size(), 0);
+  double sum = 0.0, volume_sum = 0.0;
+  for (const Tet& t : fr.tets) {
+    const Vec3& p0 = fr.kernels[t[0]].center;
+    const double volume =
+        std::abs((fr.kernels[t[1]].center - p0)
+                     .dot((fr.kernels[t[2]].center - p0).cross(fr.kernels[t[3]].center - p0))) /
+        6.0;
+    if (!(volume > 0.0)) continue;
+    Mat3 mv[4];
+    for (int a = 0; a < 4; ++a) {
+      if (!done[t[a]]) at_vertex[t[a]] = second_moment(r, fr.kernels[t[a]].center), done[t[a]] = 1;
+      mv[a] = at_vertex[t[a]];
+    }
+    const Mat3 mean = 0.25 * (mv[0] + mv[1] + mv[2] + mv[3]);
+    const double scale = mean.squaredNorm();
+    if (!(scale > 0.0)) continue;
+    double local = 0.0;
+    Vec3 centroid = Vec3::Zero();
+    for (int a = 0; a < 4; ++a) centroid += 0.25 * fr.kernels[t[a]].center;
+    local += (second_moment(r, centroid) - mean).squaredNorm();
+    for (int a = 0; a < 4; ++a)
+      for (int b = a + 1; b < 4; ++b) {
+        const Vec3 mid = 0.5 * (fr.kernels[t[a]].center + fr.kernels[t[b]].center);
+        local += (second_moment(r, mid) - 0.5 * (mv[a] + mv[b])).squaredNorm();
+      }
+    sum += volume * local / (7.0 * scale);
+    volume_sum += volume;
+    if (per_point)
+      for (int a = 0; a < 4; ++a)
+        (*per_point)[t[a]] += volume * local / (7.0 * scale), point_volume[t[a]] += volume;
+  }
+  if (per_point)
+    for (std::size_t i = 0; i < per_point->size(); ++i)
+      if (point_volume[i] > 0.0) (*per_point)[i] /= point_volume[i];
+  return volume_sum > 0.0 ? sum / volume_sum : 0.0;
+}
+
+int explore(const Options& options) {
+  struct Dataset {
+    std::string name, xyz, q;
+  };
+  const std::vector<Dataset> datasets = {{"bluntfin", "bluntfinxyz.bin", "bluntfinq.bin"},
+                                         {"comb", "combxyz.bin", "combq.bin"}};
+  for (const Dataset& d : datasets) {
+    if (!options.only.empty() && options.only != d.name) continue;
+    const std::string xyz = options.data_dir + "/" + d.xyz, q = options.data_dir + "/" + d.q;
+    Fitted lm;
+    if (!fit_dataset(xyz, q, EGK_METHOD_LM, options.threads, lm)) return 1;
+    std::size_t dims[3];
+    plot3d_dims(xyz, dims);
+    std::vector<Vec3> points(lm.kernels.size());
+    for (std::size_t i = 0; i < points.size(); ++i) points[i] = lm.kernels[i].center;
+    Box box{points[0], points[0]};
+    for (const Vec3& p : points) box.lo = box.lo.cwiseMin(p), box.hi = box.hi.cwiseMax(p);
+    // Tuning samples: another seed than the report's.
+    const Samples samples = sample_tetrahedra(lm.kernels, lm.tets, options.samples, 77);
+    Vec3 nearest = points[0];
+    for (const Vec3& p : points)
+      if ((box.normalised(p) - Vec3::Constant(0.5)).norm() <
+          (box.normalised(nearest) - Vec3::Constant(0.5)).norm())
+        nearest = p;
+    const std::vector<std::pair<std::string, Field>> fields = {
+        {"wave", wave_field(box)}, {"blob", blob_field(box, box.normalised(nearest), 0.08)}};
+    auto report = [&](const std::string& name, const FitResult& r) {
+      const Score s = score(r, fields, samples, options.threads);
+      const double defect = std::getenv("EGK_DEFECT") ? defect_measure(r, options.threads, nullptr) : 0.0;
+      std::printf("| %s | %s | %.4f | %.4f | %.4f | %.4f | %.4g |\n", d.name.c_str(), name.c_str(), s.wave,
+                  s.blob, s.wave_max, s.blob_max, defect);
+      std::fflush(stdout);
+    };
+    const FitResult pca = core_fit(points, dims, Method::Pca, EnergyKind::Default, options.threads);
+    const FitResult lmr = core_fit(points, dims, Method::Lm, EnergyKind::Default, options.threads);
+    const FitResult iso = core_fit(points, dims, Method::Isotropic, EnergyKind::Default, options.threads);
+    report("PCA", pca);
+    report("LM", lmr);
+    report("isotropic", iso);
+    const char* env = std::getenv("EGK_EXPLORE");
+    const std::string what = env ? env : "scale";
+    if (what.find("scale") != std::string::npos)
+      for (const FitResult* base : {&pca, &iso})
+        for (double scale : {0.7, 0.85, 1.15, 1.3, 1.5}) {
+          FitResult r = *base;
+          for (Kernel& k : r.kernels) k.axes *= scale;
+          rerefine(r, options.threads);
+          char label[64];
+          std::snprintf(label, sizeof label, "%s x %.2f", base == &pca ? "PCA" : "iso", scale);
+          report(label, r);
+        }
+    if (what.find("metric") != std::string::npos) {
+      // The grid's metric: covariance J J^T from central differences along i, j, k.
+      const std::size_t nx = dims[0], ny = dims[1], nz = dims[2];
+      auto at = [&](std::size_t i, std::size_t j, std::size_t k) { return points[i + nx * (j + ny * k)]; };
+      for (double scale : {0.6, 0.75, 0.866, 1.0, 1.2}) {
+        FitResult r = pca;
+        for (std::size_t k = 0; k < nz; ++k)
+          for (std::size_t j = 0; j < ny; ++j)
+            for (std::size_t i = 0; i < nx; ++i) {
+              const std::size_t idx[3] = {i, j, k}, n[3] = {nx, ny, nz};
+              Mat3 jac;
+              for (int a = 0; a < 3; ++a) {
+                std::size_t lo[3] = {i, j, k}, hi[3] = {i, j, k};
+                lo[a] = idx[a] > 0 ? idx[a] - 1 : idx[a];
+                hi[a] = idx[a] + 1 < n[a] ? idx[a] + 1 : idx[a];
+                jac.col(a) = (at(hi[0], hi[1], hi[2]) - at(lo[0], lo[1], lo[2])) / double(hi[a] - lo[a]);
+              }
+              Kernel& kernel = r.kernels[i + nx * (j + ny * k)];
+              if (kernel.flags & (kFlagDuplicate | kFlagGhostPoint)) continue;
+              if (!(std::abs(jac.determinant()) > 0.0)) continue;
+              set_shape(kernel, scale * scale * jac * jac.transpose());
+            }
+        for (std::size_t i = 0; i < r.kernels.size(); ++i)
+          if (r.representative[i] != Index(i))
+            r.kernels[i].axes = r.kernels[r.representative[i]].axes,
+            r.kernels[i].rotation = r.kernels[r.representative[i]].rotation;
+        rerefine(r, options.threads);
+        char label[64];
+        std::snprintf(label, sizeof label, "grid metric x %.3f", scale);
+        report(label, r);
       }
     }
+    if (what.find("oracle") != std::string::npos) {
+      // Diagnostics on the PCA kernels: the error with the field's exact gradients (coefficients by the
+      // same sweeps, done here), and the error split into samples in tetrahedra touching the boundary.
+      const Fitted f = from_result(pca);
+      std::vector<char> boundary_point(f.kernels.size(), 0);
+      {
+        std::vector<Vec3> gp = points;
+        std::vector<Tet> gt = f.tets;
+        add_mirror_ghosts(gp, gt);
+        for (std::size_t t = f.tets.size(); t < gt.size(); ++t)
+          for (int v = 0; v < 3; ++v) boundary_point[gt[t][v]] = 1;
+      }
+      for (std::size_t i = 0; i < 2; ++i) {
+        const Case c = make_case(f, fields[i].second, samples);
+        const Errors linear = errors_of(c.linear, c.exact, c.data_lo, c.data_hi);
+        ReconstructSettings settings;
+        settings.threads = options.threads;
+        const Reconstruction base = prepare_reconstruction(c.kernels, f.tets, f.representative, settings);
+        std::vector<double> got;
+        reconstruct_points(base, c.samples.points, got, nullptr, options.threads);
+        double in2 = 0, in_lin2 = 0, out2 = 0, out_lin2 = 0;
+        std::size_t in_n = 0, out_n = 0;
+        for (std::size_t s = 0; s < got.size(); ++s) {
+          const Tet& t = f.tets[c.samples.tet[s]];
+          const bool at_boundary =
+              boundary_point[t[0]] || boundary_point[t[1]] || boundary_point[t[2]] || boundary_point[t[3]];
+          const double e = got[s] - c.exact[s], l = c.linear[s] - c.exact[s];
+          (at_boundary ? out2 : in2) += e * e;
+          (at_boundary ? out_lin2 : in_lin2) += l * l;
+          ++(at_boundary ? out_n : in_n);
+        }
+        std::printf(
+            "| %s | %s PCA: interior %zu samples RMS %.4g (%.3f x linear), boundary tets %zu RMS %.4g (%.3f "
+            "x) |\n",
+            d.name.c_str(), fields[i].first.c_str(), in_n, std::sqrt(in2 / double(in_n)),
+            std::sqrt(in2 / in_lin2), out_n, std::sqrt(out2 / double(std::max<std::size_t>(out_n, 1))),
+            std::sqrt(out2 / std::max(out_lin2, 1e-300)));
+        // Exact gradients.
+        ReconstructSettings none = settings;
+        none.solver = CoefficientSolver::None;
+        Reconstruction r = prepare_reconstruction(c.kernels, f.tets, f.representative, none);
+        const Field& field = fields[i].second;
+        const double step = 1e-6 * (box.hi - box.lo).norm();
+        for (KernelTerm& t : r.terms)
+          for (int a = 0; a < 3; ++a) {
+            Vec3 e = Vec3::Zero();
+            e[a] = step;
+            t.gradient[a] = (field(t.center + e) - field(t.center - e)) / (2.0 * step);
+          }
+        for (int exact_c = 0; exact_c < 2; ++exact_c) {
+          Reconstruction rr = r;
+          std::vector<Vec3> centres;
+          std::vector<double> target;
+          for (const KernelTerm& t : rr.terms) centres.push_back(t.center), target.push_back(t.coefficient);
+          double last = HUGE_VAL;
+          for (int sweep = 0; exact_c && sweep < 20; ++sweep) {
+            std::vector<double> fitted;
+            reconstruct_points(rr, centres, fitted, nullptr, options.threads);
+            double res = 0;
+            for (std::size_t s = 0; s < fitted.size(); ++s)
+              res += (target[s] - fitted[s]) * (target[s] - fitted[s]);
+            res = std::sqrt(res / double(fitted.size()));
+            if (res > 0.9 * last) break;
+            last = res;
+            for (std::size_t s = 0; s < fitted.size(); ++s) rr.terms[s].coefficient += target[s] - fitted[s];
+          }
+          reconstruct_points(rr, c.samples.points, got, nullptr, options.threads);
+          const Errors e = errors_of(got, c.exact, c.data_lo, c.data_hi);
+          std::printf("| %s | %s PCA exact gradients, %s: RMS %.3f x linear, max %.3f x |\n", d.name.c_str(),
+                      fields[i].first.c_str(), exact_c ? "sweeps" : "c = f", e.rms / linear.rms,
+                      e.max / linear.max);
+        }
+      }
+      std::fflush(stdout);
+    }
+    if (what.find("adapt") != std::string::npos) {
+      // Local scale adaptation driven by the star defect of the PCA kernels.
+      std::vector<double> local;
+      defect_measure(pca, options.threads, &local);
+      std::vector<double> sorted;
+      for (std::size_t i = 0; i < local.size(); ++i)
+        if (pca.representative[i] == Index(i)) sorted.push_back(local[i]);
+      std::sort(sorted.begin(), sorted.end());
+      std::printf("| %s | star defect quantiles 10/50/90/99 %%: %.3g %.3g %.3g %.3g |\n", d.name.c_str(),
+                  sorted[sorted.size() / 10], sorted[sorted.size() / 2], sorted[sorted.size() * 9 / 10],
+                  sorted[sorted.size() * 99 / 100]);
+      for (double up : {0.5, 0.2, 0.05})
+        for (double down : {0.0, 0.01}) {
+          FitResult r = pca;
+          std::size_t grown = 0, shrunk = 0;
+          for (std::size_t i = 0; i < r.kernels.size(); ++i) {
+            const double dfx = local[r.representative[i]];
+            if (dfx > up)
+              r.kernels[i].axes *= 1.15, ++grown;
+            else if (dfx < down)
+              r.kernels[i].axes *= 0.9, ++shrunk;
+          }
+          rerefine(r, options.threads);
+          char label[96];
+          std::snprintf(label, sizeof label, "PCA, x1.15 where defect > %g (%zu), x0.9 where < %g (%zu)", up,
+                        grown, down, shrunk);
+          report(label, r);
+        }
+    }
+    if (what.find("defect") != std::string::npos) {
+      const char* penalties = std::getenv("EGK_PENALTIES");
+      std::vector<double> list;
+      for (const char* p = penalties ? penalties : "1"; *p;) {
+        char* end = nullptr;
+        list.push_back(std::strtod(p, &end));
+        p = *end ? end + 1 : end;
+      }
+      for (double penalty : list) {
+        FitResult r = pca;
+        DefectSettings settings;
+        settings.penalty = penalty;
+        settings.threads = options.threads;
+        const DefectStats stats = refit_for_reconstruction(r.kernels, r.tets, r.representative, settings);
+        rerefine(r, options.threads);
+        double volume_ratio = 0.0;
+        std::size_t count = 0;
+        for (std::size_t i = 0; i < r.kernels.size(); ++i)
+          if (r.representative[i] == Index(i))
+            volume_ratio += std::log(r.kernels[i].axes.prod() / pca.kernels[i].axes.prod()), ++count;
+        char label[160];
+        std::snprintf(
+            label, sizeof label,
+            "defect objective from PCA, penalty %g: defect %.4g -> %.4g, %.0f evaluations/kernel, %.1f s, "
+            "mean volume x %.3f",
+            penalty, stats.mean_before, stats.mean_after,
+            double(stats.evaluations) / double(std::max<std::size_t>(stats.kernels, 1)), stats.seconds,
+            std::exp(volume_ratio / double(count)));
+        report(label, r);
+      }
+    }
+    if (what.find("aniso") != std::string::npos)
+      for (double power : {0.0, 0.5, 1.5, 2.0}) {
+        // Axis ratios of PCA raised to a power at the same volume.
+        FitResult r = pca;
+        for (Kernel& k : r.kernels) {
+          const double mean = std::cbrt(k.axes.prod());
+          for (int a = 0; a < 3; ++a) k.axes[a] = mean * std::pow(k.axes[a] / mean, power);
+        }
+        rerefine(r, options.threads);
+        char label[64];
+        std::snprintf(label, sizeof label, "PCA anisotropy ^ %.1f", power);
+        report(label, r);
+      }
   }
   return 0;
 }
@@ -498,14 +1010,16 @@ int main(int argc, char** argv) {
       options.study = true;
     else if (arg == "--timing")
       options.timing = true;
+    else if (arg == "--explore")
+      options.explore = true;
     else if (arg == "--dataset" && i + 1 < argc)
       options.only = argv[++i];
     else if (options.data_dir.empty() && arg[0] != '-')
       options.data_dir = arg;
     else {
       std::fprintf(stderr,
-                   "usage: reconstruct_probe DATA_DIR [--threads N] [--samples N] [--study] "
-                   "[--dataset bluntfin|comb]\n");
+                   "usage: reconstruct_probe DATA_DIR [--threads N] [--samples N] [--study] [--timing] "
+                   "[--explore] [--dataset bluntfin|comb]\n");
       return 2;
     }
   }
@@ -513,5 +1027,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: reconstruct_probe DATA_DIR [--threads N] [--samples N] [--study]\n");
     return 2;
   }
-  return probe(options);
+  return options.explore ? explore(options) : probe(options);
 }
