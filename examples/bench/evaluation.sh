@@ -10,7 +10,7 @@ egk=${2:-build/bin/egk}
 declare -A names=([bluntfin]="Blunt Fin" [comb]="Combustion")
 
 
-echo "| dataset | field | ensemble RMS (× linear) | max (× linear) | plain RMS (× linear) | linear RMS / max | isotropic RMS (×) | PCA RMS (×) | overshoot | S | max weight |"
+echo "| dataset | field | ensemble RMS (× linear) | max (× linear) | plain RMS (× linear) | linear RMS / max | isotropic RMS (×) | PCA RMS (×) | S | max weight | overshoot |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|"
 for set in bluntfin comb; do
   for field in wave blob; do
@@ -21,7 +21,7 @@ d = json.loads(sys.argv[1]); rms = d["rms_error"]; mx = d["max_error"]; lin = rm
 ratio = lambda v, ref: f"{v:.4g} ({v / ref:.2f}×)"
 print(f"| {sys.argv[2]} | {sys.argv[3]} | {ratio(rms['ensemble'], lin)} | {ratio(mx['ensemble'], mx['linear'])} | "
       f"{ratio(rms['plain'], lin)} | {lin:.4g} / {mx['linear']:.4g} | {ratio(rms['isotropic'], lin)} | "
-      f"{ratio(rms['pca'], lin)} | {100 * d['overshoot']['ensemble']:.2f} % | {d['S']:.4f} | {d['max_weight']:.3f} |")
+      f"{ratio(rms['pca'], lin)} | {d['S']:.4f} | {d['max_weight']:.3f} | {100 * d['overshoot']['ensemble']:.2f} % |")
 PY
   done
 done
