@@ -6,6 +6,7 @@
 
 #include "evaluate.hpp"
 #include "ghosts.hpp"
+#include "reconstruct.hpp"
 
 namespace egk {
 namespace {
@@ -178,6 +179,9 @@ RefineStats refine_ensemble(FitResult& result, const std::vector<char>& skip,
                         worker_threads(settings.threads), settings.outside_weight);
   for (std::size_t i = 0; i < result.kernels.size(); ++i)
     result.kernels[i].amplitude = result.kernels[result.representative[i]].amplitude;
+  result.refined = true;
+  // The coefficients depend on the amplitudes: the kernels' terms are computed again.
+  if (result.terms != Terms::Plain) store_terms(result, result.terms, worker_threads(settings.threads));
   return stats;
 }
 
