@@ -11,9 +11,12 @@
 
 #include "ellipsoid_distance.hpp"
 #include "energy.hpp"
+#include "evaluate.hpp"
 #include "geometry.hpp"
+#include "ghosts.hpp"
 #include "guides.hpp"
 #include "pca.hpp"
+#include "refine.hpp"
 #include "triangulation.hpp"
 
 // cmocka last: its macros clash with the C++ standard headers.
@@ -451,6 +454,175 @@ void test_pca_box(void**) {
   assert_false(pca_guess(guides, guess));
 }
 
+// --- Refinement (impl/refine.cpp) ---------------------------------------------------------------------
+
+// The refinement as first written, for comparison: every kernel against every sample, plain sums, the
+// same update and stopping rule (refine.hpp). Returns the amplitudes (1 where skipped).
+std::vector<double> reference_amplitudes(const std::vector<Kernel>& kernels,
+                                         const std::vector<char>& left_out, const std::vector<Tet>& tets,
+                                         double cutoff, int max_iterations, double outside_weight,
+                                         int& iterations) {
+  std::vector<Vec3> points(kernels.size());
+  for (std::size_t i = 0; i < kernels.size(); ++i) points[i] = kernels[i].center;
+  std::vector<Tet> all = tets;
+  if (outside_weight > 0.0) add_mirror_ghosts(points, all);
+  std::vector<Vec3> position;
+  std::vector<double> weight, target;
+  for (std::size_t n = 0; n < all.size(); ++n) {
+    const Tet& t = all[n];
+    const Vec3& p0 = points[t[0]];
+    const Vec3 a = points[t[1]] - p0, b = points[t[2]] - p0, c = points[t[3]] - p0;
+    const double v = std::abs(a.dot(b.cross(c))) / 6.0;
+    if (!(v > 1e-12 * a.norm() * b.norm() * c.norm())) continue;
+    position.push_back(p0 + (a + b + c) / 4.0);
+    weight.push_back(n >= tets.size() ? outside_weight * v : v);
+    target.push_back(n >= tets.size() ? 0.0 : 1.0);
+  }
+  const double q_max = truncation_level(cutoff), ln4 = std::log(4.0);
+  std::vector<std::vector<std::pair<std::size_t, double>>> rows(kernels.size());
+  for (std::size_t k = 0; k < kernels.size(); ++k) {
+    if (left_out[k]) continue;
+    const Mat3 Q = quadric_of(kernels[k]);
+    for (std::size_t s = 0; s < position.size(); ++s) {
+      const Vec3 d = position[s] - kernels[k].center;
+      const double q = d.dot(Q * d);
+      if (q <= q_max) rows[k].push_back({s, double(float(std::exp(-ln4 * q)))});
+    }
+  }
+  std::vector<double> amplitude(kernels.size(), 1.0), sum(position.size());
+  double total = 0.0;
+  for (double w : weight) total += w;
+  auto rms = [&] {
+    std::fill(sum.begin(), sum.end(), 0.0);
+    for (std::size_t k = 0; k < kernels.size(); ++k)
+      for (const auto& [s, g] : rows[k]) sum[s] += amplitude[k] * g;
+    double squares = 0.0;
+    for (std::size_t s = 0; s < sum.size(); ++s)
+      squares += weight[s] * (sum[s] - target[s]) * (sum[s] - target[s]);
+    return std::sqrt(squares / total);
+  };
+  double current = rms();
+  for (iterations = 0; iterations < max_iterations;) {
+    const double previous = current;
+    double largest_change = 0.0;
+    for (std::size_t k = 0; k < kernels.size(); ++k) {
+      if (rows[k].empty()) continue;
+      double numerator = 0.0, denominator = 0.0;
+      for (const auto& [s, g] : rows[k])
+        numerator += weight[s] * g * target[s], denominator += weight[s] * g * sum[s];
+      if (!(denominator > 0.0)) continue;
+      amplitude[k] *= numerator / denominator;
+      largest_change = std::max(largest_change, std::abs(numerator / denominator - 1.0));
+    }
+    ++iterations;
+    current = rms();
+    if (largest_change < 1e-6 || previous - current < 5e-3 * current) break;
+  }
+  return amplitude;
+}
+
+// A jittered nx x ny x nz lattice with its 5-tetrahedra split and rotated, anisotropic kernels (semi-axes
+// from 0.3 to `largest` spacings).
+void refine_case(std::size_t nx, std::size_t ny, std::size_t nz, double largest, unsigned seed,
+                 std::vector<Kernel>& kernels, std::vector<Tet>& tets) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> jitter(-0.2, 0.2), axis(0.3, largest), angle(-3.0, 3.0);
+  kernels.clear();
+  for (std::size_t k = 0; k < nz; ++k)
+    for (std::size_t j = 0; j < ny; ++j)
+      for (std::size_t i = 0; i < nx; ++i) {
+        Kernel kernel;
+        kernel.center =
+            Vec3(double(i) + jitter(rng), 1.5 * double(j) + jitter(rng), 0.7 * double(k) + jitter(rng));
+        kernel.rotation = rotation_exp(Vec3(angle(rng), angle(rng), angle(rng)));
+        kernel.axes = Vec3(axis(rng), axis(rng), axis(rng));
+        kernels.push_back(kernel);
+      }
+  tets = structured_tetrahedra(nx, ny, nz);
+}
+
+void check_refine_against_reference(const std::vector<Kernel>& kernels, const std::vector<char>& left_out,
+                                    const std::vector<Tet>& tets, double outside_weight) {
+  int expected_iterations = 0;
+  const std::vector<double> expected =
+      reference_amplitudes(kernels, left_out, tets, 1e-3, 100, outside_weight, expected_iterations);
+  std::vector<double> first;
+  for (unsigned threads : {1u, 2u, 7u}) {
+    std::vector<Kernel> refined = kernels;
+    const RefineStats stats = refine_amplitudes(refined, left_out, tets, 1e-3, 100, threads, outside_weight);
+    assert_int_equal(stats.iterations, expected_iterations);
+    assert_true(stats.rms_after < stats.rms_before);
+    double worst = 0.0;
+    for (std::size_t k = 0; k < kernels.size(); ++k)
+      worst = std::max(worst, std::abs(refined[k].amplitude - expected[k]) / expected[k]);
+    assert_true(worst < 1e-12);
+    // The same bits whatever the thread count.
+    if (first.empty())
+      for (const Kernel& k : refined) first.push_back(k.amplitude);
+    for (std::size_t k = 0; k < kernels.size(); ++k) assert_true(refined[k].amplitude == first[k]);
+  }
+  print_message("refine: %zu kernels, %zu tetrahedra, outside weight %g: %d iterations, as the reference\n",
+                kernels.size(), tets.size(), outside_weight, expected_iterations);
+}
+
+// The k-d tree search finds every sample of every support, and the sparse iteration computes what the
+// dense one does, with and without the mirrored outside samples.
+void test_refine_matches_reference(void**) {
+  std::vector<Kernel> kernels;
+  std::vector<Tet> tets;
+  refine_case(13, 10, 9, 2.5, 11, kernels, tets);  // two blocks of kernels, two chunks of samples
+  std::vector<char> left_out(kernels.size(), 0);
+  left_out[5] = left_out[1100] = 1;
+  check_refine_against_reference(kernels, left_out, tets, 0.0);
+  check_refine_against_reference(kernels, left_out, tets, 0.5);
+}
+
+// A block of kernels touching more than 2^16 samples stores wide sample indices: a few kernels with
+// supports over most of an 80,000-tetrahedra mesh.
+void test_refine_wide_blocks(void**) {
+  std::vector<Kernel> kernels;
+  std::vector<Tet> tets;
+  refine_case(30, 30, 20, 1.0, 12, kernels, tets);
+  std::vector<char> left_out(kernels.size(), 1);
+  for (std::size_t k = 0; k < kernels.size(); k += 400) {
+    left_out[k] = 0;
+    kernels[k].axes *= 12.0;
+  }
+  check_refine_against_reference(kernels, left_out, tets, 0.0);
+}
+
+// refine_ensemble: a position's kernel is its first non-ghost point's; twins take its amplitude, ghost
+// points keep 1, also where a ghost point comes first (and is the representative) or is a twin itself.
+void test_refine_twins_and_ghosts(void**) {
+  FitResult result;
+  refine_case(5, 5, 5, 1.5, 13, result.kernels, result.tets);
+  const std::size_t lattice = result.kernels.size();
+  for (std::size_t i = 0; i < lattice; ++i) result.representative.push_back(Index(i));
+  // 62 is a ghost point with the twins 125 (its position's kernel) and 126; 127 is a ghost twin of 30;
+  // 40 is a lone ghost point.
+  for (const std::size_t twin_of : {62, 62, 30}) {
+    result.kernels.push_back(result.kernels[twin_of]);
+    result.representative.push_back(Index(twin_of));
+  }
+  result.kernels[62].flags = result.kernels[127].flags = result.kernels[40].flags = kFlagGhostPoint;
+  result.kernels[126].flags = kFlagDuplicate;
+  std::vector<char> left_out(result.kernels.size());
+  for (std::size_t i = 0; i < left_out.size(); ++i)
+    left_out[i] = (result.kernels[i].flags & (kFlagDuplicate | kFlagGhostPoint)) != 0;
+  std::vector<Kernel> expected = result.kernels;
+  refine_amplitudes(expected, left_out, result.tets, 1e-3, 100, 1, 0.0);
+  for (Kernel& k : result.kernels) k.amplitude = 0.5;  // reset by the refinement
+  refine_ensemble(result, left_out, RefineSettings{});
+  const std::vector<Kernel>& k = result.kernels;
+  assert_true(k[125].amplitude == expected[125].amplitude && k[125].amplitude != 1.0);
+  assert_true(k[126].amplitude == k[125].amplitude);
+  assert_true(k[30].amplitude == expected[30].amplitude && k[30].amplitude != 1.0);
+  assert_true(k[62].amplitude == 1.0 && k[127].amplitude == 1.0 && k[40].amplitude == 1.0);
+  for (std::size_t i = 0; i < lattice; ++i)
+    if (!left_out[i]) assert_true(k[i].amplitude == expected[i].amplitude);
+  assert_true(result.refined);
+}
+
 }  // namespace
 
 int main(void) {
@@ -466,6 +638,9 @@ int main(void) {
       cmocka_unit_test(test_algebraic_guess),
       cmocka_unit_test(test_z_curve_order),
       cmocka_unit_test(test_parallel_delaunay_identical),
+      cmocka_unit_test(test_refine_matches_reference),
+      cmocka_unit_test(test_refine_wide_blocks),
+      cmocka_unit_test(test_refine_twins_and_ghosts),
   };
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }
