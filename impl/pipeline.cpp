@@ -413,6 +413,20 @@ FitResult triangulate(const FitInput& input, const FitSettings& settings) {
 
 }  // namespace
 
+std::vector<Index> drawn_kernels(const FitResult& result) {
+  const std::vector<Kernel>& kernels = result.kernels;
+  std::vector<Index> drawn_at_position(kernels.size(), -1);
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    Index& drawn = drawn_at_position[std::size_t(result.representative[i])];
+    if (!(kernels[i].flags & kFlagGhostPoint) && drawn < 0) drawn = Index(i);
+  }
+  std::vector<Index> drawn(kernels.size(), -1);
+  for (std::size_t i = 0; i < kernels.size(); ++i)
+    if (!(kernels[i].flags & kFlagGhostPoint))
+      drawn[i] = drawn_at_position[std::size_t(result.representative[i])];
+  return drawn;
+}
+
 FitResult with_kernels(const FitInput& input, const FitSettings& requested, std::vector<Kernel> kernels) {
   validate(input, requested);
   if (kernels.size() != input.points.size())
@@ -588,10 +602,6 @@ void unscale(Kernel& kernel, double scale) {
   kernel.initial_energy *= energy_scale;
   kernel.paper_energy *= energy_scale;
 }
-
-}  // namespace
-
-namespace {
 
 // Steps 1-5 in the caller's units.
 FitResult fit_kernels(const FitInput& input, const FitSettings& settings) {

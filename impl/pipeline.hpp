@@ -102,6 +102,10 @@ struct FitResult {
   ReconstructStats terms_stats;
 };
 
+// For each point, the kernel drawn at its position: the position's first point that is not a ghost point
+// (the one not flagged a twin), whose terms and amplitude its twins share; -1 for a ghost point.
+std::vector<Index> drawn_kernels(const FitResult& result);
+
 // Validates the input (throws Error) and fits. Deterministic: the result does not depend on threads.
 FitResult fit(const FitInput& input, const FitSettings& settings);
 

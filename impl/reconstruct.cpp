@@ -584,12 +584,12 @@ ReconstructStats store_terms(FitResult& result, Terms terms, unsigned threads) {
     kernels[t.kernel].coefficient = t.coefficient;
     kernels[t.kernel].gradient = t.gradient;
   }
+  // Twins share their position's kernel's terms (also where a ghost point comes first there).
+  const std::vector<Index> drawn = drawn_kernels(result);
   for (std::size_t i = 0; i < kernels.size(); ++i) {
-    const Index rep = result.representative[i];
-    if ((kernels[i].flags & kFlagDuplicate) && rep != Index(i) && !(kernels[i].flags & kFlagGhostPoint)) {
-      kernels[i].coefficient = kernels[rep].coefficient;
-      kernels[i].gradient = kernels[rep].gradient;
-    }
+    if (drawn[i] < 0 || drawn[i] == Index(i)) continue;
+    kernels[i].coefficient = kernels[std::size_t(drawn[i])].coefficient;
+    kernels[i].gradient = kernels[std::size_t(drawn[i])].gradient;
   }
   return result.terms_stats = r.stats;
 }

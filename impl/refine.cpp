@@ -646,15 +646,10 @@ RefineStats refine_ensemble(FitResult& result, const std::vector<char>& skip,
   const RefineStats stats =
       refine_amplitudes(kernels, skip, result.tets, settings.cutoff, settings.max_iterations,
                         worker_threads(settings.threads), settings.outside_weight);
-  // A position's kernel is that of its first point that is not a ghost (the one not flagged a twin);
-  // the position's other points take its amplitude, ghost points keep 1 (they have no kernel).
-  std::vector<Index> drawn(kernels.size(), -1);
+  // Twins take their position's kernel's amplitude; ghost points keep 1 (they have no kernel).
+  const std::vector<Index> drawn = drawn_kernels(result);
   for (std::size_t i = 0; i < kernels.size(); ++i)
-    if (!(kernels[i].flags & kFlagGhostPoint) && drawn[std::size_t(result.representative[i])] < 0)
-      drawn[std::size_t(result.representative[i])] = Index(i);
-  for (std::size_t i = 0; i < kernels.size(); ++i)
-    if (!(kernels[i].flags & kFlagGhostPoint))
-      kernels[i].amplitude = kernels[std::size_t(drawn[std::size_t(result.representative[i])])].amplitude;
+    if (drawn[i] >= 0) kernels[i].amplitude = kernels[std::size_t(drawn[i])].amplitude;
   result.refined = true;
   // The coefficients depend on the amplitudes: the kernels' terms are computed again.
   if (result.terms != Terms::Plain) store_terms(result, result.terms, worker_threads(settings.threads));

@@ -16,6 +16,7 @@
 #include "ghosts.hpp"
 #include "guides.hpp"
 #include "pca.hpp"
+#include "reconstruct.hpp"
 #include "refine.hpp"
 #include "triangulation.hpp"
 
@@ -623,6 +624,35 @@ void test_refine_twins_and_ghosts(void**) {
   assert_true(result.refined);
 }
 
+// store_terms: twins share their position's kernel's coefficient and gradient, also where a ghost point
+// comes first at the position; ghost points keep plain terms.
+void test_terms_twins_and_ghosts(void**) {
+  FitResult result;
+  refine_case(5, 5, 5, 1.5, 17, result.kernels, result.tets);
+  const std::size_t lattice = result.kernels.size();
+  for (std::size_t i = 0; i < lattice; ++i) {
+    result.representative.push_back(Index(i));
+    const Vec3& c = result.kernels[i].center;
+    result.kernels[i].value = std::sin(c.x()) + 0.5 * c.y() * c.z();
+  }
+  // As above: 62 a ghost point with the twins 125 (the position's kernel) and 126; 127 a ghost twin of 30.
+  for (const std::size_t twin_of : {62, 62, 30}) {
+    result.kernels.push_back(result.kernels[twin_of]);
+    result.representative.push_back(Index(twin_of));
+  }
+  result.kernels[62].flags = result.kernels[127].flags = kFlagGhostPoint;
+  result.kernels[126].flags = kFlagDuplicate;
+  for (const Terms terms : {Terms::FirstOrder, Terms::Interpolating}) {
+    store_terms(result, terms, 2);
+    const std::vector<Kernel>& k = result.kernels;
+    assert_true(k[125].gradient.norm() > 0.0);
+    assert_true(k[126].coefficient == k[125].coefficient && k[126].gradient == k[125].gradient);
+    assert_true(k[30].gradient.norm() > 0.0);
+    assert_true(k[62].gradient.norm() == 0.0 && k[127].gradient.norm() == 0.0);
+    assert_true(k[62].coefficient == k[62].value && k[127].coefficient == k[127].value);
+  }
+}
+
 }  // namespace
 
 int main(void) {
@@ -641,6 +671,7 @@ int main(void) {
       cmocka_unit_test(test_refine_matches_reference),
       cmocka_unit_test(test_refine_wide_blocks),
       cmocka_unit_test(test_refine_twins_and_ghosts),
+      cmocka_unit_test(test_terms_twins_and_ghosts),
   };
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }
