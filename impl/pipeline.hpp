@@ -29,7 +29,7 @@ struct FitInput {
 };
 
 struct FitSettings {
-  Method method = Method::Lm;
+  Method method = Method::Pca;  // PCA shapes reconstruct as well as fitted ones (docs/evaluation.md)
   EnergyKind energy = EnergyKind::Default;
   Topology topology = Topology::Auto;
   unsigned threads = 0;  // 0 = hardware threads

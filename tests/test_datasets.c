@@ -45,6 +45,7 @@ static void check_dataset(const dataset* d) {
     egk_fit_options options;
     egk_fit_options_default_v2(&options);
     options.topology = (egk_topology)topology;
+    options.method = EGK_METHOD_LM; /* its fast path against its reference path */
     /* the fit alone: its shapes and stopping rule are what is checked */
     options.ghosts = 0, options.refine = 0, options.terms = EGK_TERMS_PLAIN;
     egk_ensemble ensemble = NULL;

@@ -48,6 +48,7 @@ static egk_ensemble fit_grid(const double* xyz, const double* values, size_t nx,
   if (ghost) CHECK_OK(egk_context_set_ghost_points(context, ghost, n, 0, EGK_ARRAY_BORROW));
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
+  options.method = EGK_METHOD_LM; /* warm starts continue an LM fit */
   options.warm_start = warm;
   options.ghosts = ghost_splats;
   egk_ensemble ensemble = NULL;
@@ -161,6 +162,7 @@ static void test_warm_start_grid(void** state) {
   CHECK_OK(egk_context_set_points(context, moved, moved + 1, moved + 2, N - 1, 24, EGK_ARRAY_BORROW));
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
+  options.method = EGK_METHOD_LM;
   options.warm_start = first;
   egk_ensemble none = NULL;
   assert_int_equal(egk_fit(context, &options, &none), EGK_ERROR_INVALID_ARGUMENT);
@@ -187,6 +189,7 @@ static void test_warm_start_blunt_fin(void** state) {
   CHECK_OK(egk_context_get_info(context, &n, &has_values, &has_cells));
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
+  options.method = EGK_METHOD_LM; /* warm starts continue an LM fit */
   egk_ensemble first = NULL, cold = NULL, warm = NULL;
   CHECK_OK(egk_fit(context, &options, &first));
   /* Move every point by <= 5 % of its spacing (the distance to its nearest grid neighbour) along a smooth

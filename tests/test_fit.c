@@ -229,6 +229,7 @@ static void test_strides_and_copies(void** state) {
   memset(soa, 0, sizeof(double) * 3 * count); /* a copied array may be reused at once */
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
+  options.method = EGK_METHOD_LM;
   egk_ensemble separate = NULL;
   CHECK_OK(egk_fit(context, &options, &separate));
   assert_same_ensembles(interleaved, separate);

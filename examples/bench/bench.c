@@ -1,6 +1,6 @@
 /* egk_bench — fit-time benchmark over the public C API (not a test).
  *
- *   egk_bench [--data DIR] [--repeats N] [--methods lm,praxis] [--topologies cells,delaunay]
+ *   egk_bench [--data DIR] [--repeats N] [--methods pca,lm,praxis] [--topologies cells,delaunay]
  *             [--threads 1,2]
  *   egk_bench --mode insitu [--data DIR] [--repeats N]
  *   egk_bench --mode peers [--data DIR] [--repeats N] [--out DIR] [--grid N]
@@ -90,6 +90,7 @@ static int bench_insitu(const char* data, int repeats) {
   egk_context_get_info(context, &n, NULL, NULL);
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
+  options.method = EGK_METHOD_LM; /* warm starts continue an LM fit */
   double fit_seconds[99], set_seconds[999], warm_seconds[99];
   egk_ensemble first = NULL;
   for (int r = 0; r < repeats; ++r) {
@@ -321,7 +322,7 @@ static int bench_scattered(const char* kind, size_t n, int repeats) {
 
 int main(int argc, char** argv) {
   const char* data = "../shared/data";
-  const char* methods = "lm,praxis";
+  const char* methods = "pca,lm,praxis";
   const char* topologies = "cells,delaunay";
   const char* thread_list = "1,2";
   int repeats = 3;
@@ -371,7 +372,7 @@ int main(int argc, char** argv) {
     if (!context) return 1;
     for (int topology = EGK_TOPOLOGY_CELLS; topology >= EGK_TOPOLOGY_DELAUNAY; --topology) {
       if (!listed(topologies, topology_names[topology])) continue;
-      for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PRAXIS; ++method) {
+      for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PCA; ++method) {
         if (!listed(methods, method_names[method])) continue;
         double one_thread_median = 0.0;
         for (unsigned threads = 1; threads <= 64; ++threads) {

@@ -9,7 +9,7 @@
 #
 #   DATA_DIR     the paper's datasets (bluntfinxyz.bin, bluntfinq.bin, combxyz.bin, combq.bin);
 #                default ../shared/data (relative to the repository root)
-#   --quick      LM only in the fit table, no million-point rows, no SciPy row: about 5 minutes on 2 cores
+#   --quick      PCA and LM only in the fit table, no million-point rows, no SciPy row: about 5 minutes on 2 cores
 #                (the full run: about 15)
 #   --repeats N  runs per figure, the median reported (default 3)
 #   -o FILE      write the document to FILE, replaced only once every measurement succeeded
@@ -95,7 +95,7 @@ quick_flag=""; [ $quick = 1 ] && quick_flag=" --quick"
 log "$mode_word run, $repeats repeats, data $data; load average $load_start"
 
 # --- fit time -------------------------------------------------------------------------------------
-methods=lm,praxis; [ $quick = 1 ] && methods=lm
+methods=pca,lm,praxis; [ $quick = 1 ] && methods=pca,lm
 fit_cmd="build/bin/egk_bench --data $data_arg --methods $methods --threads 1,2 --repeats $repeats"
 section "fit time"; log "fit: $fit_cmd"
 "$bench" --data "$data" --methods $methods --threads 1,2 --repeats "$repeats" > "$tmp/fit.md"
@@ -103,22 +103,24 @@ section "fit time"; log "fit: $fit_cmd"
 # --- fit phases and peak memory -------------------------------------------------------------------
 section phases; log "fit phases"
 {
-  echo "| dataset | topology | threads | total s | triangulate s | guides s | fit s | tetrahedra | peak RSS MiB |"
-  echo "|---|---|---|---|---|---|---|---|---|"
+  echo "| dataset | topology | threads | total s | triangulate s | guides s | fit s | refinement + terms s | tetrahedra | peak RSS MiB |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
   for set in bf comb; do
     for topology in cells delaunay; do
       name=phase_${set}_$topology
-      declare -a total=() tri=() guides=() fit=()
+      declare -a total=() tri=() guides=() fit=() terms=()
       for ((r = 0; r < repeats; ++r)); do
         if [ $set = bf ]; then input=("${bf[@]}"); else input=("${comb[@]}"); fi
         timed "$name" "$egk" fit "${input[@]}" --topology $topology --json
         total+=("$(json "$tmp/$name.out" seconds.total)") tri+=("$(json "$tmp/$name.out" seconds.triangulate)")
         guides+=("$(json "$tmp/$name.out" seconds.guides)") fit+=("$(json "$tmp/$name.out" seconds.fit)")
+        terms+=("$(json "$tmp/$name.out" seconds.terms)")
       done
       label="Blunt Fin"; [ $set = comb ] && label=Combustion
-      printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$label" $topology "$(json "$tmp/$name.out" threads)" \
+      printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$label" $topology "$(json "$tmp/$name.out" threads)" \
         "$(fmt "$(median "${total[@]}")" %.3f)" "$(fmt "$(median "${tri[@]}")" %.3f)" \
         "$(fmt "$(median "${guides[@]}")" %.3f)" "$(fmt "$(median "${fit[@]}")" %.3f)" \
+        "$(fmt "$(median "${terms[@]}")" %.3f)" \
         "$(json "$tmp/$name.out" tetrahedra | sed -E ':a;s/([0-9])([0-9]{3})($|,)/\1,\2\3/;ta')" "$(peak_mib "$name")"
     done
   done
@@ -127,16 +129,15 @@ section phases; log "fit phases"
 # --- the kernels that evaluation and rendering read ------------------------------------------------
 log "kernels for evaluation and rendering"
 "$egk" fit "${bf[@]}" -o "$tmp/bf.csv" > /dev/null
-"$egk" fit "${bf[@]}" -o "$tmp/bf_ghosts.csv" > /dev/null
-"$egk" eval "${bf[@]}" --kernels "$tmp/bf_ghosts.csv" --grid 8 -o "$tmp/bf_improved.csv" > /dev/null
+"$egk" fit "${bf[@]}" --faithful -o "$tmp/bf_faithful.csv" > /dev/null
 
 # --- evaluation -----------------------------------------------------------------------------------
 section evaluation; log "evaluation"
 {
   echo "| ensemble | threads | median s | vs 1 thread | S (eq. 10) | peak RSS MiB |"
   echo "|---|---|---|---|---|---|"
-  for ensemble in bf bf_improved; do
-    label=default; [ $ensemble = bf_improved ] && label="improved (ghosts, refined)"
+  for ensemble in bf bf_faithful; do
+    label="default (ghosts, refined, interpolating terms)"; [ $ensemble = bf_faithful ] && label="faithful (the paper's method)"
     one=""
     for threads in 1 2; do
       name=eval_${ensemble}_$threads seconds=()
@@ -164,7 +165,7 @@ section rendering; log "rendering"
     for threads in 1 2; do
       name=render_${render_mode}_$threads seconds=()
       for ((r = 0; r < repeats; ++r)); do
-        timed "$name" "$egk" render "${bf[@]}" --kernels "$tmp/bf_improved.csv" --mode "$render_mode" --size "$size" \
+        timed "$name" "$egk" render "${bf[@]}" --kernels "$tmp/bf.csv" --mode "$render_mode" --size "$size" \
           --threads $threads -o "$tmp/render.png" --json
         seconds+=("$(json "$tmp/$name.out" seconds)")
       done
@@ -301,8 +302,8 @@ Commands run from the repository root after `./setup.sh`; OUT stands for the scr
 @FITCMD@
 ```
 
-The wall time of `egk_fit` (triangulation + guide points + PCA + minimisation; reading the file is
-excluded), default energy and options (`lm`: LM with its global search; `praxis`: NLopt's PRAXIS, as the
+The wall time of `egk_fit` (triangulation + guide points + PCA + minimisation + partition-of-unity
+refinement + interpolating terms; reading the file is excluded), default energy and options (`pca`: the PCA shapes, the default; `lm`: LM with its global search; `praxis`: NLopt's PRAXIS, as the
 paper). "vs paper" divides the paper's Table 1
 fitting time (Blunt Fin 27.8 min, Combustion 40.8 min, on a 3.0 GHz Pentium IV) by the median; "vs 1
 thread" divides the 1-thread median of the same configuration in this run by the 2-thread median (below 1x:
@@ -320,7 +321,7 @@ grid, where the parallel insertion is slower, so it is used only where points sp
 
 ### Phases and peak memory
 
-One `egk fit` process per run (LM, all cores), median of @RUNS@ for each column separately, and the peak
+One `egk fit` process per run (default method PCA, all cores), median of @RUNS@ for each column separately, and the peak
 RSS of the whole process (`/usr/bin/time -v`; reading the file included):
 
 ```sh
@@ -336,15 +337,13 @@ EOF
 
 `egk_evaluate` of Blunt Fin's kernels on a 128³ grid (kernel sums for weight and value, the inside test and
 linear interpolation), `seconds.evaluate` of the JSON, median of @RUNS@; S is eq. 10 (docs/evaluation.md).
-Two ensembles, each made once beforehand: the default (LM) and the improved one (LM with ghosts, then
-partition-of-unity amplitudes):
+Two ensembles, each made once beforehand: the default (PCA shapes, ghosts, refined amplitudes, interpolating
+coefficients and gradients) and the paper's method as written (`--faithful`):
 
 ```sh
 build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin -o OUT/bf.csv
-build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin -o OUT/bf_ghosts.csv
-build/bin/egk eval @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf_ghosts.csv \
-    --grid 8 -o OUT/bf_improved.csv                                   # writes the refined amplitudes
-build/bin/egk eval @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf.csv|OUT/bf_improved.csv \
+build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --faithful -o OUT/bf_faithful.csv
+build/bin/egk eval @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf.csv|OUT/bf_faithful.csv \
     --grid 128 --threads 1|2 --json
 ```
 
@@ -352,17 +351,17 @@ EOF
   cat "$tmp/eval.md"
   text <<'EOF'
 
-The improved ensemble is faster to splat: its boundary kernels are smaller. Along a grid row a kernel's
+The default ensemble's boundary kernels are smaller (ghost splats), which makes it faster to splat. Along a grid row a kernel's
 exponent is quadratic in the column, so its Gaussian follows a two-multiplication recurrence instead of an
 `exp` per voxel.
 
 ## Rendering
 
-Blunt Fin, the improved ensemble of the evaluation above (the same image as `--kernels OUT/bf_ghosts.csv`),
-`seconds` of the JSON (rendering only), median of @RUNS@:
+Blunt Fin, the default ensemble of the evaluation above, `seconds` of the JSON (rendering only), median of
+@RUNS@:
 
 ```sh
-build/bin/egk render @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf_improved.csv \
+build/bin/egk render @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --kernels OUT/bf.csv \
     --mode xray --size 1024x1024 --threads 1|2 -o OUT/x.png --json    # and --mode composite --size 512x512
 ```
 
@@ -385,7 +384,7 @@ Where the renderer's time goes (docs/rendering.md):
 
 ## Export
 
-Blunt Fin, LM + ghosts, `seconds.export` of the JSON (the export only), one `egk fit` process per run and
+Blunt Fin, the default pipeline, `seconds.export` of the JSON (the export only), one `egk fit` process per run and
 output, median of @RUNS@, with the file's size and the process's peak RSS (`examples/bench/export.sh` times
 the same commands):
 
@@ -459,7 +458,7 @@ visits the points along a Z-order curve. `examples/bench/scattered.sh` measures 
 
 Same points (Blunt Fin's 40,960), same analytic field (`egk eval`'s "wave"), same 128³ grid over the
 points' box, error over the grid points inside the mesh. egk's time is the whole path from points to grid:
-fit (LM, cells) + resampling the kernel sums (`density_only`); the peers' time is their filter's `Update()`
+fit (default pipeline, cells) + resampling the kernel sums (`density_only`); the peers' time is their filter's `Update()`
 (its point locator built inside) or SciPy's construction + evaluation. Median of @RUNS@ (a method slower
 than 60 s runs once); VTK's point interpolators use both cores, SciPy one.
 

@@ -528,8 +528,7 @@ int probe(const Options& options) {
     }
     field_names.clear();
     for (const auto& field : fields) field_names.push_back(field.first);
-    ShapeRow lm_row{d.name, "LM (eq. 6 + penalty, default)", lm.seconds_shape, lm.seconds_fit, lm.cpu_fit,
-                    {}};
+    ShapeRow lm_row{d.name, "LM (eq. 6 + penalty)", lm.seconds_shape, lm.seconds_fit, lm.cpu_fit, {}};
     for (const auto& [field_name, field] : fields) {
       const Case c = make_case(lm, field, samples);
       const Errors linear = errors_of(c.linear, c.exact, c.data_lo, c.data_hi);

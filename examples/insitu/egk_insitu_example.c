@@ -98,6 +98,7 @@ int main(int argc, char** argv) {
   if (failed(egk_context_create(&context), "context") || hand_over(context, cells)) return 1;
   egk_fit_options fit;
   egk_fit_options_default_v2(&fit);
+  fit.method = EGK_METHOD_LM; /* fitted shapes, so that the refits can start warm from the last ones */
   fit.progress = progress;
   if (failed(egk_fit(context, &fit, &ensemble), "fit")) return 1;
   printf("step 0: cold fit, %zu iterations\n", iterations_of(ensemble));
