@@ -94,6 +94,7 @@ egk_add_plugin(csv_kernels exporters/write_csv.cpp)
 egk_add_plugin(ply_3dgs exporters/write_ply.cpp)
 egk_add_plugin(vtk_kernels exporters/write_vtk.cpp)
 egk_add_plugin(vtk_reader plugins/read_vtk.cpp)
+egk_add_plugin(csv_kernels_reader plugins/read_kernels_csv.cpp)
 
 # The OpenVDB exporter: the only room that includes OpenVDB (Debian: libopenvdb-dev, libboost-iostreams-dev).
 option(EGK_WITH_OPENVDB "Build the OpenVDB exporter" ON)

@@ -150,8 +150,21 @@ egk_status make_defaults(egk_render_options* o) {
 egk_status make_defaults(egk_read_options* o) {
   return egk_read_options_default(o);
 }
+egk_status make_defaults(egk_load_options* o) {
+  return egk_load_options_default(o);
+}
 egk_status make_defaults(egk_export_options* o) {
   return egk_export_options_default(o);
+}
+
+// The start of every _default() function: NULL is refused, else *options is zeroed (padding too) and
+// given this library's struct_size.
+template <class Options>
+egk_status cleared(Options* options) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  *options = Options{};
+  options->struct_size = sizeof(Options);
+  return EGK_OK;
 }
 
 // Optional option structs: NULL means the defaults; a given struct must have a known struct_size.
@@ -162,6 +175,34 @@ egk_status options_or_defaults(const Options*& options, Options& defaults) {
   EGK_TRY(check_struct(options, "options"));
   options = &widened(*options, defaults);
   return EGK_OK;
+}
+
+// The frame of a call that makes a handle (*out) from another handle and optional options: *out is NULL
+// first (no partial output: it stays NULL unless the call succeeds), then the handle, the options (NULL =
+// the defaults, an older struct widened) and out are checked, then body(options) runs, fenced.
+template <class Handle, class Options, class Out, class Body>
+egk_status making(const Handle* handle, const char* handle_name, const Options* options, Out** out,
+                  const char* out_name, Body&& body) {
+  if (out) *out = nullptr;
+  return fenced([&] {
+    EGK_TRY(check_handle(handle, handle_name));
+    Options defaults;
+    EGK_TRY(options_or_defaults(options, defaults));
+    if (!out) return fail(EGK_ERROR_NULL_POINTER, std::string(out_name) + " is NULL");
+    return body(*options);
+  });
+}
+
+// The frame of a call that fills a caller's struct from a handle: the handle and the struct's struct_size
+// are checked, then body() runs, fenced.
+template <class Handle, class Out, class Body>
+egk_status filling(const Handle* handle, const char* handle_name, const Out* out, const char* out_name,
+                   Body&& body) {
+  return fenced([&] {
+    EGK_TRY(check_handle(handle, handle_name));
+    EGK_TRY(check_struct(out, out_name));
+    return body();
+  });
 }
 
 // count * factor, or false where the product does not fit a size_t (nor the address space: arrays
@@ -353,6 +394,15 @@ egk_status find_plugin(egk_plugin_kind kind, const char* format, const char* pat
   return EGK_OK;
 }
 
+// The plugin that reads path (a reader or a kernel reader), a folder refused first.
+egk_status find_file_plugin(egk_plugin_kind kind, const char* format, const char* path,
+                            const egk::loader::Entry*& entry) {
+  struct stat status_of_path;
+  if (stat(path, &status_of_path) == 0 && S_ISDIR(status_of_path.st_mode))
+    return fail(EGK_ERROR_IO, std::string(path) + " is a folder, not a file");
+  return find_plugin(kind, format, path, entry);
+}
+
 // A plugin's failure that left no message of its own gets one naming the plugin.
 egk_status plugin_status(egk_status status, const char* what, const egk::loader::Entry& entry) {
   if (status != EGK_OK && egk_last_error_message()[0] == '\0')
@@ -406,6 +456,62 @@ egk_status set_point_array(const egk_context_t& context, const T* data, std::siz
     stride = step;
   }
   return EGK_OK;
+}
+
+// Kernel i of an array whose elements are `element` bytes (this library's egk_kernel or an older one) as
+// this library's egk_kernel: an older struct gets the paper's normalised sum (coefficient = value,
+// gradient 0).
+egk_status kernel_at(const egk_kernel* kernels, std::size_t element, std::size_t i, egk_kernel& k) {
+  const auto* bytes_i = reinterpret_cast<const unsigned char*>(kernels) + i * element;
+  std::size_t size_i = 0;
+  std::memcpy(&size_i, bytes_i, sizeof size_i);
+  if (size_i != element)
+    return fail(EGK_ERROR_STRUCT_SIZE, "kernel " + std::to_string(i) + ".struct_size is " +
+                                           std::to_string(size_i) + ", kernel 0's is " +
+                                           std::to_string(element) + " (one size for the array)");
+  k = egk_kernel{};
+  std::memcpy(static_cast<void*>(&k), bytes_i, element);
+  if (element < sizeof(egk_kernel)) {
+    k.coefficient = k.value;
+    k.gradient[0] = k.gradient[1] = k.gradient[2] = 0.0;
+  }
+  k.struct_size = sizeof(egk_kernel);
+  return EGK_OK;
+}
+
+// The size of the elements of a kernel array (kernel 0's struct_size), checked with the array's size.
+egk_status kernel_element(const egk_kernel* kernels, std::size_t count, std::size_t& element) {
+  std::size_t bytes = 0;
+  element = sizeof(egk_kernel);
+  if (count > 0) {
+    EGK_TRY(check_struct(kernels, "kernel"));
+    element = kernels->struct_size;
+  }
+  if (!checked_product(count, element, bytes)) return too_large("kernels", count, element);
+  return EGK_OK;
+}
+
+// What a kernel reader hands over (egk_kernel_sink_fn), as this library's egk_kernel.
+struct KernelSink {
+  std::vector<egk_kernel> kernels;
+};
+
+egk_status take_kernels(void* sink_data, const egk_kernel* kernels, size_t count) {
+  return fenced([&] {
+    if (!sink_data) return fail(EGK_ERROR_NULL_POINTER, "sink_data is NULL");
+    if (count > 0 && !kernels) return fail(EGK_ERROR_NULL_POINTER, "kernels is NULL");
+    std::size_t element = 0;
+    EGK_TRY(kernel_element(kernels, count, element));
+    auto& list = static_cast<KernelSink*>(sink_data)->kernels;
+    if (list.capacity() - list.size() < count)  // grown geometrically: a kernel per call stays linear
+      list.reserve(std::max(list.size() + count, 2 * list.capacity()));
+    for (std::size_t i = 0; i < count; ++i) {
+      egk_kernel k;
+      EGK_TRY(kernel_at(kernels, element, i, k));
+      list.push_back(k);
+    }
+    return EGK_OK;
+  });
 }
 
 }  // namespace
@@ -529,10 +635,8 @@ egk_status egk_context_get_info(egk_context context, size_t* point_count, int* h
 }
 
 egk_status egk_fit_options_default_v2(egk_fit_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  EGK_TRY(cleared(options));
   const egk::FitSettings defaults;
-  *options = egk_fit_options{};
-  options->struct_size = sizeof(egk_fit_options);
   options->method = static_cast<egk_method>(defaults.method);
   options->energy = static_cast<egk_energy>(defaults.energy);
   options->topology = static_cast<egk_topology>(defaults.topology);
@@ -559,31 +663,26 @@ egk_status egk_fit_options_default(egk_fit_options* options) {
 }
 
 egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble) {
-  if (out_ensemble) *out_ensemble = nullptr;  // no partial output: NULL unless the call succeeds
-  return fenced([&] {
-    EGK_TRY(check_handle(context, "context"));
-    egk_fit_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults));
-    if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
+  return making(context, "context", options, out_ensemble, "out_ensemble", [&](const egk_fit_options& o) {
     egk::FitSettings settings;
-    EGK_TRY(fit_settings_of(*options, settings));
+    EGK_TRY(fit_settings_of(o, settings));
     // The warm-start kernels are copied: the progress callback may release that ensemble mid-fit.
     std::vector<egk::Kernel> warm_kernels;
-    if (options->warm_start) {
-      EGK_TRY(check_handle(options->warm_start, "options.warm_start"));
-      warm_kernels = options->warm_start->result.kernels;
+    if (o.warm_start) {
+      EGK_TRY(check_handle(o.warm_start, "options.warm_start"));
+      warm_kernels = o.warm_start->result.kernels;
       settings.warm_start = &warm_kernels;
     }
-    if (options->progress) {
-      const egk_progress_callback callback = options->progress;
-      void* user = options->progress_user_data;
+    if (o.progress) {
+      const egk_progress_callback callback = o.progress;
+      void* user = o.progress_user_data;
       settings.progress = [callback, user](egk::Phase phase, double fraction) {
         return callback(user, static_cast<egk_phase>(phase), fraction) == 0;
       };
     }
     auto ensemble = std::make_unique<egk_ensemble_t>();
-    ensemble->method = options->method;  // before the fit: its callback may free the caller's options
-    ensemble->energy = options->energy;
+    ensemble->method = o.method;  // before the fit: its callback may free the caller's options
+    ensemble->energy = o.energy;
     ensemble->result = egk::fit(gather_input(*context), settings);
     register_handle(ensemble.get());
     *out_ensemble = ensemble.release();
@@ -605,9 +704,7 @@ egk_status egk_ensemble_count(egk_ensemble ensemble, size_t* out_count) {
 }
 
 egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kernel* out) {
-  return fenced([&] {
-    EGK_TRY(check_handle(ensemble, "ensemble"));
-    EGK_TRY(check_struct(out, "kernel"));
+  return filling(ensemble, "ensemble", out, "kernel", [&] {
     const auto& kernels = ensemble->result.kernels;
     if (index >= kernels.size())
       return fail(EGK_ERROR_OUT_OF_RANGE,
@@ -640,9 +737,7 @@ egk_status egk_ensemble_get_kernel(egk_ensemble ensemble, size_t index, egk_kern
 }
 
 egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
-  return fenced([&] {
-    EGK_TRY(check_handle(ensemble, "ensemble"));
-    EGK_TRY(check_struct(out, "stats"));
+  return filling(ensemble, "ensemble", out, "stats", [&] {
     egk_fit_stats full{};  // padding zeroed too: no stale bytes reach the caller
     const egk::FitStats& s = ensemble->result.stats;
     const egk::ReconstructStats& terms = ensemble->result.terms_stats;
@@ -683,37 +778,17 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
 
 egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options* options,
                                      const egk_kernel* kernels, size_t count, egk_ensemble* out_ensemble) {
-  if (out_ensemble) *out_ensemble = nullptr;  // no partial output: NULL unless the call succeeds
-  return fenced([&] {
-    EGK_TRY(check_handle(context, "context"));
-    egk_fit_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults));
-    if (!out_ensemble) return fail(EGK_ERROR_NULL_POINTER, "out_ensemble is NULL");
+  return making(context, "context", options, out_ensemble, "out_ensemble", [&](const egk_fit_options& o) {
     if (count > 0 && !kernels) return fail(EGK_ERROR_NULL_POINTER, "kernels is NULL");
     // The array's element size is the first kernel's struct_size (this library's, or an older one).
-    std::size_t element = sizeof(egk_kernel), bytes = 0;
-    if (count > 0) {
-      EGK_TRY(check_struct(kernels, "kernel"));
-      element = kernels->struct_size;
-    }
-    if (!checked_product(count, element, bytes)) return too_large("kernels", count, element);
-    if (unsigned(enum_bits(options->topology)) > EGK_TOPOLOGY_CELLS)
+    std::size_t element = 0;
+    EGK_TRY(kernel_element(kernels, count, element));
+    if (unsigned(enum_bits(o.topology)) > EGK_TOPOLOGY_CELLS)
       return fail(EGK_ERROR_INVALID_ARGUMENT, "options.topology is not an egk_topology");
     std::vector<egk::Kernel> given(count);
     for (std::size_t i = 0; i < count; ++i) {
-      const auto* bytes_i = reinterpret_cast<const unsigned char*>(kernels) + i * element;
-      std::size_t size_i = 0;
-      std::memcpy(&size_i, bytes_i, sizeof size_i);
-      if (size_i != element)
-        return fail(EGK_ERROR_STRUCT_SIZE, "kernel " + std::to_string(i) + ".struct_size is " +
-                                               std::to_string(size_i) + ", kernel 0's is " +
-                                               std::to_string(element) + " (one size for the array)");
-      egk_kernel k{};
-      std::memcpy(static_cast<void*>(&k), bytes_i, element);
-      if (element < sizeof(egk_kernel)) {  // an older struct: the paper's normalised sum
-        k.coefficient = k.value;
-        k.gradient[0] = k.gradient[1] = k.gradient[2] = 0.0;
-      }
+      egk_kernel k;
+      EGK_TRY(kernel_at(kernels, element, i, k));
       egk::Kernel& g = given[i];
       for (int r = 0; r < 3; ++r) {
         g.center[r] = k.center[r];
@@ -733,8 +808,8 @@ egk_status egk_ensemble_from_kernels(egk_context context, const egk_fit_options*
       g.gradient = egk::Vec3(k.gradient[0], k.gradient[1], k.gradient[2]);
     }
     egk::FitSettings settings;
-    settings.topology = static_cast<egk::Topology>(options->topology);
-    settings.threads = options->threads;
+    settings.topology = static_cast<egk::Topology>(o.topology);
+    settings.threads = o.threads;
     auto ensemble = std::make_unique<egk_ensemble_t>();
     ensemble->result = egk::with_kernels(gather_input(*context), settings, std::move(given));
     register_handle(ensemble.get());
@@ -758,10 +833,8 @@ egk_status egk_ensemble_set_values(egk_ensemble ensemble, const double* values, 
 }
 
 egk_status egk_refine_options_default(egk_refine_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  EGK_TRY(cleared(options));
   const egk::RefineSettings defaults;
-  *options = egk_refine_options{};
-  options->struct_size = sizeof(egk_refine_options);
   options->cutoff = defaults.cutoff;
   options->max_iterations = defaults.max_iterations;
   options->threads = defaults.threads;
@@ -793,10 +866,8 @@ egk_status egk_ensemble_refine(egk_ensemble ensemble, const egk_refine_options* 
 }
 
 egk_status egk_eval_options_default(egk_eval_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  EGK_TRY(cleared(options));
   const egk::EvalSettings defaults;
-  *options = egk_eval_options{};
-  options->struct_size = sizeof(egk_eval_options);
   options->grid = defaults.grid;
   options->cutoff = defaults.cutoff;
   options->threads = defaults.threads;
@@ -805,14 +876,9 @@ egk_status egk_eval_options_default(egk_eval_options* options) {
 }
 
 egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, egk_volume* out_volume) {
-  if (out_volume) *out_volume = nullptr;  // no partial output: NULL unless the call succeeds
-  return fenced([&] {
-    EGK_TRY(check_handle(ensemble, "ensemble"));
-    egk_eval_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults));
-    if (!out_volume) return fail(EGK_ERROR_NULL_POINTER, "out_volume is NULL");
+  return making(ensemble, "ensemble", options, out_volume, "out_volume", [&](const egk_eval_options& o) {
     egk::EvalSettings settings;
-    EGK_TRY(eval_settings_of(*options, settings));
+    EGK_TRY(eval_settings_of(o, settings));
     const auto start = std::chrono::steady_clock::now();
     auto volume = std::make_unique<egk_volume_t>();
     volume->volume = egk::evaluate_ensemble(ensemble->result, twin_mask(ensemble->result), settings);
@@ -831,9 +897,7 @@ egk_status egk_evaluate(egk_ensemble ensemble, const egk_eval_options* options, 
 }
 
 egk_status egk_volume_get_stats(egk_volume volume, egk_eval_stats* out) {
-  return fenced([&] {
-    EGK_TRY(check_handle(volume, "volume"));
-    EGK_TRY(check_struct(out, "stats"));
+  return filling(volume, "volume", out, "stats", [&] {
     zero_after_size(out);  // no stale padding bytes reach the caller
     const egk::Grid& grid = volume->volume.grid;
     for (int a = 0; a < 3; ++a) {
@@ -943,10 +1007,8 @@ void egk_volume_release(egk_volume volume) {
 }
 
 egk_status egk_render_options_default(egk_render_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  EGK_TRY(cleared(options));
   const egk::RenderSettings defaults;
-  *options = egk_render_options{};
-  options->struct_size = sizeof(egk_render_options);
   options->mode = defaults.composite ? EGK_RENDER_COMPOSITE : EGK_RENDER_XRAY;
   options->width = unsigned(defaults.width);
   options->height = unsigned(defaults.height);
@@ -965,14 +1027,9 @@ egk_status egk_render_options_default(egk_render_options* options) {
 }
 
 egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, egk_image* out_image) {
-  if (out_image) *out_image = nullptr;  // no partial output: NULL unless the call succeeds
-  return fenced([&] {
-    EGK_TRY(check_handle(ensemble, "ensemble"));
-    egk_render_options defaults;
-    EGK_TRY(options_or_defaults(options, defaults));
-    if (!out_image) return fail(EGK_ERROR_NULL_POINTER, "out_image is NULL");
+  return making(ensemble, "ensemble", options, out_image, "out_image", [&](const egk_render_options& o) {
     egk::RenderSettings settings;
-    EGK_TRY(render_settings_of(*options, settings));
+    EGK_TRY(render_settings_of(o, settings));
     const auto start = std::chrono::steady_clock::now();
     auto image = std::make_unique<egk_image_t>();
     image->rendered = egk::render(ensemble->result.kernels, twin_mask(ensemble->result), settings);
@@ -984,9 +1041,7 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
 }
 
 egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
-  return fenced([&] {
-    EGK_TRY(check_handle(image, "image"));
-    EGK_TRY(check_struct(out, "info"));
+  return filling(image, "image", out, "info", [&] {
     zero_after_size(out);  // no stale padding bytes reach the caller
     const egk::RenderedImage& rendered = image->rendered;
     out->width = unsigned(rendered.image.width);
@@ -1072,17 +1127,12 @@ egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
 }
 
 egk_status egk_read_options_default(egk_read_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
-  *options = egk_read_options{};
-  options->struct_size = sizeof(egk_read_options);
-  return EGK_OK;
+  return cleared(options);
 }
 
 egk_status egk_export_options_default(egk_export_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  EGK_TRY(cleared(options));
   const egk::ExportSettings defaults;
-  *options = egk_export_options{};
-  options->struct_size = sizeof(egk_export_options);
   options->voxel_size = defaults.voxel_size;
   options->threshold = defaults.threshold;
   options->cutoff = defaults.cutoff;
@@ -1104,11 +1154,8 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_read_options defaults;
     EGK_TRY(options_or_defaults(options, defaults));
-    struct stat status_of_path;
-    if (stat(path, &status_of_path) == 0 && S_ISDIR(status_of_path.st_mode))
-      return fail(EGK_ERROR_IO, std::string(path) + " is a folder, not a file");
     const egk::loader::Entry* entry = nullptr;
-    EGK_TRY(find_plugin(EGK_PLUGIN_READER, options->format, path, entry));
+    EGK_TRY(find_file_plugin(EGK_PLUGIN_READER, options->format, path, entry));
     // Read into a scratch context so that a failing reader leaves the caller's context unchanged.
     auto scratch = std::make_unique<egk_context_t>();
     register_handle(scratch.get());
@@ -1116,6 +1163,31 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     unregister_handle(scratch.get());
     if (status != EGK_OK) return status;
     *context = std::move(*scratch);
+    return EGK_OK;
+  });
+}
+
+egk_status egk_load_options_default(egk_load_options* options) {
+  return cleared(options);
+}
+
+egk_status egk_ensemble_load(egk_context context, const char* path, const egk_load_options* options,
+                             const egk_fit_options* fit_options, egk_ensemble* out_ensemble) {
+  return making(context, "context", options, out_ensemble, "out_ensemble", [&](const egk_load_options& o) {
+    if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
+    if (fit_options) EGK_TRY(check_struct(fit_options, "fit_options"));
+    const egk::loader::Entry* entry = nullptr;
+    EGK_TRY(find_file_plugin(EGK_PLUGIN_KERNEL_READER, o.format, path, entry));
+    KernelSink sink;
+    const egk_status status =
+        plugin_status(entry->read_kernels(path, &o, take_kernels, &sink), "kernel reader", *entry);
+    if (status != EGK_OK) return status;
+    if (sink.kernels.empty())
+      return fail(EGK_ERROR_FORMAT,
+                  std::string(path) + ": kernel reader '" + entry->name + "' found no kernels");
+    egk_ensemble made = nullptr;
+    EGK_TRY(egk_ensemble_from_kernels(context, fit_options, sink.kernels.data(), sink.kernels.size(), &made));
+    *out_ensemble = made;
     return EGK_OK;
   });
 }

@@ -1,7 +1,6 @@
 # The egk program and the examples: written against the public C API only.
 find_package(PNG REQUIRED)
-add_executable(egk_cli egk/main.c egk/demo_data.c egk/eval.c egk/render.c egk/png_slice.c
-                       egk/kernel_csv.c egk/flags.c)
+add_executable(egk_cli egk/main.c egk/demo_data.c egk/eval.c egk/render.c egk/png_slice.c egk/flags.c)
 set_target_properties(egk_cli PROPERTIES OUTPUT_NAME egk)
 target_link_libraries(egk_cli PRIVATE egk PNG::PNG m)
 target_compile_options(egk_cli PRIVATE -Wall -Wextra)

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "egk/egk_plugin.h"
+#include "write_atomic.hpp"
 
 namespace egk_write {
 
@@ -47,6 +48,17 @@ inline egk_status selected_kernels(egk_ensemble ensemble, const egk_export_optio
   return EGK_OK;
 }
 
+// Writes path atomically (write_atomic.hpp, text mode) with write(file, kernels), kernels the ones
+// selected_kernels keeps.
+template <class Write>
+egk_status write_selected_kernels(egk_ensemble ensemble, const char* path, const egk_export_options* options,
+                                  Write&& write) {
+  std::vector<egk_kernel> kernels;
+  const egk_status status = selected_kernels(ensemble, options, kernels, nullptr, nullptr);
+  if (status != EGK_OK) return status;
+  return write_atomically(path, "w", [&](std::FILE* file) { return write(file, kernels); });
+}
+
 // Unit quaternion (w, x, y, z) of the kernel's rotation R (row-major). An improper R (det -1, possible for
 // kernels a caller passed in) is replaced by -R, which describes the same ellipsoid. Largest-diagonal branch.
 inline void kernel_quaternion(const double* rotation, double q[4]) {
@@ -78,4 +90,17 @@ inline void viridis(double t, double rgb[3]) {
   egk_viridis(t, rgb);
 }
 
+// The descriptor of a plugin of exporters only.
+template <std::size_t N>
+constexpr egk_plugin_desc exporter_plugin(const char* name, const egk_exporter_desc (&exporters)[N]) {
+  return {EGK_PLUGIN_ABI_VERSION, name, 0, nullptr, N, exporters, sizeof(egk_plugin_desc), 0, nullptr};
+}
+
 }  // namespace egk_write
+
+// Defines the plugin's entry symbol, whose descriptor lists the exporters (an array) under name.
+#define EGK_EXPORTER_PLUGIN(name, exporters)                                               \
+  extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {             \
+    static constexpr egk_plugin_desc plugin = egk_write::exporter_plugin(name, exporters); \
+    return &plugin;                                                                        \
+  }

@@ -10,6 +10,7 @@
 #include <cstdio>
 
 #include "write_atomic.hpp"
+#include "write_common.hpp"
 #include "egk/egk_plugin.h"
 
 namespace {
@@ -55,10 +56,7 @@ const egk_exporter_desc kExporters[] = {
     {"csv", "csv",
      "kernels as CSV: id,x,y,z,value,a,b,c,R row-major,energy,flags[,amplitude][,coefficient,gx,gy,gz]",
      write_csv, nullptr}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "csv_kernels", 0, nullptr, 1, kExporters};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_EXPORTER_PLUGIN("csv_kernels", kExporters)

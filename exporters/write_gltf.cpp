@@ -291,10 +291,7 @@ const egk_exporter_desc kExporters[] = {
     {"glb", "glb",
      "glTF 2.0 binary: kernel ellipsoids coloured by value (one merged mesh, or EXT_mesh_gpu_instancing)",
      write_glb, nullptr}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "gltf", 0, nullptr, 1, kExporters};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_EXPORTER_PLUGIN("gltf", kExporters)

@@ -68,10 +68,7 @@ egk_status write_ply(egk_ensemble ensemble, const char* path, const egk_export_o
 
 const egk_exporter_desc kExporters[] = {
     {"ply", "ply", "3D Gaussian-splatting PLY (reference layout) for splat viewers", write_ply, nullptr}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "ply_3dgs", 0, nullptr, 1, kExporters};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_EXPORTER_PLUGIN("ply_3dgs", kExporters)

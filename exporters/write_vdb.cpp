@@ -1000,10 +1000,7 @@ const egk_exporter_desc kExporters[] = {{"vdb", "vdb",
                                          "OpenVDB fog volumes density, weight, value (Blender, Houdini); "
                                          "mergeable",
                                          write_vdb, merge_vdb}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vdb", 0, nullptr, 1, kExporters};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_EXPORTER_PLUGIN("vdb", kExporters)

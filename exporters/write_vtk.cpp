@@ -27,82 +27,78 @@ Tensor kernel_tensor(const egk_kernel& k) {
 }
 
 egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  std::vector<egk_kernel> kernels;
-  const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
-  if (status != EGK_OK) return status;
-  return egk_write::write_atomically(path, "w", [&](std::FILE* f) {
-    const size_t n = kernels.size();
-    std::fprintf(f, "# vtk DataFile Version 4.2\negk kernels\nASCII\nDATASET POLYDATA\nPOINTS %zu double\n",
-                 n);
-    for (const egk_kernel& k : kernels)
-      std::fprintf(f, "%.17g %.17g %.17g\n", k.center[0], k.center[1], k.center[2]);
-    std::fprintf(f, "VERTICES %zu %zu\n", n, 2 * n);
-    for (size_t i = 0; i < n; ++i) std::fprintf(f, "1 %zu\n", i);
-    std::fprintf(f, "POINT_DATA %zu\nSCALARS value double 1\nLOOKUP_TABLE default\n", n);
-    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
-    std::fprintf(f, "SCALARS amplitude double 1\nLOOKUP_TABLE default\n");
-    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
-    std::fprintf(f, "SCALARS coefficient double 1\nLOOKUP_TABLE default\n");
-    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.coefficient);
-    std::fprintf(f, "VECTORS gradient double\n");
-    for (const egk_kernel& k : kernels)
-      std::fprintf(f, "%.17g %.17g %.17g\n", k.gradient[0], k.gradient[1], k.gradient[2]);
-    std::fprintf(f, "TENSORS kernel double\n");
-    for (const egk_kernel& k : kernels) {
-      const Tensor t = kernel_tensor(k);
-      for (int r = 0; r < 3; ++r)
-        std::fprintf(f, "%.17g %.17g %.17g\n", t.m[3 * r], t.m[3 * r + 1], t.m[3 * r + 2]);
-    }
-    return EGK_OK;
-  });
+  return egk_write::write_selected_kernels(
+      ensemble, path, options, [&](std::FILE* f, const std::vector<egk_kernel>& kernels) {
+        const size_t n = kernels.size();
+        std::fprintf(
+            f, "# vtk DataFile Version 4.2\negk kernels\nASCII\nDATASET POLYDATA\nPOINTS %zu double\n", n);
+        for (const egk_kernel& k : kernels)
+          std::fprintf(f, "%.17g %.17g %.17g\n", k.center[0], k.center[1], k.center[2]);
+        std::fprintf(f, "VERTICES %zu %zu\n", n, 2 * n);
+        for (size_t i = 0; i < n; ++i) std::fprintf(f, "1 %zu\n", i);
+        std::fprintf(f, "POINT_DATA %zu\nSCALARS value double 1\nLOOKUP_TABLE default\n", n);
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
+        std::fprintf(f, "SCALARS amplitude double 1\nLOOKUP_TABLE default\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
+        std::fprintf(f, "SCALARS coefficient double 1\nLOOKUP_TABLE default\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.coefficient);
+        std::fprintf(f, "VECTORS gradient double\n");
+        for (const egk_kernel& k : kernels)
+          std::fprintf(f, "%.17g %.17g %.17g\n", k.gradient[0], k.gradient[1], k.gradient[2]);
+        std::fprintf(f, "TENSORS kernel double\n");
+        for (const egk_kernel& k : kernels) {
+          const Tensor t = kernel_tensor(k);
+          for (int r = 0; r < 3; ++r)
+            std::fprintf(f, "%.17g %.17g %.17g\n", t.m[3 * r], t.m[3 * r + 1], t.m[3 * r + 2]);
+        }
+        return EGK_OK;
+      });
 }
 
 // The same content as VTK XML (.vtu, ASCII): an UnstructuredGrid of VTK_VERTEX cells.
 egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
-  std::vector<egk_kernel> kernels;
-  const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, nullptr, nullptr);
-  if (status != EGK_OK) return status;
-  return egk_write::write_atomically(path, "w", [&](std::FILE* f) {
-    const size_t n = kernels.size();
-    std::fprintf(f,
-                 "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
-                 "byte_order=\"LittleEndian\">\n"
-                 "<UnstructuredGrid>\n<Piece NumberOfPoints=\"%zu\" NumberOfCells=\"%zu\">\n<Points>\n"
-                 "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
-                 n, n);
-    for (const egk_kernel& k : kernels)
-      std::fprintf(f, "%.17g %.17g %.17g\n", k.center[0], k.center[1], k.center[2]);
-    std::fprintf(f,
-                 "</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" "
-                 "format=\"ascii\">\n");
-    for (size_t i = 0; i < n; ++i) std::fprintf(f, "%zu\n", i);
-    std::fprintf(f, "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
-    for (size_t i = 0; i < n; ++i) std::fprintf(f, "%zu\n", i + 1);
-    std::fprintf(f, "</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
-    for (size_t i = 0; i < n; ++i) std::fputs("1\n", f);
-    std::fprintf(f,
-                 "</DataArray>\n</Cells>\n<PointData Scalars=\"value\" Tensors=\"kernel\">\n"
-                 "<DataArray type=\"Float64\" Name=\"value\" format=\"ascii\">\n");
-    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
-    std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"amplitude\" format=\"ascii\">\n");
-    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
-    std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"coefficient\" format=\"ascii\">\n");
-    for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.coefficient);
-    std::fprintf(f,
-                 "</DataArray>\n<DataArray type=\"Float64\" Name=\"gradient\" NumberOfComponents=\"3\" "
-                 "format=\"ascii\">\n");
-    for (const egk_kernel& k : kernels)
-      std::fprintf(f, "%.17g %.17g %.17g\n", k.gradient[0], k.gradient[1], k.gradient[2]);
-    std::fprintf(f,
-                 "</DataArray>\n<DataArray type=\"Float64\" Name=\"kernel\" NumberOfComponents=\"9\" "
-                 "format=\"ascii\">\n");
-    for (const egk_kernel& k : kernels) {
-      const Tensor t = kernel_tensor(k);
-      for (int c = 0; c < 9; ++c) std::fprintf(f, "%.17g%c", t.m[c], c == 8 ? '\n' : ' ');
-    }
-    std::fprintf(f, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    return EGK_OK;
-  });
+  return egk_write::write_selected_kernels(
+      ensemble, path, options, [&](std::FILE* f, const std::vector<egk_kernel>& kernels) {
+        const size_t n = kernels.size();
+        std::fprintf(f,
+                     "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
+                     "byte_order=\"LittleEndian\">\n"
+                     "<UnstructuredGrid>\n<Piece NumberOfPoints=\"%zu\" NumberOfCells=\"%zu\">\n<Points>\n"
+                     "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+                     n, n);
+        for (const egk_kernel& k : kernels)
+          std::fprintf(f, "%.17g %.17g %.17g\n", k.center[0], k.center[1], k.center[2]);
+        std::fprintf(f,
+                     "</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" "
+                     "format=\"ascii\">\n");
+        for (size_t i = 0; i < n; ++i) std::fprintf(f, "%zu\n", i);
+        std::fprintf(f, "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+        for (size_t i = 0; i < n; ++i) std::fprintf(f, "%zu\n", i + 1);
+        std::fprintf(f, "</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+        for (size_t i = 0; i < n; ++i) std::fputs("1\n", f);
+        std::fprintf(f,
+                     "</DataArray>\n</Cells>\n<PointData Scalars=\"value\" Tensors=\"kernel\">\n"
+                     "<DataArray type=\"Float64\" Name=\"value\" format=\"ascii\">\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.value);
+        std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"amplitude\" format=\"ascii\">\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.amplitude);
+        std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"coefficient\" format=\"ascii\">\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", k.coefficient);
+        std::fprintf(f,
+                     "</DataArray>\n<DataArray type=\"Float64\" Name=\"gradient\" NumberOfComponents=\"3\" "
+                     "format=\"ascii\">\n");
+        for (const egk_kernel& k : kernels)
+          std::fprintf(f, "%.17g %.17g %.17g\n", k.gradient[0], k.gradient[1], k.gradient[2]);
+        std::fprintf(f,
+                     "</DataArray>\n<DataArray type=\"Float64\" Name=\"kernel\" NumberOfComponents=\"9\" "
+                     "format=\"ascii\">\n");
+        for (const egk_kernel& k : kernels) {
+          const Tensor t = kernel_tensor(k);
+          for (int c = 0; c < 9; ++c) std::fprintf(f, "%.17g%c", t.m[c], c == 8 ? '\n' : ' ');
+        }
+        std::fprintf(f, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+        return EGK_OK;
+      });
 }
 
 const egk_exporter_desc kExporters[] = {{"vtu", "vtu",
@@ -113,10 +109,7 @@ const egk_exporter_desc kExporters[] = {{"vtu", "vtu",
                                          "legacy VTK POLYDATA: value, amplitude, coefficient, gradient and a "
                                          "kernel tensor for ParaView's Tensor Glyph",
                                          write_vtk, nullptr}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_kernels", 0, nullptr, 2, kExporters};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_EXPORTER_PLUGIN("vtk_kernels", kExporters)

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
@@ -102,10 +103,63 @@ std::string list_problem(const char* what, std::size_t count, const Desc* list) 
   return "";
 }
 
+// The plugin ABI versions this library loads: 2 (egk 0.2: the descriptor ends at `exporters`) and 3.
+constexpr std::uint32_t kOldestPluginAbi = 2;
+
+// Whether the descriptor has the kernel-reader fields: ABI 3 with a struct_size that covers them (0, a
+// descriptor written for ABI 2 and compiled against this header, has none).
+bool has_kernel_readers(const egk_plugin_desc& desc) {
+  return desc.abi_version >= 3 && desc.struct_size != 0;
+}
+
 std::string descriptor_problem(const egk_plugin_desc& desc) {
   std::string problem = list_problem("reader", desc.reader_count, desc.readers);
   if (problem.empty()) problem = list_problem("exporter", desc.exporter_count, desc.exporters);
+  if (problem.empty() && desc.abi_version >= 3) {
+    if (desc.struct_size != 0 && desc.struct_size != sizeof(egk_plugin_desc))
+      problem = "struct_size is " + std::to_string(desc.struct_size) + ", this library knows 0 and " +
+                std::to_string(sizeof(egk_plugin_desc));
+    else if (desc.struct_size == 0 && (desc.kernel_reader_count != 0 || desc.kernel_readers))
+      problem = "kernel readers are listed but struct_size is 0 (set it to sizeof(egk_plugin_desc))";
+    else if (has_kernel_readers(desc))
+      problem = list_problem("kernel_reader", desc.kernel_reader_count, desc.kernel_readers);
+  }
   return problem.empty() ? "" : "descriptor refused: " + problem;
+}
+
+// An entry's functions, from its kind's descriptor.
+void set_functions(Entry& entry, const egk_reader_desc& reader) {
+  entry.read = reader.read;
+}
+void set_functions(Entry& entry, const egk_exporter_desc& exporter) {
+  entry.write = exporter.write;
+  entry.merge = exporter.merge;
+}
+void set_functions(Entry& entry, const egk_kernel_reader_desc& kernel_reader) {
+  entry.read_kernels = kernel_reader.read;
+}
+
+const char* kind_name(egk_plugin_kind kind) {
+  return kind == EGK_PLUGIN_READER ? "reader" : kind == EGK_PLUGIN_EXPORTER ? "exporter" : "kernel reader";
+}
+
+// Registers the named entries of a descriptor's list that have their function; the first of a name wins.
+template <class Desc>
+void register_list(Registry& registry, const std::string& file, egk_plugin_kind kind, std::size_t count,
+                   const Desc* list) {
+  const std::string what = kind_name(kind);
+  for (std::size_t i = 0; i < count; ++i) {
+    const Desc& d = list[i];
+    Entry entry{kind, d.name, d.extensions ? d.extensions : "", d.description ? d.description : "", file};
+    set_functions(entry, d);
+    if (!d.name || !(entry.read || entry.write || entry.read_kernels)) continue;
+    if (registered(registry, kind, d.name)) {
+      trace(what + " " + d.name + " from " + file + " shadowed by an earlier one");
+      continue;
+    }
+    registry.entries.push_back(entry);
+    trace(what + " " + d.name + " from " + file);
+  }
 }
 
 void load_one(Registry& registry, const std::string& file) {
@@ -119,32 +173,14 @@ void load_one(Registry& registry, const std::string& file) {
   if (!entry) return refuse("no symbol " EGK_PLUGIN_ENTRY_SYMBOL);
   const egk_plugin_desc* desc = entry();
   if (!desc) return refuse("entry returned NULL");
-  if (desc->abi_version != EGK_PLUGIN_ABI_VERSION)
+  if (desc->abi_version < kOldestPluginAbi || desc->abi_version > EGK_PLUGIN_ABI_VERSION)
     return refuse("plugin ABI version " + std::to_string(desc->abi_version) + ", this library needs " +
-                  std::to_string(EGK_PLUGIN_ABI_VERSION));
+                  std::to_string(kOldestPluginAbi) + " or " + std::to_string(EGK_PLUGIN_ABI_VERSION));
   if (const std::string problem = descriptor_problem(*desc); !problem.empty()) return refuse(problem);
-  for (std::size_t i = 0; i < desc->reader_count; ++i) {
-    const egk_reader_desc& r = desc->readers[i];
-    if (!r.name || !r.read) continue;
-    if (registered(registry, EGK_PLUGIN_READER, r.name)) {
-      trace("reader " + std::string(r.name) + " from " + file + " shadowed by an earlier one");
-      continue;
-    }
-    registry.entries.push_back({EGK_PLUGIN_READER, r.name, r.extensions ? r.extensions : "",
-                                r.description ? r.description : "", file, r.read, nullptr});
-    trace("reader " + std::string(r.name) + " from " + file);
-  }
-  for (std::size_t i = 0; i < desc->exporter_count; ++i) {
-    const egk_exporter_desc& x = desc->exporters[i];
-    if (!x.name || !x.write) continue;
-    if (registered(registry, EGK_PLUGIN_EXPORTER, x.name)) {
-      trace("exporter " + std::string(x.name) + " from " + file + " shadowed by an earlier one");
-      continue;
-    }
-    registry.entries.push_back({EGK_PLUGIN_EXPORTER, x.name, x.extensions ? x.extensions : "",
-                                x.description ? x.description : "", file, nullptr, x.write, x.merge});
-    trace("exporter " + std::string(x.name) + " from " + file);
-  }
+  register_list(registry, file, EGK_PLUGIN_READER, desc->reader_count, desc->readers);
+  register_list(registry, file, EGK_PLUGIN_EXPORTER, desc->exporter_count, desc->exporters);
+  if (has_kernel_readers(*desc))
+    register_list(registry, file, EGK_PLUGIN_KERNEL_READER, desc->kernel_reader_count, desc->kernel_readers);
 }
 
 bool has_extension(const char* list, const std::string& extension) {
@@ -190,14 +226,16 @@ const Entry* find(egk_plugin_kind kind, const char* format, const char* path) {
 }
 
 std::string not_found_message(egk_plugin_kind kind, const char* format, const char* path) {
-  const char* what = kind == EGK_PLUGIN_READER ? "reader" : "exporter";
+  const char* what = kind_name(kind);
+  const std::string flag = kind == EGK_PLUGIN_READER     ? "--input-format NAME, "
+                           : kind == EGK_PLUGIN_EXPORTER ? "--format NAME, "
+                                                         : "";
   const std::string extension = extension_of(path);
-  std::string message =
-      format ? std::string("no ") + what + " named '" + format + "'"
-      : extension.empty()
-          ? std::string(path ? path : "") + " has no extension: name the " + what + " (--" +
-                (kind == EGK_PLUGIN_READER ? "input-" : "") + "format NAME, options.format)"
-          : std::string("no ") + what + " for the extension '." + extension + "' of " + (path ? path : "");
+  std::string message = format              ? std::string("no ") + what + " named '" + format + "'"
+                        : extension.empty() ? std::string(path ? path : "") + " has no extension: name the " +
+                                                  what + " (" + flag + "options.format)"
+                                            : std::string("no ") + what + " for the extension '." +
+                                                  extension + "' of " + (path ? path : "");
   std::string names;
   for (const Entry& e : registry().entries)
     if (e.kind == kind) names += (names.empty() ? "" : ", ") + std::string(e.name);

@@ -16,6 +16,7 @@ struct Entry {
   egk_reader_fn read = nullptr;
   egk_exporter_fn write = nullptr;
   egk_merge_fn merge = nullptr;
+  egk_kernel_reader_fn read_kernels = nullptr;
 };
 
 struct Registry {

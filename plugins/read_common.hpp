@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <new>
@@ -99,6 +100,22 @@ inline egk_status read_file_bytes(const char* path, std::vector<unsigned char>& 
   return EGK_OK;
 }
 
+// Hands what a reader read to the (fresh) context, copied: count points at x[i * stride], y[...], z[...]
+// (stride in bytes), their values (none if empty), the structured grid of dims where every one is at
+// least 2, the tetrahedra (4 point indices each; none if empty).
+inline egk_status fill_context(egk_context context, const double* x, const double* y, const double* z,
+                               std::size_t count, std::size_t stride, const std::vector<double>& values,
+                               const std::size_t dims[3], const std::vector<int64_t>& tets) {
+  egk_status status = egk_context_set_points(context, x, y, z, count, stride, EGK_ARRAY_COPY);
+  if (status == EGK_OK && !values.empty())
+    status = egk_context_set_values(context, values.data(), count, sizeof(double), EGK_ARRAY_COPY);
+  if (status == EGK_OK && dims[0] >= 2 && dims[1] >= 2 && dims[2] >= 2)
+    status = egk_context_set_structured(context, dims[0], dims[1], dims[2]);
+  if (status == EGK_OK && !tets.empty())
+    status = egk_context_set_tetrahedra(context, tets.data(), tets.size() / 4, EGK_ARRAY_COPY);
+  return status;
+}
+
 // Runs a reader's read(context, path, options), turning what it throws into a status with a message: no
 // exception leaves a plugin.
 template <class Read>
@@ -112,4 +129,24 @@ egk_status guarded_read(Read&& read, egk_context context, const char* path, cons
   }
 }
 
+// The descriptor of a plugin of readers only.
+template <std::size_t N>
+constexpr egk_plugin_desc reader_plugin(const char* name, const egk_reader_desc (&readers)[N]) {
+  return {EGK_PLUGIN_ABI_VERSION, name, N, readers, 0, nullptr, sizeof(egk_plugin_desc), 0, nullptr};
+}
+
+// The descriptor of a plugin of kernel readers only.
+template <std::size_t N>
+constexpr egk_plugin_desc kernel_reader_plugin(const char* name, const egk_kernel_reader_desc (&readers)[N]) {
+  return {EGK_PLUGIN_ABI_VERSION, name, 0, nullptr, 0, nullptr, sizeof(egk_plugin_desc), N, readers};
+}
+
 }  // namespace egk_read
+
+// Defines the plugin's entry symbol, returning the descriptor that egk_read::make_descriptor(name, list)
+// makes (reader_plugin or kernel_reader_plugin).
+#define EGK_READER_PLUGIN(make_descriptor, name, list)                               \
+  extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {       \
+    static constexpr egk_plugin_desc plugin = egk_read::make_descriptor(name, list); \
+    return &plugin;                                                                  \
+  }

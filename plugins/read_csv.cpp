@@ -208,10 +208,7 @@ egk_status read_csv(egk_context context, const char* path, const egk_read_option
 
 const egk_reader_desc kReaders[] = {
     {"csv", "csv;txt", "CSV points x,y,z[,value] with a header line", read_csv}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "csv_reader", 1, kReaders, 0, nullptr};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_READER_PLUGIN(reader_plugin, "csv_reader", kReaders)

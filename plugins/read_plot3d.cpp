@@ -159,13 +159,9 @@ egk_status read_plot3d_files(egk_context context, const char* path, const egk_re
   if (status != EGK_OK) return status;
 
   const std::size_t n = point_count(grid);
-  status = egk_context_set_points(context, coordinates.data(), coordinates.data() + n,
-                                  coordinates.data() + 2 * n, n, sizeof(double), EGK_ARRAY_COPY);
-  if (status == EGK_OK && !values.empty())
-    status = egk_context_set_values(context, values.data(), n, sizeof(double), EGK_ARRAY_COPY);
-  if (status == EGK_OK && grid.nx >= 2 && grid.ny >= 2 && grid.nz >= 2)
-    status = egk_context_set_structured(context, grid.nx, grid.ny, grid.nz);
-  return status;
+  const std::size_t dims[3] = {grid.nx, grid.ny, grid.nz};
+  return egk_read::fill_context(context, coordinates.data(), coordinates.data() + n,
+                                coordinates.data() + 2 * n, n, sizeof(double), values, dims, {});
 }
 
 egk_status read_plot3d(egk_context context, const char* path, const egk_read_options* options) {
@@ -176,10 +172,6 @@ const egk_reader_desc kReaders[] = {
     {"plot3d", "bin;xyz;x;q;p3d",
      "PLOT3D whole single-grid 3D binary (xyz + optional q), endianness detected", read_plot3d}};
 
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "plot3d", 1, kReaders, 0, nullptr};
-
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_READER_PLUGIN(reader_plugin, "plot3d", kReaders)

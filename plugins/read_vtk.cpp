@@ -526,16 +526,9 @@ egk_status read_vtk_file(egk_context context, const char* path, const egk_read_o
       return egk_plugin_error(failure.status, "%s", failure.message.c_str());
     }
   }  // the file's bytes are freed here
-  const std::size_t n = data.points.size() / 3;
-  egk_status status = egk_context_set_points(context, data.points.data(), data.points.data() + 1,
-                                             data.points.data() + 2, n, 3 * sizeof(double), EGK_ARRAY_COPY);
-  if (status == EGK_OK && !data.values.empty())
-    status = egk_context_set_values(context, data.values.data(), n, sizeof(double), EGK_ARRAY_COPY);
-  if (status == EGK_OK && data.dims[0] >= 2 && data.dims[1] >= 2 && data.dims[2] >= 2)
-    status = egk_context_set_structured(context, data.dims[0], data.dims[1], data.dims[2]);
-  if (status == EGK_OK && !data.tets.empty())
-    status = egk_context_set_tetrahedra(context, data.tets.data(), data.tets.size() / 4, EGK_ARRAY_COPY);
-  return status;
+  return egk_read::fill_context(context, data.points.data(), data.points.data() + 1, data.points.data() + 2,
+                                data.points.size() / 3, 3 * sizeof(double), data.values, data.dims,
+                                data.tets);
 }
 
 egk_status read_vtk(egk_context context, const char* path, const egk_read_options* options) {
@@ -545,10 +538,7 @@ egk_status read_vtk(egk_context context, const char* path, const egk_read_option
 const egk_reader_desc kReaders[] = {
     {"vtk", "vtk",
      "legacy VTK (ASCII/BINARY, <= 5.1): structured/unstructured grids, polydata, point scalars", read_vtk}};
-const egk_plugin_desc kPlugin = {EGK_PLUGIN_ABI_VERSION, "vtk_reader", 1, kReaders, 0, nullptr};
 
 }  // namespace
 
-extern "C" EGK_PLUGIN_EXPORT const egk_plugin_desc* egk_plugin_entry(void) {
-  return &kPlugin;
-}
+EGK_READER_PLUGIN(reader_plugin, "vtk_reader", kReaders)

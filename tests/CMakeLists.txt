@@ -77,26 +77,32 @@ add_test(NAME test_cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help_check.s
                                     ${CMAKE_SOURCE_DIR}/docs/cli.md)
 set_tests_properties(test_cli_help PROPERTIES LABELS cli)
 
-# The plugin ABI check: a good and a wrong-ABI dummy plugin in their own folder.
-foreach(kind good bad)
+# The plugin ABI check: dummy plugins (dummy_plugin.c built with DUMMY_<KIND>), each into the folder given.
+function(egk_dummy_plugin kind folder)
   add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)
   target_compile_definitions(egk_plugin_dummy_${kind} PRIVATE DUMMY_$<UPPER_CASE:${kind}>)
   target_link_libraries(egk_plugin_dummy_${kind} PRIVATE egk)
-  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_${kind})
+  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_${folder})
+endfunction()
+# A good plugin, beside it one as egk 0.2 built them and one with a kernel reader; the wrong-ABI one alone.
+foreach(kind good old kernels)
+  egk_dummy_plugin(${kind} good)
 endforeach()
 # Descriptors that lie (a count without an array, a garbage count) sit beside the wrong-ABI plugin.
-foreach(kind nullreaders hugecount)
-  add_library(egk_plugin_dummy_${kind} MODULE dummy_plugin.c)
-  target_compile_definitions(egk_plugin_dummy_${kind} PRIVATE DUMMY_$<UPPER_CASE:${kind}>)
-  target_link_libraries(egk_plugin_dummy_${kind} PRIVATE egk)
-  set_target_properties(egk_plugin_dummy_${kind} PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad)
+foreach(kind bad nullreaders hugecount)
+  egk_dummy_plugin(${kind} bad)
+endforeach()
+# ABI 3 descriptors whose struct_size is wrong, in a folder of their own.
+foreach(kind badsize zerosize)
+  egk_dummy_plugin(${kind} size)
 endforeach()
 # The wrong-ABI plugin's folder comes first: were it not refused, its "dummy" reader would shadow the good one.
 egk_add_test(test_plugin_abi test_plugin_abi.c ENVIRONMENT
-  "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad:${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_good")
+  "EGK_PLUGIN_PATH=${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_bad:${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_size:${CMAKE_CURRENT_BINARY_DIR}/dummy_plugins_good")
 target_link_libraries(test_plugin_abi PRIVATE egk)
 add_dependencies(test_plugin_abi egk_plugin_dummy_good egk_plugin_dummy_bad egk_plugin_dummy_nullreaders
-                 egk_plugin_dummy_hugecount)
+                 egk_plugin_dummy_hugecount egk_plugin_dummy_old egk_plugin_dummy_kernels egk_plugin_dummy_badsize
+                 egk_plugin_dummy_zerosize)
 
 find_package(PNG REQUIRED)
 egk_add_test(test_eval test_eval.c)
@@ -192,6 +198,21 @@ egk_add_test(test_errors test_errors.c ENVIRONMENT
 target_link_libraries(test_errors PRIVATE egk m)
 add_dependencies(test_errors egk_plugin_dummy_bad egk_plugin_dummy_nullreaders egk_plugin_dummy_hugecount)
 
+# egk_ensemble_load with the kernel CSV reader: exports read back bit for bit, hostile files refused.
+egk_add_test(test_kernel_load test_kernel_load.c)
+target_link_libraries(test_kernel_load PRIVATE egk m)
+add_dependencies(test_kernel_load egk_plugin_csv_kernels egk_plugin_csv_kernels_reader)
+
+# The same from Fortran (module egk's egk_f_ensemble_load).
+if(TARGET egk_fortran)
+  add_executable(test_fortran_load test_fortran_load.f90)
+  target_link_libraries(test_fortran_load PRIVATE egk_fortran)
+  set_target_properties(test_fortran_load PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+  add_dependencies(test_fortran_load egk_plugin_csv_kernels egk_plugin_csv_kernels_reader)
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/test_fortran_load.tmp)
+  add_test(NAME test_fortran_load COMMAND test_fortran_load ${CMAKE_CURRENT_BINARY_DIR}/test_fortran_load.tmp)
+endif()
+
 # Two contexts fitting concurrently from two threads (check.sh also runs it under ThreadSanitizer).
 egk_add_test(test_threads test_threads.c)
 target_link_libraries(test_threads PRIVATE egk Threads::Threads m)
@@ -215,10 +236,9 @@ if(TARGET egk_plugin_vdb)
   add_dependencies(replay_merge egk_plugin_vdb)
   add_test(NAME test_fuzz_replay_merge COMMAND replay_merge ${fuzz_dir}/corpus/merge ${fuzz_dir}/regressions/merge)
 endif()
-add_executable(replay_kernels ${fuzz_dir}/fuzz_kernels.c ${fuzz_dir}/replay_main.c
-                              ${CMAKE_SOURCE_DIR}/examples/egk/kernel_csv.c)
-target_include_directories(replay_kernels PRIVATE ${CMAKE_SOURCE_DIR}/examples/egk)
+add_executable(replay_kernels ${fuzz_dir}/fuzz_kernels.c ${fuzz_dir}/replay_main.c)
 target_link_libraries(replay_kernels PRIVATE egk m)
+add_dependencies(replay_kernels egk_plugin_csv_reader egk_plugin_csv_kernels_reader)
 add_test(NAME test_fuzz_replay_kernels COMMAND replay_kernels ${fuzz_dir}/corpus/kernels ${fuzz_dir}/regressions/kernels)
 add_executable(replay_fit ${fuzz_dir}/fuzz_fit.c ${fuzz_dir}/replay_main.c)
 target_link_libraries(replay_fit PRIVATE egk m)

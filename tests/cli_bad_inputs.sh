@@ -142,9 +142,9 @@ case_ C23 1 "" - -- fit overclaim.vtk -o overclaim.csv
 case_ C24 1 "not a regular file" - -- fit fifo.csv -o fifo_out.csv
 case_ C25 1 "not a regular file" - -- fit /dev/zero --input-format csv -o zero_out.csv
 case_ C26 1 "not a regular file" - -- render in.csv --mode composite --tf /dev/zero -o tf_zero.png
-case_ C27 1 "" - -- render in.csv --kernels fifo.csv -o kernels_fifo.png
+case_ C27 1 "fifo.csv: not a regular file" - -- render in.csv --kernels fifo.csv -o kernels_fifo.png
 case_ C28 1 "" - -- merge garbage.vdb part.vdb -o garbage_merged.vdb
-case_ C29 1 "" - -- render in.csv --kernels /dev/zero -o kernels_zero.png
+case_ C29 1 "/dev/zero: not a regular file" - -- render in.csv --kernels /dev/zero -o kernels_zero.png
 case_ C30a 1 "voxel visits (the budget is" - -- fit needles.csv --voxel-size 0.001 -o needles_fine.vdb
 awk -F, 'NR == 1 {print; next} NR == 2 {$7 = "1e-300"} {print}' OFS=, kernels.csv > thin_kernels.csv
 case_ C30b 1 "is a semi-axis outside [1e-100, 1e100]" - -- eval in.csv --kernels thin_kernels.csv

@@ -49,13 +49,14 @@ PIN(EGK_IMAGE_VALUE == 1);
 PIN(EGK_IMAGE_NORMALISED == 2);
 PIN(EGK_PLUGIN_READER == 0);
 PIN(EGK_PLUGIN_EXPORTER == 1);
+PIN(EGK_PLUGIN_KERNEL_READER == 2);
 PIN(EGK_KERNEL_DUPLICATE == 1u);
 PIN(EGK_KERNEL_PCA_FALLBACK == 2u);
 PIN(EGK_KERNEL_BOUNDED == 4u);
 PIN(EGK_KERNEL_DEGENERATE == 8u);
 PIN(EGK_KERNEL_BOUNDARY == 16u);
 PIN(EGK_KERNEL_FAR_GUIDE == 32u);
-PIN(EGK_PLUGIN_ABI_VERSION == 2u);
+PIN(EGK_PLUGIN_ABI_VERSION == 3u);
 PIN(EGK_VERSION_MAJOR == 0);
 PIN(sizeof(egk_array_mode) == 4);
 PIN(sizeof(egk_energy) == 4);
@@ -76,7 +77,12 @@ PIN(sizeof(egk_image_channel) == 4);
 PIN(sizeof(egk_image_info) == 128);
 PIN(sizeof(egk_kernel) == 296);
 PIN(sizeof(egk_method) == 4);
-PIN(sizeof(egk_plugin_desc) == 48);
+PIN(sizeof(egk_plugin_desc) == 72);
+/* A plugin of ABI 2 (egk 0.2) has the descriptor up to `exporters`: the fields of ABI 3 begin there. */
+PIN(offsetof(egk_plugin_desc, struct_size) == 48);
+PIN(offsetof(egk_plugin_desc, kernel_readers) == 64);
+PIN(sizeof(egk_kernel_reader_desc) == 32);
+PIN(sizeof(egk_load_options) == 16);
 PIN(sizeof(egk_plugin_info) == 48);
 PIN(sizeof(egk_read_options) == 32);
 PIN(sizeof(egk_reader_desc) == 32);
@@ -109,10 +115,11 @@ int main(void) {
   DEFAULT_SIZE(egk_render_options, egk_render_options_default);
   DEFAULT_SIZE(egk_read_options, egk_read_options_default);
   DEFAULT_SIZE(egk_export_options, egk_export_options_default);
+  DEFAULT_SIZE(egk_load_options, egk_load_options_default);
   if (egk_version() != EGK_VERSION_NUMBER)
     printf("egk_version() %u, header %d\n", egk_version(), EGK_VERSION_NUMBER), ++failures;
   printf(
       "ABI layout: %d enum values and flags, %d struct sizes pinned at compile time; %d run-time failures\n",
-      48, 23, failures);
+      49, 28, failures);
   return failures ? 1 : 0;
 }

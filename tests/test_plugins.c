@@ -614,6 +614,9 @@ static ReadMemory read_in_child(const char* path, const char* aux) {
   assert_true(child >= 0);
   if (child == 0) {
     close(channel[0]);
+    /* The parent's earlier frees raise glibc's dynamic mmap threshold; fix it at its default, so that
+     * large blocks are mapped (and returned on free) whatever ran before the fork. */
+    mallopt(M_MMAP_THRESHOLD, 128 * 1024);
     malloc_trim(0);
     FILE* reset = fopen("/proc/self/clear_refs", "w");
     const int peak_reset = reset && fputs("5", reset) >= 0 && fclose(reset) == 0;

@@ -89,6 +89,11 @@ module egk
     type(c_ptr) :: format, aux_path, variable
   end type
 
+  type, bind(C) :: egk_load_options_t
+    integer(c_size_t) :: struct_size
+    type(c_ptr) :: format ! set through egk_f_ensemble_load's format argument
+  end type
+
   interface
     function egk_version() bind(C, name="egk_version") result(version)
       import :: c_int
@@ -199,6 +204,21 @@ module egk
     function egk_read_options_default(options) bind(C, name="egk_read_options_default") result(status)
       import :: c_int, egk_read_options_t
       type(egk_read_options_t), intent(out) :: options
+      integer(c_int) :: status
+    end function
+    function egk_load_options_default(options) bind(C, name="egk_load_options_default") result(status)
+      import :: c_int, egk_load_options_t
+      type(egk_load_options_t), intent(out) :: options
+      integer(c_int) :: status
+    end function
+    function c_ensemble_load(context, path, options, fit_options, ensemble) bind(C, name="egk_ensemble_load") &
+        result(status)
+      import :: c_int, c_ptr, c_char, egk_load_options_t
+      type(c_ptr), value :: context
+      character(kind=c_char), intent(in) :: path(*)
+      type(egk_load_options_t), intent(in) :: options
+      type(c_ptr), value :: fit_options ! c_loc of an egk_fit_options_t, or c_null_ptr
+      type(c_ptr), intent(out) :: ensemble
       integer(c_int) :: status
     end function
     function c_export_file(ensemble, path, options) bind(C, name="egk_export_file") result(status)
@@ -323,6 +343,29 @@ contains
       options%format = c_loc(format_copy)
     end if
     status = c_read_file(context, c_string(path), options)
+  end function
+
+  ! egk_ensemble_load with a Fortran path: the kernels of a kernel CSV (or another kernel reader's file)
+  ! for the context's points. options (optional) are the fit options whose topology and threads build the
+  ! mesh; format (optional) names the kernel reader, else the extension does.
+  function egk_f_ensemble_load(context, path, ensemble, options, format) result(status)
+    type(c_ptr), intent(in) :: context
+    character(len=*), intent(in) :: path
+    type(c_ptr), intent(out) :: ensemble
+    type(egk_fit_options_t), intent(in), target, optional :: options
+    character(len=*), intent(in), optional :: format
+    integer(c_int) :: status
+    type(egk_load_options_t) :: load
+    type(c_ptr) :: fit
+    character(kind=c_char, len=:), allocatable, target :: format_copy
+    status = egk_load_options_default(load)
+    if (present(format)) then
+      format_copy = c_string(format)
+      load%format = c_loc(format_copy)
+    end if
+    fit = c_null_ptr
+    if (present(options)) fit = c_loc(options)
+    status = c_ensemble_load(context, c_string(path), load, fit, ensemble)
   end function
 
 end module egk

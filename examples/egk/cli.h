@@ -4,8 +4,6 @@
 #include <egk/egk.h>
 #include <stddef.h>
 
-#include "kernel_csv.h"
-
 #define MAX_OUTPUTS 8
 #define MAX_INPUTS 4096 /* egk merge */
 
@@ -69,17 +67,15 @@ const char* topology_name(egk_topology t);
 /* Reads args->input (and --q, --input-format, --variable) into a new context; 0 or an exit code. */
 int open_input(cli_args* args, egk_context* out_context, double* seconds);
 
-/* open_input, then the --kernels CSV if given (*out_kernels NULL otherwise); 0 or an exit code. */
-int open_input_and_kernels(cli_args* args, egk_context* out_context, egk_kernel** out_kernels, size_t* count);
-
 /* Writes the ensemble to every -o output with its --format and the export options; 0 or an exit code. */
 int export_outputs(egk_ensemble ensemble, const cli_args* args);
 
 /* egk eval (eval.c) */
 int command_eval(cli_args* args);
-/* Fits (or takes given kernels) and refines if args->refine; 0 or an exit code. refine_stats may be NULL. */
-int make_ensemble(egk_context context, cli_args* args, egk_method method, const egk_kernel* given,
-                  size_t given_count, egk_ensemble* out, egk_refine_stats* refine_stats);
+/* Fits (or, given kernels_path, loads that kernel CSV for the context's points: egk_ensemble_load) and
+ * refines if args->refine; 0 or an exit code. refine_stats may be NULL. */
+int make_ensemble(egk_context context, cli_args* args, egk_method method, const char* kernels_path,
+                  egk_ensemble* out, egk_refine_stats* refine_stats);
 
 /* egk render (render.c) */
 int command_render(cli_args* args);

@@ -1,6 +1,6 @@
 /* egk eval: fit (or refit), optionally refine, resample onto a regular grid and report the paper's
  * eq. 10 statistics, leakage, slice images and, with --field, reconstruction errors against an
- * analytic field for this ensemble, linear interpolation, isotropic and PCA-only kernels. */
+ * analytic field for this ensemble, linear interpolation, isotropic, PCA and LM kernels. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdint.h>
@@ -138,20 +138,23 @@ static int refines_after_fit(const cli_args* args) {
          (args->refine.outside_weight != defaults.outside_weight || args->refine.cutoff != defaults.cutoff);
 }
 
-int make_ensemble(egk_context context, cli_args* args, egk_method method, const egk_kernel* given,
-                  size_t given_count, egk_ensemble* out, egk_refine_stats* refine_stats) {
+int make_ensemble(egk_context context, cli_args* args, egk_method method, const char* kernels_path,
+                  egk_ensemble* out, egk_refine_stats* refine_stats) {
   egk_fit_options fit = args->fit;
   fit.method = method;
-  const int refine_after = !given && refines_after_fit(args);
+  const int refine_after = !kernels_path && refines_after_fit(args);
   if (refine_after) fit.refine = 0;
   progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)),
                              0};
   fit.progress = progress_callback;
   fit.progress_user_data = &progress;
+  egk_load_options load;
+  egk_load_options_default(&load);
+  load.format = "csv"; /* --kernels takes the kernel CSV, whatever the file's name */
   egk_status status =
-      given ? egk_ensemble_from_kernels(context, &fit, given, given_count, out) : egk_fit(context, &fit, out);
+      kernels_path ? egk_ensemble_load(context, kernels_path, &load, &fit, out) : egk_fit(context, &fit, out);
   if (progress.shown) fputc('\n', stderr);
-  if (status != EGK_OK) return report_failure(given ? "kernels" : "fit", status);
+  if (status != EGK_OK) return report_failure(kernels_path ? "kernels" : "fit", status);
   if (refine_after) {
     status = egk_ensemble_refine(*out, &args->refine, refine_stats);
     if (status != EGK_OK) return report_failure("refine", status);
@@ -161,14 +164,13 @@ int make_ensemble(egk_context context, cli_args* args, egk_method method, const 
   return 0;
 }
 
-/* Fits with `method` (or takes the `given` kernels), sets the field, refines if asked, evaluates.
+/* Fits with `method` (or loads the kernels of kernels_path), sets the field, refines if asked, evaluates.
  * 0 or an exit code. */
 static int fit_and_evaluate(egk_context context, cli_args* args, egk_method method,
-                            const analytic_field* field, const egk_kernel* given, size_t given_count,
-                            evaluation* out) {
+                            const analytic_field* field, const char* kernels_path, evaluation* out) {
   memset(out, 0, sizeof *out);
   out->refine.struct_size = sizeof out->refine;
-  const int made = make_ensemble(context, args, method, given, given_count, &out->ensemble, &out->refine);
+  const int made = make_ensemble(context, args, method, kernels_path, &out->ensemble, &out->refine);
   if (made != 0) return made;
   egk_status status = EGK_OK;
   if (field) { /* the amplitudes depend on the geometry only; set_values computes the terms again */
@@ -271,8 +273,9 @@ static error_stats evaluation_error(const evaluation* e, egk_volume_field which,
 
 /* Reconstruction errors against the analytic field: at held-out points (EVAL_TEST_POINTS drawn uniformly
  * by volume inside the cells, EVAL_TEST_SEED) and at the inside grid points, for each variant. */
-enum { FIELD_ENSEMBLE, FIELD_PLAIN, FIELD_LINEAR, FIELD_ISOTROPIC, FIELD_PCA, FIELD_VARIANTS };
-static const char* const kVariantNames[FIELD_VARIANTS] = {"ensemble", "plain", "linear", "isotropic", "pca"};
+enum { FIELD_ENSEMBLE, FIELD_PLAIN, FIELD_LINEAR, FIELD_ISOTROPIC, FIELD_PCA, FIELD_LM, FIELD_VARIANTS };
+static const char* const kVariantNames[FIELD_VARIANTS] = {"ensemble",  "plain", "linear",
+                                                          "isotropic", "pca",   "lm"};
 
 typedef struct field_errors {
   error_stats held_out[FIELD_VARIANTS], grid[FIELD_VARIANTS];
@@ -351,16 +354,18 @@ static int measure_field(egk_context context, cli_args* args, const analytic_fie
                           &errors->overshoot[FIELD_ENSEMBLE]);
     errors->held_out[FIELD_LINEAR] = held_out_error(&t, t.linear, &errors->overshoot[FIELD_LINEAR]);
   }
-  /* the same fit with the paper's normalised sum, and isotropic / PCA shapes with the ensemble's terms */
-  const int variants[3] = {FIELD_PLAIN, FIELD_ISOTROPIC, FIELD_PCA};
-  for (int v = 0; v < 3 && result == 0; ++v) {
+  /* the same fit with the paper's normalised sum, and isotropic / PCA / LM shapes with the ensemble's terms
+   */
+  const int variants[4] = {FIELD_PLAIN, FIELD_ISOTROPIC, FIELD_PCA, FIELD_LM};
+  for (int v = 0; v < 4 && result == 0; ++v) {
     cli_args other_args = *args;
     egk_method method = args->fit.method;
     if (variants[v] == FIELD_PLAIN) other_args.fit.terms = EGK_TERMS_PLAIN;
     if (variants[v] == FIELD_ISOTROPIC) method = EGK_METHOD_ISOTROPIC;
     if (variants[v] == FIELD_PCA) method = EGK_METHOD_PCA;
+    if (variants[v] == FIELD_LM) method = EGK_METHOD_LM;
     evaluation other;
-    result = fit_and_evaluate(context, &other_args, method, field, NULL, 0, &other);
+    result = fit_and_evaluate(context, &other_args, method, field, NULL, &other);
     if (result == 0) {
       errors->grid[variants[v]] = evaluation_error(&other, EGK_FIELD_DENSITY, field);
       result = sample_error(other.ensemble, args, &t, &errors->held_out[variants[v]],
@@ -402,12 +407,11 @@ static void print_field_text(const char* name, const field_errors* errors) {
 int command_eval(cli_args* args) {
   if (!args->input) return usage_error("eval needs an INPUT file", NULL);
   egk_context context = NULL;
-  size_t given_count = 0;
-  egk_kernel* given = NULL;
-  const int opened = open_input_and_kernels(args, &context, &given, &given_count);
+  double seconds_read = 0.0;
+  const int opened = open_input(args, &context, &seconds_read);
   if (opened != 0) return opened;
   evaluation main_eval;
-  int result = fit_and_evaluate(context, args, args->fit.method, NULL, given, given_count, &main_eval);
+  int result = fit_and_evaluate(context, args, args->fit.method, NULL, args->kernels_path, &main_eval);
   field_errors errors;
   for (int v = 0; v < FIELD_VARIANTS; ++v) errors.held_out[v] = errors.grid[v] = (error_stats){NAN, NAN};
   for (int v = 0; v < FIELD_VARIANTS; ++v) errors.overshoot[v] = NAN;
@@ -416,7 +420,7 @@ int command_eval(cli_args* args) {
     /* the field needs the bounds, which need the kernels: set the values, then evaluate again */
     const analytic_field field = make_field(main_eval.ensemble, args->field);
     release_evaluation(&main_eval);
-    result = fit_and_evaluate(context, args, args->fit.method, &field, given, given_count, &main_eval);
+    result = fit_and_evaluate(context, args, args->fit.method, &field, args->kernels_path, &main_eval);
     if (result == 0) result = measure_field(context, args, &field, &main_eval, &errors);
   }
   if (result == 0 && args->has_slice) result = write_slices(&main_eval, args, slice_range);
@@ -468,6 +472,5 @@ int command_eval(cli_args* args) {
   }
   release_evaluation(&main_eval);
   egk_context_release(context);
-  free(given);
   return result;
 }

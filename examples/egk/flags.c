@@ -343,7 +343,7 @@ static const flag_spec kFlags[] = {
     {"--method", "lm|praxis|pca|isotropic", FITTING, "fit",
      "lm Levenberg-Marquardt, praxis NLopt's PRAXIS (the paper's method), pca the initial guess only, "
      "isotropic spheres of the RMS guide distance",
-     "lm", set_method},
+     "pca", set_method},
     {"--energy", "default|paper", FITTING, "fit",
      "default: eq. 6 plus a log-axis penalty towards the PCA shape; paper: eq. 6 alone", "default",
      set_energy},
@@ -421,7 +421,7 @@ static const flag_spec kFlags[] = {
      "replace the values by an analytic field (blob: a narrow Gaussian, sigma 0.08 of the box) and report "
      "the "
      "errors at 100000 held-out points inside the cells and at the grid points: this ensemble, its plain "
-     "normalised sum, linear interpolation, isotropic and PCA kernels",
+     "normalised sum, linear interpolation, isotropic, PCA and LM kernels",
      "none", set_field},
     {"--slice", "AXIS=F", EVAL, "eval", "the grid slice at fraction F in [0, 1] along x, y or z", "none",
      set_slice},

@@ -151,7 +151,7 @@ int export_outputs(egk_ensemble ensemble, const cli_args* args) {
 
 static int fit_and_export(egk_context context, cli_args* args, const char* input_name, double seconds_read) {
   egk_ensemble ensemble = NULL;
-  const int made = make_ensemble(context, args, args->fit.method, NULL, 0, &ensemble, NULL);
+  const int made = make_ensemble(context, args, args->fit.method, NULL, &ensemble, NULL);
   if (made != 0) return made;
   const double export_start = now_seconds();
   const int exported = export_outputs(ensemble, args);
@@ -181,21 +181,6 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   }
   *seconds = now_seconds() - start;
   *out_context = context;
-  return 0;
-}
-
-int open_input_and_kernels(cli_args* args, egk_context* out_context, egk_kernel** out_kernels,
-                           size_t* count) {
-  double seconds_read = 0.0;
-  const int opened = open_input(args, out_context, &seconds_read);
-  if (opened != 0) return opened;
-  *out_kernels = NULL;
-  *count = 0;
-  if (args->kernels_path && !(*out_kernels = read_kernel_csv(args->kernels_path, count))) {
-    egk_context_release(*out_context);
-    *out_context = NULL;
-    return 1;
-  }
   return 0;
 }
 
@@ -239,8 +224,10 @@ static int command_plugins(void) {
     egk_plugin_info info;
     info.struct_size = sizeof info;
     if (egk_plugin_get_info(i, &info) != EGK_OK) continue;
-    printf("%-9s %-12s %-18s %s\n    %s\n", info.kind == EGK_PLUGIN_READER ? "reader" : "exporter", info.name,
-           info.extensions, info.description, info.path);
+    const char* kind = info.kind == EGK_PLUGIN_READER     ? "reader"
+                       : info.kind == EGK_PLUGIN_EXPORTER ? "exporter"
+                                                          : "kernels"; /* a kernel reader (--kernels) */
+    printf("%-9s %-12s %-18s %s\n    %s\n", kind, info.name, info.extensions, info.description, info.path);
   }
   if (count == 0) printf("(none found: set EGK_PLUGIN_PATH, or EGK_PLUGIN_DEBUG=1 to trace the search)\n");
   return 0;

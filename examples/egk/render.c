@@ -13,12 +13,11 @@ int command_render(cli_args* args) {
   if (args->output_count != 1) return usage_error("render needs exactly one -o IMAGE.png", NULL);
   const egk_image_channel channel = args->channel;
   egk_context context = NULL;
-  size_t given_count = 0;
-  egk_kernel* given = NULL;
-  const int opened = open_input_and_kernels(args, &context, &given, &given_count);
+  double seconds_read = 0.0;
+  const int opened = open_input(args, &context, &seconds_read);
   if (opened != 0) return opened;
   egk_ensemble ensemble = NULL;
-  int result = make_ensemble(context, args, args->fit.method, given, given_count, &ensemble, NULL);
+  int result = make_ensemble(context, args, args->fit.method, args->kernels_path, &ensemble, NULL);
   egk_image image = NULL;
   double* pixels = NULL;
   if (result == 0) {
@@ -86,6 +85,5 @@ int command_render(cli_args* args) {
   egk_image_release(image);
   egk_ensemble_release(ensemble);
   egk_context_release(context);
-  free(given);
   return result;
 }

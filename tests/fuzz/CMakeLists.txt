@@ -22,9 +22,9 @@ if(TARGET egk_plugin_vdb)
   # oneTBB's concurrent_hash_map, inlined into the plugin, trips UBSan (sanitizer_ignorelist.txt).
   target_compile_options(egk_plugin_vdb PRIVATE -fsanitize-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer_ignorelist.txt)
 endif()
-# The egk program's kernel CSV reader (--kernels), its source linked in directly.
-add_executable(fuzz_kernels fuzz_kernels.c ${CMAKE_SOURCE_DIR}/examples/egk/kernel_csv.c)
-target_include_directories(fuzz_kernels PRIVATE ${CMAKE_SOURCE_DIR}/examples/egk)
+# The kernel CSV reader plugin through egk_ensemble_load (egk --kernels).
+add_executable(fuzz_kernels fuzz_kernels.c)
 target_link_libraries(fuzz_kernels PRIVATE egk m)
+add_dependencies(fuzz_kernels egk_plugin_csv_reader egk_plugin_csv_kernels_reader)
 target_link_options(fuzz_kernels PRIVATE -fsanitize=fuzzer)
 set_target_properties(fuzz_kernels PROPERTIES LINKER_LANGUAGE CXX)

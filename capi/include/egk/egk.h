@@ -9,8 +9,8 @@
  *    Its value at x is g(x) = 0.25^((x-c)^T Q (x-c)): 1 at the center, 0.25 on the fitted ellipsoid.
  *  - Every call returns an egk_status. On failure egk_last_error_message() holds a message for the
  *    calling thread, and no output argument has been written, except that a call creating a handle
- *    (egk_context_create, egk_fit, egk_ensemble_from_kernels, egk_evaluate, egk_render) sets *out to
- *    NULL first. docs/errors.md lists the bad inputs and what each gets.
+ *    (egk_context_create, egk_fit, egk_ensemble_from_kernels, egk_ensemble_load, egk_evaluate,
+ *    egk_render) sets *out to NULL first. docs/errors.md lists the bad inputs and what each gets.
  *  - A released handle, or a handle of another kind, is refused with EGK_ERROR_INVALID_ARGUMENT (egk
  *    keeps a registry of live handles); releasing one is a no-op.
  */
@@ -164,7 +164,7 @@ typedef int (*egk_progress_callback)(void* user_data, egk_phase phase, double fr
 
 typedef struct egk_fit_options {
   size_t struct_size;             /* = sizeof(egk_fit_options), set by egk_fit_options_default */
-  egk_method method;              /* default EGK_METHOD_LM */
+  egk_method method;              /* default EGK_METHOD_PCA (docs/evaluation.md: as accurate as LM) */
   egk_energy energy;              /* default EGK_ENERGY_DEFAULT */
   egk_topology topology;          /* default EGK_TOPOLOGY_AUTO */
   unsigned threads;               /* worker threads; 0 = all hardware threads (default) */
@@ -461,7 +461,11 @@ EGK_API void egk_image_release(egk_image image); /* NULL is a no-op */
 /* Found on EGK_PLUGIN_PATH (':'-separated folders), then in <folder of libegk>/egk/plugins.
  * Set EGK_PLUGIN_DEBUG=1 to trace the search on stderr. */
 
-typedef enum egk_plugin_kind { EGK_PLUGIN_READER = 0, EGK_PLUGIN_EXPORTER = 1 } egk_plugin_kind;
+typedef enum egk_plugin_kind {
+  EGK_PLUGIN_READER = 0,       /* fills a context from a file (egk_read_file) */
+  EGK_PLUGIN_EXPORTER = 1,     /* writes an ensemble to a file (egk_export_file) */
+  EGK_PLUGIN_KERNEL_READER = 2 /* reads kernels for egk_ensemble_load (since 0.3) */
+} egk_plugin_kind;
 
 typedef struct egk_plugin_info {
   size_t struct_size; /* = sizeof(egk_plugin_info) */
@@ -487,6 +491,22 @@ EGK_API egk_status egk_read_options_default(egk_read_options* options);
 /* Reads path into context (replacing its points, values and cells). On failure the context is
  * unchanged. */
 EGK_API egk_status egk_read_file(egk_context context, const char* path, const egk_read_options* options);
+
+typedef struct egk_load_options {
+  size_t struct_size; /* = sizeof(egk_load_options) */
+  const char* format; /* kernel reader name ("csv"); NULL = by file extension */
+} egk_load_options;
+EGK_API egk_status egk_load_options_default(egk_load_options* options);
+
+/* An ensemble from a file of kernels (the csv exporter's kernel CSV, or any kernel reader plugin's
+ * format), for the points of context: the kernels are read by the kernel reader of options->format or
+ * of path's extension (options NULL = by extension), then made into an ensemble exactly as
+ * egk_ensemble_from_kernels(context, fit_options, kernels, count, ...) does (fit_options NULL = the
+ * defaults; its topology and threads are used), with its checks and messages (kernel i is the file's
+ * i-th kernel). On failure *out_ensemble is NULL and the message names the file, and for a refused row
+ * its line and column. Since 0.3. */
+EGK_API egk_status egk_ensemble_load(egk_context context, const char* path, const egk_load_options* options,
+                                     const egk_fit_options* fit_options, egk_ensemble* out_ensemble);
 
 typedef struct egk_export_options {
   size_t struct_size; /* = sizeof(egk_export_options) */
