@@ -54,11 +54,14 @@ CellSamples sample_cells(const FitResult& result, std::size_t count, std::uint64
   CellSamples samples;
   samples.points.reserve(count);
   samples.linear.reserve(count);
+  samples.tet.reserve(count);
+  samples.barycentric.reserve(count);
   SplitMix64 random{seed};
   for (std::size_t i = 0; i < count; ++i) {
     const double pick = random.uniform() * total;
     const auto found = std::upper_bound(cumulative.begin(), cumulative.end(), pick);
-    const Tet& corners = tets[std::min(std::size_t(found - cumulative.begin()), tets.size() - 1)];
+    const std::size_t tet = std::min(std::size_t(found - cumulative.begin()), tets.size() - 1);
+    const Tet& corners = tets[tet];
     const Vec3 weights = uniform_in_simplex(random);
     const Kernel& k0 = kernels[corners[0]];
     Vec3 x = k0.center;
@@ -70,6 +73,8 @@ CellSamples sample_cells(const FitResult& result, std::size_t count, std::uint64
     }
     samples.points.push_back(x);
     samples.linear.push_back(linear);
+    samples.tet.push_back(tet);
+    samples.barycentric.push_back(weights);
   }
   return samples;
 }

@@ -12,6 +12,8 @@ namespace egk {
 struct CellSamples {
   std::vector<Vec3> points;
   std::vector<double> linear;  // barycentric interpolation of the kernels' values in the point's tetrahedron
+  std::vector<std::size_t> tet;   // the tetrahedron each point was drawn from (index into result.tets)
+  std::vector<Vec3> barycentric;  // its weights of vertices 1..3 there (vertex 0: 1 - their sum)
 };
 
 // `count` points, the same for the same seed on every platform (splitmix64): a tetrahedron is picked

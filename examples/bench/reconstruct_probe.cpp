@@ -39,6 +39,7 @@
 #include "minimize.hpp"
 #include "pipeline.hpp"
 #include "reconstruct.hpp"
+#include "sampling.hpp"
 #include "refine.hpp"
 #include "triangulation.hpp"
 
@@ -190,65 +191,15 @@ bool fit_dataset(const std::string& xyz, const std::string& q, egk_method method
   return ok;
 }
 
-// Points uniform by volume inside the tetrahedra, with the tetrahedron each came from.
-struct Samples {
-  std::vector<Vec3> points;
-  std::vector<std::size_t> tet;
-  std::vector<Vec3> barycentric;  // weights of vertices 1..3 (vertex 0: 1 - sum)
-};
+// Points uniform by volume inside the tetrahedra (impl/sampling, as egk_ensemble_cell_points), with the
+// tetrahedron each came from and its barycentric weights there.
+using Samples = CellSamples;
 
-struct Random {  // splitmix64: the same numbers on every platform
-  std::uint64_t state;
-  double uniform() {
-    std::uint64_t z = (state += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    z ^= z >> 31;
-    return double(z >> 11) * 0x1.0p-53;
-  }
-};
-
-Samples sample_tetrahedra(const std::vector<Kernel>& kernels, const std::vector<Tet>& tets, std::size_t count,
-                          std::uint64_t seed) {
-  std::vector<double> cumulative(tets.size());
-  double total = 0.0;
-  for (std::size_t t = 0; t < tets.size(); ++t) {
-    const Vec3& p0 = kernels[tets[t][0]].center;
-    const Vec3 a = kernels[tets[t][1]].center - p0, b = kernels[tets[t][2]].center - p0,
-               c = kernels[tets[t][3]].center - p0;
-    const double volume = std::abs(a.dot(b.cross(c))) / 6.0;
-    total += volume > 1e-12 * a.norm() * b.norm() * c.norm() ? volume : 0.0;
-    cumulative[t] = total;
-  }
-  Samples samples;
-  Random random{seed};
-  for (std::size_t i = 0; i < count; ++i) {
-    const double pick = random.uniform() * total;
-    const std::size_t t =
-        std::size_t(std::upper_bound(cumulative.begin(), cumulative.end(), pick) - cumulative.begin());
-    const std::size_t tet = std::min(t, tets.size() - 1);
-    // Uniform in the tetrahedron: fold the unit cube onto the corner simplex (Rocchini & Cignoni 2000).
-    double s = random.uniform(), u = random.uniform(), v = random.uniform();
-    if (s + u > 1.0) s = 1.0 - s, u = 1.0 - u;
-    if (u + v > 1.0) {
-      const double keep = v;
-      v = 1.0 - s - u;
-      u = 1.0 - keep;
-    } else if (s + u + v > 1.0) {
-      const double keep = v;
-      v = s + u + v - 1.0;
-      s = 1.0 - u - keep;
-    }
-    const Vec3 weights(s, u, v);
-    const Tet& corners = tets[tet];
-    const Vec3& p0 = kernels[corners[0]].center;
-    Vec3 x = p0;
-    for (int j = 0; j < 3; ++j) x += weights[j] * (kernels[corners[j + 1]].center - p0);
-    samples.points.push_back(x);
-    samples.tet.push_back(tet);
-    samples.barycentric.push_back(weights);
-  }
-  return samples;
+Samples sample_tetrahedra(const Fitted& fitted, std::size_t count, std::uint64_t seed) {
+  FitResult mesh;
+  mesh.kernels = fitted.kernels;
+  mesh.tets = fitted.tets;
+  return sample_cells(mesh, count, seed);
 }
 
 struct Errors {
@@ -507,7 +458,7 @@ int probe(const Options& options) {
                  lm.seconds_refine);
     Box box{lm.kernels[0].center, lm.kernels[0].center};
     for (const Kernel& k : lm.kernels) box.lo = box.lo.cwiseMin(k.center), box.hi = box.hi.cwiseMax(k.center);
-    const Samples samples = sample_tetrahedra(lm.kernels, lm.tets, options.samples, 20240601);
+    const Samples samples = sample_tetrahedra(lm, options.samples, 20240601);
     // The blob is centred on the data point nearest the box centre (so the data reach its peak), and, as
     // a second case, on the box centre itself.
     Vec3 nearest = lm.kernels[0].center;
@@ -778,7 +729,7 @@ int explore(const Options& options) {
     Box box{points[0], points[0]};
     for (const Vec3& p : points) box.lo = box.lo.cwiseMin(p), box.hi = box.hi.cwiseMax(p);
     // Tuning samples: another seed than the report's.
-    const Samples samples = sample_tetrahedra(lm.kernels, lm.tets, options.samples, 77);
+    const Samples samples = sample_tetrahedra(lm, options.samples, 77);
     Vec3 nearest = points[0];
     for (const Vec3& p : points)
       if ((box.normalised(p) - Vec3::Constant(0.5)).norm() <
