@@ -4,7 +4,7 @@
  *             [--threads 1,2]
  *   egk_bench --mode insitu [--data DIR] [--repeats N]
  *   egk_bench --mode peers [--data DIR] [--repeats N] [--out DIR] [--grid N]
- *   egk_bench --mode scattered --kind uniform|clustered --n N [--repeats R]
+ *   egk_bench --mode scattered --kind uniform|clustered --n N [--repeats R] [--pipeline default|shapes]
  *
  * For each dataset (Blunt Fin, Combustion), topology, method and thread count it fits --repeats
  * times and prints one Markdown row: the median, min and max wall time of egk_fit (triangulation +
@@ -19,7 +19,8 @@
  * sums, which is what the peers compute; the inside mask for scoring comes from an untimed evaluation).
  * --mode scattered: N random points in the unit cube (uniform, or clustered: 20 Gaussian blobs of
  * sigma 0.03 around random centres) with Delaunay topology; prints one JSON line with the median fit
- * seconds and the phases (run it under /usr/bin/time -v for the peak RSS: examples/bench/scattered.sh).
+ * seconds and the phases (--pipeline shapes: without refinement and terms) (run it under /usr/bin/time -v for
+ * the peak RSS: examples/bench/scattered.sh).
  */
 #define _POSIX_C_SOURCE 200809L
 #define _DEFAULT_SOURCE /* M_PI */
@@ -270,7 +271,7 @@ static double uniform_random(unsigned long long* state) {
 }
 
 /* Scattered points (see the file comment). */
-static int bench_scattered(const char* kind, size_t n, int repeats) {
+static int bench_scattered(const char* kind, size_t n, int repeats, int shapes_only) {
   const int clustered = strcmp(kind, "clustered") == 0;
   if (!clustered && strcmp(kind, "uniform") != 0) return fprintf(stderr, "--kind uniform or clustered\n"), 2;
   double* xyz = malloc(3 * n * sizeof(double));
@@ -296,6 +297,7 @@ static int bench_scattered(const char* kind, size_t n, int repeats) {
   if (egk_context_set_points(context, xyz, xyz + 1, xyz + 2, n, 24, EGK_ARRAY_BORROW) != EGK_OK) return 1;
   egk_fit_options options;
   egk_fit_options_default_v2(&options);
+  if (shapes_only) options.refine = 0, options.terms = EGK_TERMS_PLAIN;
   double seconds[99];
   egk_fit_stats stats;
   stats.struct_size = sizeof stats;
@@ -312,9 +314,10 @@ static int bench_scattered(const char* kind, size_t n, int repeats) {
   printf(
       "{\"kind\": \"%s\", \"points\": %zu, \"tetrahedra\": %zu, \"threads\": %u, \"seconds\": %.4f, "
       "\"microseconds_per_point\": %.3f, \"triangulate\": %.4f, \"guides\": %.4f, \"fit\": %.4f, "
-      "\"iterations_per_point\": %.2f, \"energy_mean\": %.6g}\n",
+      "\"terms\": %.4f, \"pipeline\": \"%s\", \"iterations_per_point\": %.2f, \"energy_mean\": %.6g}\n",
       kind, n, stats.tetrahedra, stats.threads, median, 1e6 * median / (double)n, stats.seconds_triangulate,
-      stats.seconds_guides, stats.seconds_fit, (double)stats.iterations / (double)n, stats.energy_mean);
+      stats.seconds_guides, stats.seconds_fit, stats.seconds_terms, shapes_only ? "shapes only" : "default",
+      (double)stats.iterations / (double)n, stats.energy_mean);
   egk_context_release(context);
   free(xyz);
   return 0;
@@ -326,6 +329,7 @@ int main(int argc, char** argv) {
   const char* topologies = "cells,delaunay";
   const char* thread_list = "1,2";
   int repeats = 3;
+  const char* pipeline = "default";
   const char* mode = "fit";
   const char* out = ".";
   const char* kind = "uniform";
@@ -339,6 +343,8 @@ int main(int argc, char** argv) {
       grid = (size_t)atol(argv[k + 1]);
     else if (strcmp(argv[k], "--kind") == 0)
       kind = argv[k + 1];
+    else if (strcmp(argv[k], "--pipeline") == 0)
+      pipeline = argv[k + 1];
     else if (strcmp(argv[k], "--n") == 0)
       scattered_n = (size_t)atol(argv[k + 1]);
     else if (strcmp(argv[k], "--data") == 0)
@@ -359,7 +365,12 @@ int main(int argc, char** argv) {
   if (repeats < 1 || repeats > 99) repeats = 3;
   if (strcmp(mode, "insitu") == 0) return bench_insitu(data, repeats);
   if (strcmp(mode, "peers") == 0) return bench_peers(data, repeats, out, grid);
-  if (strcmp(mode, "scattered") == 0) return bench_scattered(kind, scattered_n, repeats);
+  if (strcmp(mode, "scattered") == 0) {
+    const int shapes_only = strcmp(pipeline, "shapes") == 0;
+    if (!shapes_only && strcmp(pipeline, "default") != 0)
+      return fprintf(stderr, "egk_bench: --pipeline default or shapes\n"), 2;
+    return bench_scattered(kind, scattered_n, repeats, shapes_only);
+  }
   if (strcmp(mode, "fit") != 0) return fprintf(stderr, "egk_bench: unknown --mode %s\n", mode), 2;
   static const char* const method_names[] = {"lm", "praxis", "pca"};
   static const char* const topology_names[] = {"auto", "delaunay", "cells"};

@@ -222,21 +222,25 @@ section "in situ"; log "in situ"
 
 # --- scattered points -----------------------------------------------------------------------------
 section scattered
-sizes="10000 100000"; [ $quick = 1 ] || sizes="$sizes 1000000"
+# The default pipeline up to 100,000 points; the shapes alone (no refinement, no terms) at every size: the
+# refinement and the terms of the default pipeline take minutes and gigabytes on a million scattered points.
+runs_list="10000:default 10000:shapes 100000:default 100000:shapes"
+[ $quick = 1 ] || runs_list="$runs_list 1000000:shapes"
 {
-  echo "| points | kind | tetrahedra | threads | median s | µs per point | triangulate s | guides s | fit s | LM trials per point | peak RSS MiB |"
-  echo "|---|---|---|---|---|---|---|---|---|---|---|"
-  for n in $sizes; do
+  echo "| points | kind | pipeline | tetrahedra | threads | median s | µs per point | triangulate s | guides s | fit s | refinement + terms s | peak RSS MiB |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
+  for spec in $runs_list; do
+    n=${spec%%:*} pipeline=${spec#*:}
     for kind in uniform clustered; do
-      log "scattered: $n $kind"
-      name=scattered_${n}_$kind
-      timed "$name" "$bench" --mode scattered --kind $kind --n $n --repeats "$repeats"
+      log "scattered: $n $kind $pipeline"
+      name=scattered_${n}_${kind}_$pipeline
+      timed "$name" "$bench" --mode scattered --kind $kind --n $n --repeats "$repeats" --pipeline $pipeline
       "$py" - "$(cat "$tmp/$name.out")" "$(peak_mib "$name")" <<'PY'
 import json, sys
 d = json.loads(sys.argv[1])
-print(f"| {d['points']:,} | {d['kind']} | {d['tetrahedra']:,} | {d['threads']} | {d['seconds']:.3f} | "
+print(f"| {d['points']:,} | {d['kind']} | {d['pipeline']} | {d['tetrahedra']:,} | {d['threads']} | {d['seconds']:.3f} | "
       f"{d['microseconds_per_point']:.1f} | {d['triangulate']:.3f} | {d['guides']:.3f} | {d['fit']:.3f} | "
-      f"{d['iterations_per_point']:.2f} | {sys.argv[2]} |")
+      f"{d['terms']:.3f} | {sys.argv[2]} |")
 PY
     done
   done
@@ -439,12 +443,18 @@ against the PCA guess cost the same warm or cold (docs/embedding.md).
 ## Scattered points
 
 N random points in the unit cube, uniform or clustered (20 Gaussian blobs, σ = 0.03), Delaunay topology,
-default options, all cores; one process per row, the median of @FITS@ in it (the phases and the trials are
-the last fit's), and the peak RSS of the whole process (`/usr/bin/time -v`):
+all cores, the default pipeline (PCA shapes, refinement, interpolating terms) or the shapes alone
+(`--pipeline shapes`: no refinement, plain terms); one process per row, the median of @FITS@ in it (the phases
+are the last fit's), and the peak RSS of the whole process (`/usr/bin/time -v`):
 
 ```sh
-build/bin/egk_bench --mode scattered --kind uniform|clustered --n N --repeats @R@
+build/bin/egk_bench --mode scattered --kind uniform|clustered --n N --repeats @R@ [--pipeline shapes]
 ```
+
+On point clouds the kernels at and near the convex hull are far larger than the point spacing, so the
+refinement's sample-kernel matrix and the terms' neighbourhoods grow faster than the point count: the
+default pipeline on a million uniform points ran for more than 8 minutes at 9 GB before it was stopped,
+which is why that row is measured with the shapes alone. Compact kernels on point clouds are open work.
 
 EOF
   cat "$tmp/scattered.md"
