@@ -58,7 +58,7 @@ add_library(egk_impl STATIC
   impl/geometry.cpp impl/ellipsoid_distance.cpp impl/triangulation.cpp impl/guides.cpp
   impl/pca.cpp impl/energy.cpp impl/minimize.cpp impl/parallel.cpp impl/pipeline.cpp impl/ghosts.cpp
   impl/evaluate.cpp impl/refine.cpp impl/render.cpp impl/transfer.cpp impl/output_file.cpp
-  impl/settings.cpp impl/reconstruct.cpp impl/sampling.cpp)
+  impl/settings.cpp impl/reconstruct.cpp impl/sampling.cpp impl/ray_domain.cpp)
 target_include_directories(egk_impl PUBLIC ${CMAKE_SOURCE_DIR}/impl)
 target_link_libraries(egk_impl PUBLIC Eigen3::Eigen PRIVATE CGAL::CGAL CGAL::TBB_support NLopt::nlopt Threads::Threads)
 target_compile_options(egk_impl PRIVATE -Wall -Wextra)

@@ -106,6 +106,8 @@ template <>
 constexpr std::size_t kOlderSize<egk_kernel> = offsetof(egk_kernel, coefficient);
 template <>
 constexpr std::size_t kOlderSize<egk_fit_stats> = offsetof(egk_fit_stats, terms);
+template <>
+constexpr std::size_t kOlderSize<egk_render_options> = offsetof(egk_render_options, clip);
 
 template <class Struct>
 egk_status check_struct(const Struct* given, const char* name) {
@@ -342,6 +344,8 @@ egk_status render_settings_of(const egk_render_options& o, egk::RenderSettings& 
   settings.shading = o.shading != 0;
   settings.background = egk::Vec3(o.background[0], o.background[1], o.background[2]);
   settings.fov = o.fov;
+  if (o.clip != 0 && o.clip != 1) return fail(EGK_ERROR_INVALID_ARGUMENT, "options.clip must be 0 or 1");
+  settings.clip = o.clip == 1;
   return EGK_OK;
 }
 
@@ -1022,6 +1026,7 @@ egk_status egk_render_options_default(egk_render_options* options) {
   options->opacity_length = defaults.opacity_length;
   options->shading = defaults.shading ? 1 : 0;
   options->fov = defaults.fov;
+  options->clip = defaults.clip ? 1 : 0;
   for (int c = 0; c < 3; ++c) options->background[c] = defaults.background[c];
   return EGK_OK;
 }
@@ -1032,7 +1037,8 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     EGK_TRY(render_settings_of(o, settings));
     const auto start = std::chrono::steady_clock::now();
     auto image = std::make_unique<egk_image_t>();
-    image->rendered = egk::render(ensemble->result.kernels, twin_mask(ensemble->result), settings);
+    image->rendered = egk::render(ensemble->result.kernels, twin_mask(ensemble->result), settings,
+                                  settings.clip ? ensemble->result.tets : std::vector<egk::Tet>{});
     image->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     register_handle(image.get());
     *out_image = image.release();

@@ -1,6 +1,7 @@
 #include "render.hpp"
 
 #include "errors.hpp"
+#include "ray_domain.hpp"
 #include "reconstruct.hpp"
 #include "settings.hpp"
 #include "transfer.hpp"
@@ -157,8 +158,272 @@ class FootprintRow {
 
 }  // namespace
 
+namespace {
+
+double normal_cdf(double x) {
+  return 0.5 * std::erfc(-x / std::sqrt(2.0));
+}
+
+// The standard normal CDF from a table: cubic Hermite interpolation of Phi and its derivative phi on
+// [-9, 9] in steps of 1/128 (error below 2e-11, against ~25 ns for erfc). Outside, 0 or 1 (Phi(-9) = 1e-19).
+// with_pdf() also gives phi as the derivative of the same interpolant (error below 1e-8; no further table
+// reads).
+class NormalCdfTable {
+ public:
+  NormalCdfTable() {
+    for (int k = 0; k <= kSteps; ++k) {
+      const double x = -kRange + k / kPerUnit;
+      cdf_[k] = normal_cdf(x);
+      pdf_[k] = std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI) / kPerUnit;  // per table step
+    }
+  }
+  double operator()(double x) const {
+    const double t = (x + kRange) * kPerUnit;
+    if (!(t > 0.0)) return 0.0;
+    if (!(t < kSteps)) return 1.0;
+    const int k = int(t);
+    const double u = t - k, u2 = u * u, u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * cdf_[k] + (u3 - 2 * u2 + u) * pdf_[k] + (-2 * u3 + 3 * u2) * cdf_[k + 1] +
+           (u3 - u2) * pdf_[k + 1];
+  }
+  // Phi(x) (the same number as operator()) and phi(x).
+  double with_pdf(double x, double& pdf) const {
+    const double t = (x + kRange) * kPerUnit;
+    pdf = 0.0;
+    if (!(t > 0.0)) return 0.0;
+    if (!(t < kSteps)) return 1.0;
+    const int k = int(t);
+    const double u = t - k, u2 = u * u, u3 = u2 * u;
+    const double c0 = cdf_[k], p0 = pdf_[k], c1 = cdf_[k + 1], p1 = pdf_[k + 1];
+    pdf = kPerUnit * ((6 * u2 - 6 * u) * (c0 - c1) + (3 * u2 - 4 * u + 1) * p0 + (3 * u2 - 2 * u) * p1);
+    return (2 * u3 - 3 * u2 + 1) * c0 + (u3 - 2 * u2 + u) * p0 + (-2 * u3 + 3 * u2) * c1 + (u3 - u2) * p1;
+  }
+
+ private:
+  static constexpr double kRange = 9.0, kPerUnit = 128.0;
+  static constexpr int kSteps = int(2 * kRange * kPerUnit);
+  double cdf_[kSteps + 1], pdf_[kSteps + 1];
+};
+
+}  // namespace
+
+namespace {
+
+// The X-ray inside the domain. Along pixel p's ray kernel k's weight is F(p) times the normal density of
+// depth around mu(p) = depth + drift . offset with deviation s = depth_sigma; over an inside interval
+// [t0, t1], with a = (t0 - mu) / s, b = (t1 - mu) / s, it adds (render_composite's slab integrals)
+//   W = F [Phi(b) - Phi(a)],  V = W t(p) + F slope_depth s [phi(a) - phi(b)],
+// t(p) the kernel's term at mu. In depth the kernel ends where its truncation ellipsoid does, m2(p) +
+// ((z - mu) / s)^2 <= m2_max (the footprint's own cutoff): where the ray's chord through it lies in one
+// interval the kernel adds F and F t(p) as unclipped (the row recurrence, no CDF), where it meets no
+// interval nothing, and only where an interval's end falls within it are the CDF (and, with a depth
+// slope, the density) looked up, an end beyond the chord counting as infinite. What that leaves out is
+// below cutoff times the kernel's peak, as the footprint's truncation. The tests run at the chord's
+// widest, mu -/+ sqrt(m2_max) s, first (per kernel over tiles, per run of a row over a tile, per pixel
+// over its interval), and narrow it to the pixel's chord only where an interval's end is within that.
+XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                              const Camera& camera, double cutoff, unsigned threads,
+                              const RayDomain& domain) {
+  XrayImage image;
+  image.width = camera.width;
+  image.height = camera.height;
+  image.pixel_size = camera.pixel_size;
+  const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
+  image.weight.assign(pixels, 0.0);
+  image.value_sum.assign(pixels, 0.0);
+  if (domain.offsets.size() != pixels + 1 || domain.bounds.size() != 2 * domain.offsets[pixels])
+    throw Error(ErrorCode::InvalidArgument, "render: the ray domain's arrays do not match its size");
+
+  const double m2_max = 2.0 * std::log(1.0 / cutoff);
+  const double reach = std::sqrt(m2_max);
+  std::vector<Projected> prints(kernels.size());
+  for (std::size_t k = 0; k < kernels.size(); ++k)
+    if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
+  static const NormalCdfTable cdf;
+  const std::size_t* offsets = domain.offsets.data();
+  const double* bounds = domain.bounds.data();
+  // Tiles of 8 x 8 pixels: whether every pixel has exactly one interval, the latest entry and the earliest
+  // exit among those (one interval per pixel), and the earliest and latest bound of any interval. A
+  // kernel whose depth reach over its whole footprint lies inside every pixel's interval of the tiles its
+  // box meets is splatted as unclipped; one whose reach meets no interval there is skipped (the same sums
+  // as the per-pixel tests would give).
+  constexpr int kTile = 8;
+  const int tiles_x = (camera.width + kTile - 1) / kTile, tiles_y = (camera.height + kTile - 1) / kTile;
+  struct Tile {
+    bool single = true;
+    double latest_entry = -HUGE_VAL, earliest_exit = HUGE_VAL, first = HUGE_VAL, last = -HUGE_VAL;
+  };
+  std::vector<Tile> tiles(std::size_t(tiles_x) * std::size_t(tiles_y));
+  // Per pixel the hull of its intervals (first entry, last exit; empty: +inf, -inf) next to each other, and
+  // whether it has more than one: most pixel tests read only the hull.
+  struct Hull {
+    double bound[2] = {HUGE_VAL, -HUGE_VAL};  // entry, exit
+  };
+  std::vector<Hull> hulls(pixels);
+  std::vector<unsigned char> several(pixels, 0);
+  // The same bounds as the tiles' over each row's runs of 8 pixels (one 8-column tile's row).
+  std::vector<Tile> runs(std::size_t(camera.height) * std::size_t(tiles_x));
+  for (int j = 0; j < camera.height; ++j)
+    for (int i = 0; i < camera.width; ++i) {
+      const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+      if (offsets[v + 1] > offsets[v]) hulls[v] = {{bounds[2 * offsets[v]], bounds[2 * offsets[v + 1] - 1]}};
+      several[v] = offsets[v + 1] - offsets[v] > 1;
+      const std::size_t count = offsets[v + 1] - offsets[v];
+      for (Tile* tile : {&tiles[std::size_t(j / kTile) * std::size_t(tiles_x) + std::size_t(i / kTile)],
+                         &runs[std::size_t(j) * std::size_t(tiles_x) + std::size_t(i / kTile)]}) {
+        if (count != 1) {
+          tile->single = false;
+        } else {
+          tile->latest_entry = std::max(tile->latest_entry, bounds[2 * offsets[v]]);
+          tile->earliest_exit = std::min(tile->earliest_exit, bounds[2 * offsets[v] + 1]);
+        }
+        if (count > 0) {
+          tile->first = std::min(tile->first, bounds[2 * offsets[v]]);
+          tile->last = std::max(tile->last, bounds[2 * offsets[v + 1] - 1]);
+        }
+      }
+    }
+
+  threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
+  std::vector<std::thread> pool;
+  for (unsigned t = 0; t < threads; ++t) {
+    pool.emplace_back([&, t] {
+      for (const Projected& f : prints) {
+        if (!f.used) continue;
+        const int y0 = std::max(0, int(std::ceil(f.row - f.half_row - 0.5)));
+        const int y1 = std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)));
+        const int x0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
+        const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
+        if (x0 > x1 || y0 > y1) continue;
+        const double sigma = f.depth_sigma, inv_sigma = 1.0 / sigma, extent = reach * sigma;
+        // Over the footprint (m2 <= m2_max) |mu - depth| <= reach sqrt(c - s^2), c the depth variance.
+        const double spread = f.depth_hi - f.depth;  // reach sqrt(c)
+        const double wander = std::sqrt(std::max(spread * spread - extent * extent, 0.0));
+        const double reach_lo = f.depth - wander - extent, reach_hi = f.depth + wander + extent;
+        bool inside = true, outside = true;
+        for (int ty = y0 / kTile; ty <= y1 / kTile; ++ty)
+          for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx) {
+            const Tile& tile = tiles[std::size_t(ty) * std::size_t(tiles_x) + std::size_t(tx)];
+            inside = inside && tile.single && tile.latest_entry <= reach_lo && tile.earliest_exit >= reach_hi;
+            outside = outside && (tile.first >= reach_hi || tile.last <= reach_lo);
+          }
+        if (outside) continue;
+        for (int j = y0; j <= y1; ++j) {
+          if (!owns_row(j, t, threads)) continue;
+          const double dr = (j + 0.5) - f.row;
+          FootprintRow row(f, dr, x0, x1, m2_max);
+          if (inside) {  // as unclipped
+            double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
+            double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
+            double term = f.value + f.slope_row * dr + f.slope_column * ((row.first + 0.5) - f.column);
+            for (int i = row.first; i <= row.last; ++i, row.next(), term += f.slope_column) {
+              const double g = row.value();
+              weight[i] += g;
+              value_sum[i] += g * term;
+            }
+            continue;
+          }
+          const std::size_t base = std::size_t(j) * std::size_t(camera.width);
+          double* weight = &image.weight[base];
+          double* value_sum = &image.value_sum[base];
+          const double dc0 = (row.first + 0.5) - f.column;
+          double term = f.value + f.slope_row * dr + f.slope_column * dc0;
+          double mu = f.depth + f.drift_row * dr + f.drift_column * dc0;
+          // The row in runs over the 8-column tiles: a run whose pixels all hold the kernel's reach in their
+          // one interval (by the tile's bounds) adds as unclipped, one that meets no interval is skipped,
+          // the others test each pixel against its interval (hull), and where an interval's end is within
+          // reach (or the pixel has several) take the CDF.
+          const Hull* hull = &hulls[base];
+          const Tile* tile_row = &runs[std::size_t(j) * std::size_t(tiles_x)];
+          for (int i = row.first; i <= row.last;) {
+            const int run_end = std::min(row.last, (i / kTile) * kTile + kTile - 1);
+            const Tile& tile = tile_row[i / kTile];
+            const double mu_end = mu + f.drift_column * (run_end - i);
+            const double run_lo = std::min(mu, mu_end) - extent, run_hi = std::max(mu, mu_end) + extent;
+            if (tile.first >= run_hi || tile.last <= run_lo) {  // no interval there meets the reach
+              for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
+              }
+              continue;
+            }
+            if (tile.single && tile.latest_entry <= run_lo && tile.earliest_exit >= run_hi) {
+              for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
+                const double g = row.value();
+                weight[i] += g;
+                value_sum[i] += g * term;
+              }
+              continue;
+            }
+            for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
+              double lo = mu - extent, hi = mu + extent;
+              if (hull[i].bound[1] <= lo || hull[i].bound[0] >= hi)
+                continue;  // no interval meets the kernel's reach
+              const std::size_t v = base + std::size_t(i);
+              if (hull[i].bound[0] <= lo && hull[i].bound[1] >= hi &&
+                  !several[v]) {  // within the one interval
+                const double g = row.value();
+                weight[i] += g;
+                value_sum[i] += g * term;
+                continue;
+              }
+              // An interval's end within the reach, or several intervals: the reach narrows to the kernel's
+              // truncation ellipsoid m2 + (z - mu)^2 / s^2 <= m2_max at this pixel (what it leaves out is
+              // below cutoff times the peak, as the footprint's truncation).
+              {
+                const double dc = (i + 0.5) - f.column;
+                const double m2 = f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr;
+                const double slice = sigma * std::sqrt(std::max(m2_max - m2, 0.0));
+                lo = mu - slice, hi = mu + slice;
+              }
+              // One interval: the hull itself; several: the CSR arrays.
+              const double* interval = hull[i].bound;
+              std::size_t n = 0, end = 1;
+              if (several[v]) {
+                interval = bounds;
+                n = offsets[v], end = offsets[v + 1];
+              }
+              while (n < end && interval[2 * n + 1] <= lo) ++n;
+              if (n == end || interval[2 * n] >= hi) continue;  // between intervals
+              const double g = row.value();
+              if (interval[2 * n] <= lo && interval[2 * n + 1] >= hi) {  // within one of them
+                weight[i] += g;
+                value_sum[i] += g * term;
+                continue;
+              }
+              double mass = 0.0, moment = 0.0;  // sum of Phi(b) - Phi(a), and of phi(a) - phi(b)
+              for (; n < end && interval[2 * n] < hi; ++n) {
+                const double t0 = interval[2 * n], t1 = interval[2 * n + 1];
+                double pdf_a = 0.0, pdf_b = 0.0, cdf_a = 0.0, cdf_b = 1.0;
+                if (f.slope_depth == 0.0) {
+                  if (t0 > lo) cdf_a = cdf((t0 - mu) * inv_sigma);
+                  if (t1 < hi) cdf_b = cdf((t1 - mu) * inv_sigma);
+                } else {
+                  if (t0 > lo) cdf_a = cdf.with_pdf((t0 - mu) * inv_sigma, pdf_a);
+                  if (t1 < hi) cdf_b = cdf.with_pdf((t1 - mu) * inv_sigma, pdf_b);
+                }
+                mass += cdf_b - cdf_a;
+                moment += pdf_a - pdf_b;
+              }
+              weight[i] += g * mass;
+              value_sum[i] += g * (mass * term + f.slope_depth * sigma * moment);
+            }
+          }
+        }
+      }
+    });
+  }
+  for (auto& thread : pool) thread.join();
+  return image;
+}
+
+}  // namespace
+
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
-                      double cutoff, unsigned threads) {
+                      double cutoff, unsigned threads, const RayDomain* domain) {
+  if (domain && domain->available) {
+    if (domain->width != camera.width || domain->height != camera.height)
+      throw Error(ErrorCode::InvalidArgument, "render: the ray domain is not the camera's");
+    return render_xray_clipped(kernels, skip, camera, cutoff, threads, *domain);
+  }
   XrayImage image;
   image.width = camera.width;
   image.height = camera.height;
@@ -231,55 +496,6 @@ void TransferFunction::lookup(double v, double rgba[4]) const {
   rgba[2] = a.b + t * (b.b - a.b);
   rgba[3] = a.a + t * (b.a - a.a);
 }
-
-namespace {
-
-double normal_cdf(double x) {
-  return 0.5 * std::erfc(-x / std::sqrt(2.0));
-}
-
-// The standard normal CDF from a table: cubic Hermite interpolation of Phi and its derivative phi on
-// [-9, 9] in steps of 1/128 (error below 2e-11, against ~25 ns for erfc). Outside, 0 or 1 (Phi(-9) = 1e-19).
-// with_pdf() also gives phi as the derivative of the same interpolant (error below 1e-8; no further table
-// reads).
-class NormalCdfTable {
- public:
-  NormalCdfTable() {
-    for (int k = 0; k <= kSteps; ++k) {
-      const double x = -kRange + k / kPerUnit;
-      cdf_[k] = normal_cdf(x);
-      pdf_[k] = std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI) / kPerUnit;  // per table step
-    }
-  }
-  double operator()(double x) const {
-    const double t = (x + kRange) * kPerUnit;
-    if (!(t > 0.0)) return 0.0;
-    if (!(t < kSteps)) return 1.0;
-    const int k = int(t);
-    const double u = t - k, u2 = u * u, u3 = u2 * u;
-    return (2 * u3 - 3 * u2 + 1) * cdf_[k] + (u3 - 2 * u2 + u) * pdf_[k] + (-2 * u3 + 3 * u2) * cdf_[k + 1] +
-           (u3 - u2) * pdf_[k + 1];
-  }
-  // Phi(x) (the same number as operator()) and phi(x).
-  double with_pdf(double x, double& pdf) const {
-    const double t = (x + kRange) * kPerUnit;
-    pdf = 0.0;
-    if (!(t > 0.0)) return 0.0;
-    if (!(t < kSteps)) return 1.0;
-    const int k = int(t);
-    const double u = t - k, u2 = u * u, u3 = u2 * u;
-    const double c0 = cdf_[k], p0 = pdf_[k], c1 = cdf_[k + 1], p1 = pdf_[k + 1];
-    pdf = kPerUnit * ((6 * u2 - 6 * u) * (c0 - c1) + (3 * u2 - 4 * u + 1) * p0 + (3 * u2 - 2 * u) * p1);
-    return (2 * u3 - 3 * u2 + 1) * c0 + (u3 - 2 * u2 + u) * p0 + (-2 * u3 + 3 * u2) * c1 + (u3 - u2) * p1;
-  }
-
- private:
-  static constexpr double kRange = 9.0, kPerUnit = 128.0;
-  static constexpr int kSteps = int(2 * kRange * kPerUnit);
-  double cdf_[kSteps + 1], pdf_[kSteps + 1];
-};
-
-}  // namespace
 
 namespace {
 
@@ -603,6 +819,11 @@ unsigned char to_byte(double x) {
 
 RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                      const RenderSettings& s) {
+  return render(kernels, skip, s, std::vector<Tet>());
+}
+
+RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                     const RenderSettings& s, const std::vector<Tet>& tets) {
   check(s);
   std::vector<Vec3> centers(kernels.size());
   for (std::size_t i = 0; i < centers.size(); ++i) centers[i] = kernels[i].center;
@@ -610,7 +831,9 @@ RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>
   rendered.camera = camera_of(centers, s);
   const unsigned threads = worker_threads(s.threads);
   if (!s.composite) {
-    rendered.image = render_xray(kernels, skip, rendered.camera, s.cutoff, threads);
+    RayDomain domain;
+    if (!tets.empty()) domain = ray_domain(mesh_boundary(kernels, tets), rendered.camera, threads);
+    rendered.image = render_xray(kernels, skip, rendered.camera, s.cutoff, threads, &domain);
   } else {
     CompositeSettings composite;
     composite.sheets = s.sheets;

@@ -2,6 +2,7 @@
 #pragma once
 #include <vector>
 
+#include "triangulation.hpp"
 #include "types.hpp"
 
 namespace egk {
@@ -62,8 +63,20 @@ struct XrayImage {
 // orthographic, with the footprint's local affine map for perspective (c = value, grad = 0: the paper's
 // f_k F). Workers own stripes of rows; each pixel sums its kernels in index order (deterministic).
 // Kernels flagged in skip, with amplitude 0, or (in perspective) not in front of the eye are left out.
+//
+// With a domain (ray_domain.hpp, made for this camera; ignored if not available) every integral is taken
+// over the pixel's inside intervals only: along the ray the kernel's weight is F(p) times a normal
+// density in depth (mean m(p), deviation depth_sigma), so over [t0, t1] it adds F [Phi(b) - Phi(a)] to
+// the weight and F ([Phi(b) - Phi(a)] t(p) + slope_depth depth_sigma [phi(a) - phi(b)]) to the value,
+// a, b = (t0, t1 - m(p)) / depth_sigma, t(p) the term at m(p) (render_composite's slab integrals). In
+// depth the kernel ends with its truncation ellipsoid (m2(p) + ((z - m(p)) / depth_sigma)^2 <= m2_max):
+// where the ray's chord through it lies inside one interval the kernel adds what it adds unclipped, where
+// it meets none nothing, and the CDF is evaluated only at interval ends within the chord. Deterministic
+// and independent of the thread count as unclipped. Without a domain (or with one not available) the
+// result is the unclipped one, bit for bit; so is a domain that holds every kernel's chord.
+struct RayDomain;
 XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char>& skip, const Camera& camera,
-                      double cutoff, unsigned threads);
+                      double cutoff, unsigned threads, const RayDomain* domain = nullptr);
 
 // Transfer function: piecewise-linear colour (rgb in [0,1]) and opacity (per unit length
 // `opacity_length`) over absolute values, between control points sorted by value.
@@ -137,6 +150,12 @@ struct RenderSettings;
 // Renders the kernels whose `skip` entry is false (settings checked here; throws Error).
 RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                      const RenderSettings& settings);
+// The same, the X-ray clipped to the mesh `tets` over the kernels' centres (a fit's tetrahedra): its
+// boundary (mesh_boundary) rasterized for the camera (ray_domain), the X-ray integrated inside only.
+// Empty tets, the composite mode (not clipped), or a perspective camera whose eye plane meets the mesh
+// (ray_domain: not available) render as without a mesh.
+RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                     const RenderSettings& settings, const std::vector<Tet>& tets);
 
 // 8-bit RGBA, row 0 at the top, rows `stride` bytes apart. Composite: the colour over the background,
 // alpha the accumulated opacity. X-ray: the normalised value (value / weight where the weight exceeds

@@ -52,6 +52,7 @@ struct RenderSettings {
   bool shading = true;
   Vec3 background = Vec3::Zero();  // rgb, clamped to [0, 1]
   double fov = 0.0;                // degrees; 0 = orthographic
+  bool clip = true;                // the X-ray inside the mesh only (render with tets)
 };
 constexpr int kMaxImageSide = 16384;
 constexpr int kMaxSheets = 100000;

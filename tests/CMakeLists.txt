@@ -248,6 +248,10 @@ add_test(NAME test_fuzz_replay_fit COMMAND replay_fit ${fuzz_dir}/corpus/fit ${f
 egk_add_test(test_render_terms test_render_terms.cpp)
 target_link_libraries(test_render_terms PRIVATE egk_impl)
 
+# The X-ray clipped to the mesh: boundary, watertight per-pixel intervals, against quadrature.
+egk_add_test(test_render_domain test_render_domain.cpp)
+target_link_libraries(test_render_domain PRIVATE egk_impl)
+
 # The resampler with the kernels' first-order terms (the reconstruction contract): linear fields, one
 # kernel in closed form, the density against reconstruct_at (a synthetic fit; the Blunt Fin via the C API).
 egk_add_test(test_field_terms test_field_terms.cpp)

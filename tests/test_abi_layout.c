@@ -89,7 +89,8 @@ PIN(sizeof(egk_reader_desc) == 32);
 PIN(sizeof(egk_refine_options) == 32);
 PIN(sizeof(egk_refine_stats) == 56);
 PIN(sizeof(egk_render_mode) == 4);
-PIN(sizeof(egk_render_options) == 160);
+PIN(sizeof(egk_render_options) == 168);
+PIN(offsetof(egk_render_options, clip) == 160); /* 0.2 ends here */
 PIN(sizeof(egk_status) == 4);
 PIN(sizeof(egk_topology) == 4);
 PIN(sizeof(egk_volume_field) == 4);

@@ -41,6 +41,7 @@ static egk_image render_centered_fov(egk_ensemble ensemble, double azimuth, doub
   options.cutoff = 1e-9;
   options.threads = threads;
   options.fov = fov;
+  options.clip = 0; /* the footprint's whole line integral */
   egk_image image = NULL;
   CHECK_OK(egk_render(ensemble, &options, &image));
   return image;
@@ -160,6 +161,7 @@ static void test_sheets_sum_to_xray(void** state) {
   egk_render_options options;
   egk_render_options_default(&options);
   options.width = 160, options.height = 120, options.cutoff = 1e-8, options.sheets = 40;
+  options.clip = 0; /* the composite's sheets are not clipped to the mesh */
   egk_image xray = NULL, composite = NULL;
   CHECK_OK(egk_render(ensemble, &options, &xray));
   options.mode = EGK_RENDER_COMPOSITE;
@@ -297,6 +299,10 @@ static void test_render_bad_calls(void** state) {
   assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
   options.struct_size = 8;
   assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_STRUCT_SIZE);
+  egk_render_options_default(&options);
+  options.clip = 2;
+  assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
+  assert_null(image);
   assert_int_equal(egk_render(NULL, NULL, &image), EGK_ERROR_NULL_POINTER);
   assert_null(image);
   CHECK_OK(egk_render(ensemble, NULL, &image));
@@ -306,10 +312,63 @@ static void test_render_bad_calls(void** state) {
   egk_ensemble_release(ensemble);
 }
 
+/* The X-ray clipped to the mesh (the default) against the whole-ray X-ray: never more weight in a pixel,
+ * less in all (random points: the kernels reach beyond the points' hull); a 0.2 struct (no clip field)
+ * gets the default. */
+static void test_xray_clip(void** state) {
+  (void)state;
+  const size_t count = 300;
+  double xyz[900];
+  unsigned long long seed = 21;
+  for (size_t i = 0; i < 3 * count; ++i) xyz[i] = test_random(&seed);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, xyz, xyz + 1, xyz + 2, count, 24, EGK_ARRAY_BORROW));
+  egk_fit_options fit;
+  egk_fit_options_default_v2(&fit);
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, &fit, &ensemble));
+  egk_context_release(context);
+  egk_render_options options;
+  egk_render_options_default(&options);
+  assert_int_equal(options.clip, 1);
+  options.width = 96, options.height = 80;
+  const size_t n = 96 * 80;
+  double* clipped = malloc(sizeof(double) * n);
+  double* whole = malloc(sizeof(double) * n);
+  double* older = malloc(sizeof(double) * n);
+  egk_image image = NULL;
+  CHECK_OK(egk_render(ensemble, &options, &image));
+  CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, clipped, n));
+  egk_image_release(image);
+  options.struct_size = offsetof(egk_render_options, clip);
+  CHECK_OK(egk_render(ensemble, &options, &image));
+  CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, older, n));
+  egk_image_release(image);
+  options.struct_size = sizeof options;
+  options.clip = 0;
+  CHECK_OK(egk_render(ensemble, &options, &image));
+  CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, whole, n));
+  egk_image_release(image);
+  double sum_clipped = 0.0, sum_whole = 0.0;
+  size_t equal = 0;
+  for (size_t i = 0; i < n; ++i) {
+    assert_true(clipped[i] <= whole[i] * (1.0 + 1e-12) + 1e-300);
+    assert_true(older[i] == clipped[i]);
+    sum_clipped += clipped[i], sum_whole += whole[i];
+    equal += fabs(clipped[i] - whole[i]) <= 1e-9 * whole[i];
+  }
+  print_message("clipped weight %.4g of the whole-ray weight's %.4g; %zu of %zu pixels equal\n", sum_clipped,
+                sum_whole, equal, n);
+  assert_true(sum_clipped < 0.95 * sum_whole && sum_clipped > 0.3 * sum_whole);
+  free(clipped), free(whole), free(older);
+  egk_ensemble_release(ensemble);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_xray_single_kernel), cmocka_unit_test(test_sheets_sum_to_xray),
-      cmocka_unit_test(test_composite_silhouette), cmocka_unit_test(test_transfer_files),
-      cmocka_unit_test(test_render_bad_calls)};
+      cmocka_unit_test(test_xray_clip),          cmocka_unit_test(test_xray_single_kernel),
+      cmocka_unit_test(test_sheets_sum_to_xray), cmocka_unit_test(test_composite_silhouette),
+      cmocka_unit_test(test_transfer_files),     cmocka_unit_test(test_render_bad_calls)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -13,30 +13,30 @@
 //                  coordinates, the integral of the linear function over the segment in closed form;
 //   (b) reference: the X-ray of the analytic field over the same segments (Gauss-Legendre, 4 nodes per
 //                  piece of at most 1/100 of the box's shortest side);
-//   (c) kernels:   render_xray of the ensemble (value and weight channels, cutoff 1e-4 as egk render).
+//   (c) kernels:   render_xray of the ensemble clipped to the mesh (value and weight channels, cutoff
+//                  1e-4 as egk render): the library's ray domain (impl/ray_domain.hpp: the mesh's boundary
+//                  rasterized per pixel into inside intervals), what egk::render gives an ensemble with
+//                  a mesh.
 // Two X-ray quantities are compared, each with PSNR = 10 log10(peak^2 / MSE), peak = max |reference|:
 //   integral: I(p) = the line integral of f through the mesh (zero outside). Kernels: the value channel
-//             sum_k int w_k (c_k + grad_k . (x - x_k)), which stands for int f over the kernels' own soft
-//             domain sum_k w_k (about 1 inside the mesh, falling to 0 across its boundary). Over all pixels.
+//             sum_k int w_k (c_k + grad_k . (x - x_k)) over the ray's inside intervals. Over all pixels.
 //   average:  A(p) = I(p) / L(p), L the length of the ray inside the mesh: the mean of f along the ray, the
 //             paper's normalised X-ray. Kernels: value / weight. Over the pixels whose ray meets the mesh.
-// Both are fair to both representations: each estimates the same physical quantity from its own data
-// (values at the points) and its own notion of the domain; the linear X-ray knows the mesh exactly, the
-// kernels only through their weights. The integral also charges the kernels for that domain (leakage
-// outside the mesh, a weight sum differing from 1); the average cancels the weights' scale. The table also
-// gives the kernel weight against L (the domain alone), and rows that locate the loss:
-//   kernels, plain terms:       c = value, grad = 0 (the paper's normalised sum, the renderer before the
-//                               contract);
-//   diagnostic, clipped:        the same kernel X-ray restricted exactly to the mesh (per pixel the union of
-//                               its ray's segments; per kernel and interval the closed-form slab integrals):
-//                               what the kernels give without leakage; it needs the mesh, the renderer
-//                               does not have it;
-//   --study, length:            the kernel average times the exact length L;
-//   --study, cutoff 1e-3:       the footprints truncated at 1e-3 instead of 1e-4;
+// Both estimate the same physical quantity from each representation's own data (values at the points);
+// the integral also charges the kernels for a weight sum differing from 1 inside the mesh, the average
+// cancels the weights' scale. The table also gives the kernel weight against L (the domain alone), and
+// rows that locate the loss:
+//   kernels, unclipped:         the whole rays (render_xray without a domain: an ensemble without a mesh);
+//                               its weight outside the mesh adds the field where the truth has none;
+//   kernels, clipped, plain terms: c = value, grad = 0 (the paper's normalised sum);
+//   --study, unclipped kernel average x length: the unclipped average times the exact length L;
+//   --study, unclipped, cutoff 1e-3: the footprints truncated at 1e-3 instead of 1e-4;
 //   --study, contract field:    the contract's (normalised, clamped) f itself, reconstruct_at at 2
 //                               Gauss-Legendre nodes per piece of the segments: a ray caster of f inside the
 //                               mesh, no splatting;
-//   --study, outside weight 1:  the amplitudes refined with target-0 samples outside the boundary.
+//   --study, unclipped, outside weight 1: the amplitudes refined with target-0 samples outside the boundary.
+// --timing also times egk::render of the same camera in the core, with and without the mesh, and the ray
+// domain alone (boundary extraction, rasterization).
 // After the table: the kernels' weight over the image against the mesh's volume, and the part inside it.
 #include <egk/egk.h>
 
@@ -53,8 +53,10 @@
 #include <thread>
 #include <vector>
 
+#include "ray_domain.hpp"
 #include "reconstruct.hpp"
 #include "render.hpp"
+#include "settings.hpp"
 #include "triangulation.hpp"
 
 using namespace egk;
@@ -365,64 +367,6 @@ struct KernelXray {
   std::vector<double> integral, average, weight;
 };
 
-// The kernel X-ray restricted to the inside of the mesh, exactly: per pixel the union of its ray's
-// segments (merged into intervals), and per kernel and interval [t0, t1] the slab integrals of the
-// composite, W = F [Phi(b) - Phi(a)], V = F ([Phi(b) - Phi(a)] t(p) + slope_depth s [phi(a) - phi(b)]),
-// a, b = (t0,1 - mu(p)) / s (render.hpp). A diagnostic: it needs the mesh, which the renderer does not have.
-KernelXray clipped_kernel_xray(const std::vector<Kernel>& kernels, const RaySegments& segments,
-                               const Camera& camera, unsigned threads) {
-  const std::size_t pixels = segments.pixels.size();
-  std::vector<std::vector<std::pair<double, double>>> intervals(pixels);
-  for (std::size_t v = 0; v < pixels; ++v) {
-    std::vector<Segment> sorted = segments.pixels[v];
-    std::sort(sorted.begin(), sorted.end(), [](const Segment& a, const Segment& b) { return a.t0 < b.t0; });
-    for (const Segment& s : sorted) {
-      const double join = 1e-9 * (std::abs(s.t0) + std::abs(s.t1) + 1.0);
-      if (!intervals[v].empty() && s.t0 <= intervals[v].back().second + join)
-        intervals[v].back().second = std::max(intervals[v].back().second, s.t1);
-      else
-        intervals[v].push_back({s.t0, s.t1});
-    }
-  }
-  const double m2_max = 2.0 * std::log(1e4);
-  const std::vector<char> skip = skip_of(kernels);
-  std::vector<Projected> prints(kernels.size());
-  for (std::size_t k = 0; k < kernels.size(); ++k)
-    if (!skip[k]) prints[k] = project(kernels[k], camera, m2_max);
-  KernelXray out;
-  out.integral.assign(pixels, 0.0), out.weight.assign(pixels, 0.0), out.average.assign(pixels, 0.0);
-  const auto cdf = [](double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); };
-  const auto pdf = [](double x) { return std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI); };
-  parallel_rows(camera.height, threads, [&](int j) {
-    for (const Projected& f : prints) {
-      if (!f.used || std::abs((j + 0.5) - f.row) > f.half_row) continue;
-      const double dr = (j + 0.5) - f.row;
-      const int i0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
-      const int i1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
-      for (int i = i0; i <= i1; ++i) {
-        const double dc = (i + 0.5) - f.column;
-        const double m2 = f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr;
-        if (m2 > m2_max) continue;
-        const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-        const double footprint = f.peak * std::exp(-0.5 * m2);
-        const double mu = f.depth + f.drift_column * dc + f.drift_row * dr, s = f.depth_sigma;
-        const double term = f.value + f.slope_column * dc + f.slope_row * dr;
-        for (const auto& [t0, t1] : intervals[v]) {
-          const double a = (t0 - mu) / s, b = (t1 - mu) / s;
-          const double mass = cdf(b) - cdf(a);
-          out.weight[v] += footprint * mass;
-          out.integral[v] += footprint * (mass * term + f.slope_depth * s * (pdf(a) - pdf(b)));
-        }
-      }
-    }
-  });
-  double peak = 0.0;
-  for (double w : out.weight) peak = std::max(peak, w);
-  for (std::size_t v = 0; v < pixels; ++v)
-    out.average[v] = out.weight[v] > kNormalisedWeightFloor * peak ? out.integral[v] / out.weight[v] : 0.0;
-  return out;
-}
-
 // PSNR of `got` against `reference` over the pixels with mask (all if empty), peak max |reference|.
 double psnr(const std::vector<double>& got, const std::vector<double>& reference,
             const std::vector<char>& mask) {
@@ -445,8 +389,8 @@ std::vector<double> ratio(const std::vector<double>& a, const std::vector<double
 }
 
 KernelXray kernel_xray(const std::vector<Kernel>& kernels, const Camera& camera, unsigned threads,
-                       double cutoff = 1e-4) {
-  const XrayImage image = render_xray(kernels, skip_of(kernels), camera, cutoff, threads);
+                       const RayDomain* domain, double cutoff = 1e-4) {
+  const XrayImage image = render_xray(kernels, skip_of(kernels), camera, cutoff, threads, domain);
   KernelXray k;
   k.integral = image.value_sum;
   k.weight = image.weight;
@@ -505,6 +449,10 @@ int reference(const Options& options) {
     for (const auto& p : segments.pixels) crossings += p.size();
     std::fprintf(stderr, "%s: %zu ray segments traced in %.2f s\n", d.name.c_str(), crossings,
                  seconds_since(trace_start));
+    const auto domain_start = Clock::now();
+    const RayDomain domain = ray_domain(mesh_boundary(d.points, d.tets), camera, options.threads);
+    std::fprintf(stderr, "%s: ray domain (boundary and rasterization) in %.3f s, %zu crossings\n",
+                 d.name.c_str(), seconds_since(domain_start), domain.crossings);
     const double piece = 0.01 * (box.hi - box.lo).minCoeff();
     for (const auto& [field_name, field] : fields) {
       std::vector<Kernel> kernels;
@@ -533,13 +481,14 @@ int reference(const Options& options) {
       };
       row(d.name, field_name, "(a) linear tetrahedra, exact", psnr(mesh.linear, mesh.reference, {}),
           psnr(ratio(mesh.linear, mesh.length), reference_average, inside), "(exact)");
+      const KernelXray clipped = report("(c) kernels, default (clipped to the mesh)",
+                                        kernel_xray(kernels, camera, options.threads, &domain));
       const KernelXray terms =
-          report("(c) kernels, default (first-order terms)", kernel_xray(kernels, camera, options.threads));
+          report("kernels, unclipped", kernel_xray(kernels, camera, options.threads, nullptr));
       std::vector<Kernel> plain = kernels;
       set_plain_terms(plain);
-      report("kernels, plain terms (normalised sum)", kernel_xray(plain, camera, options.threads));
-      const KernelXray clipped = report("diagnostic: kernels clipped to the mesh",
-                                        clipped_kernel_xray(kernels, segments, camera, options.threads));
+      report("kernels, clipped, plain terms (normalised sum)",
+             kernel_xray(plain, camera, options.threads, &domain));
       if (field_name == fields.front().first) {  // the weights do not depend on the field
         double all = 0.0, inside_mesh = 0.0, volume = 0.0;
         for (std::size_t v = 0; v < mesh.length.size(); ++v)
@@ -557,9 +506,10 @@ int reference(const Options& options) {
       // splatting: what a ray caster of f would give).
       std::vector<double> with_length(terms.average.size());
       for (std::size_t v = 0; v < with_length.size(); ++v) with_length[v] = terms.average[v] * mesh.length[v];
-      row(d.name, field_name, "study: kernel average x exact length", psnr(with_length, mesh.reference, {}),
-          psnr(terms.average, reference_average, inside), "(exact)");
-      report("study: kernels, footprint cutoff 1e-3", kernel_xray(kernels, camera, options.threads, 1e-3));
+      row(d.name, field_name, "study: unclipped kernel average x exact length",
+          psnr(with_length, mesh.reference, {}), psnr(terms.average, reference_average, inside), "(exact)");
+      report("study: kernels unclipped, footprint cutoff 1e-3",
+             kernel_xray(kernels, camera, options.threads, nullptr, 1e-3));
       row(d.name, field_name, "study: contract field f through the mesh",
           psnr(contract_integral, mesh.reference, {}),
           psnr(ratio(contract_integral, mesh.length), reference_average, inside), "(exact)");
@@ -572,7 +522,8 @@ int reference(const Options& options) {
       if (!check(egk_ensemble_refine(d.ensemble, &refine, nullptr), "refine") ||
           !kernels_with(d, field, tight))
         return 1;
-      report("study: kernels, refine outside weight 1", kernel_xray(tight, camera, options.threads));
+      report("study: kernels unclipped, refine outside weight 1",
+             kernel_xray(tight, camera, options.threads, nullptr));
       egk_refine_options_default(&refine);
       refine.threads = options.threads;
       if (!check(egk_ensemble_refine(d.ensemble, &refine, nullptr), "refine")) return 1;
@@ -585,6 +536,8 @@ int reference(const Options& options) {
 
 // egk_render through the C API (what `egk render` times), Blunt Fin's default ensemble with its density:
 // X-ray 1024^2 and composite 512^2 (128 sheets), 2 threads, medians of the wall and process CPU seconds.
+// Then (unless --mode composite) the core's X-ray at 1024^2: egk::render without and with the mesh, and
+// mesh_boundary, ray_domain and render_xray with the domain alone.
 int timing(const Options& options) {
   Dataset d;
   if (!load(options.data_dir + "/bluntfinxyz.bin", options.data_dir + "/bluntfinq.bin", options.threads, d))
@@ -619,6 +572,46 @@ int timing(const Options& options) {
                 composite ? "composite" : "X-ray", render.width, options.repeats, median(wall),
                 median(reported), median(cpu));
   }
+  if (options.mode == "composite") return 0;
+  // The core's X-ray of the same ensemble and camera, unclipped and clipped to the mesh (egk::render with
+  // the fit's tetrahedra: boundary, ray domain and clipped splatting), and the clipping's parts alone.
+  std::vector<Kernel> kernels(d.points.size());
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    egk_kernel k;
+    k.struct_size = sizeof k;
+    if (!check(egk_ensemble_get_kernel(d.ensemble, i, &k), "kernel")) return 1;
+    kernels[i] = core_kernel(k);
+  }
+  const std::vector<char> skip = skip_of(kernels);
+  RenderSettings settings;
+  settings.width = settings.height = 1024;
+  settings.threads = 2;
+  const Camera camera = render(kernels, skip, settings).camera;
+  const auto time = [&](const char* what, const std::function<void()>& work) {
+    work();  // warm-up
+    std::vector<double> wall, cpu;
+    for (int r = 0; r < options.repeats; ++r) {
+      const auto start = Clock::now();
+      const double cpu_start = cpu_seconds();
+      work();
+      cpu.push_back(cpu_seconds() - cpu_start);
+      wall.push_back(seconds_since(start));
+    }
+    std::sort(wall.begin(), wall.end());
+    std::sort(cpu.begin(), cpu.end());
+    std::printf("core %s, 1024^2, 2 threads: median of %d after a warm-up: %.3f s wall, %.3f s CPU\n", what,
+                options.repeats, wall[wall.size() / 2], cpu[cpu.size() / 2]);
+  };
+  time("X-ray unclipped (render)", [&] { render(kernels, skip, settings); });
+  time("X-ray clipped to the mesh (render with tets)", [&] { render(kernels, skip, settings, d.tets); });
+  time("mesh_boundary", [&] { mesh_boundary(kernels, d.tets); });
+  const Boundary boundary = mesh_boundary(kernels, d.tets);
+  time("ray_domain", [&] { ray_domain(boundary, camera, 2); });
+  const RayDomain domain = ray_domain(boundary, camera, 2);
+  time("render_xray with the domain",
+       [&] { render_xray(kernels, skip, camera, settings.cutoff, 2, &domain); });
+  std::printf("%zu boundary faces, %zu crossings, %zu inside intervals over %d x %d pixels\n",
+              boundary.faces.size(), domain.crossings, domain.offsets.back(), camera.width, camera.height);
   return 0;
 }
 

@@ -311,6 +311,12 @@ static int set_channel(cli_args* a, const char* flag, const char* value) {
   if (!a->xray_flag) a->xray_flag = flag;
   return 0;
 }
+static int set_no_clip(cli_args* a, const char* flag, const char* value) {
+  (void)value;
+  a->render.clip = 0;
+  if (!a->xray_flag) a->xray_flag = flag;
+  return 0;
+}
 static int set_tf(cli_args* a, const char* flag, const char* value) {
   if (!a->composite_flag) a->composite_flag = flag;
   a->render.transfer = value;
@@ -440,6 +446,10 @@ static const flag_spec kFlags[] = {
      "orthographic", set_perspective},
     {"--channel", "value|weight|normalised", RENDER, "render",
      "X-ray: value (sum f F), weight (sum F) or normalised (their ratio)", "value", set_channel},
+    {"--no-clip", NULL, RENDER, "render",
+     "X-ray: integrate along the whole ray (by default only inside the mesh: the boundary faces clip "
+     "each pixel's ray)",
+     "clip", set_no_clip},
     {"--tf", "viridis|grey|step:V|FILE", RENDER, "render",
      "composite: transfer function preset or file (a regular file of at most 1 MiB)", "viridis", set_tf},
     {"--sheets", "N", RENDER, "render",

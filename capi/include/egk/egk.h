@@ -425,6 +425,9 @@ typedef struct egk_render_options {
   double fov;            /* > 0: perspective camera with this field of view (degrees, across the shorter
                             side), footprints by the local affine approximation (EWA); 0 = orthographic
                             (default) */
+  /* Since 0.3 (an older struct gets the default): */
+  int clip; /* 1 (default): the X-ray integrates inside the ensemble's mesh only (its boundary faces
+               rasterized per pixel; docs/rendering.md); 0: along the whole ray. Composite: unclipped. */
 } egk_render_options;
 
 typedef struct egk_image_info {
