@@ -116,6 +116,18 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
 
 namespace {
 
+// The pixels whose centres a footprint's box (column +- half_column, row +- half_row) covers, clipped to
+// the image: columns [x0, x1], rows [y0, y1] (empty when x0 > x1 or y0 > y1).
+struct PixelBox {
+  int x0, x1, y0, y1;
+};
+PixelBox pixel_box(const Projected& f, const Camera& camera) {
+  return {std::max(0, int(std::ceil(f.column - f.half_column - 0.5))),
+          std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5))),
+          std::max(0, int(std::ceil(f.row - f.half_row - 0.5))),
+          std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)))};
+}
+
 // One row of a footprint: the columns [first, last] where m2 <= m2_max (the roots of m2, quadratic in
 // the column offset), and amp-weighted peak exp(-m2/2) along them. Because m2 is quadratic, the value
 // follows a recurrence, g(i+1) = g(i) ratio(i), ratio(i+1) = ratio(i) exp(-i00): two multiplications per
@@ -290,10 +302,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
     pool.emplace_back([&, t] {
       for (const Projected& f : prints) {
         if (!f.used) continue;
-        const int y0 = std::max(0, int(std::ceil(f.row - f.half_row - 0.5)));
-        const int y1 = std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)));
-        const int x0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
-        const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
+        const auto [x0, x1, y0, y1] = pixel_box(f, camera);
         if (x0 > x1 || y0 > y1) continue;
         const double sigma = f.depth_sigma, inv_sigma = 1.0 / sigma, extent = reach * sigma;
         // Over the footprint (m2 <= m2_max) |mu - depth| <= reach sqrt(c - s^2), c the depth variance.
@@ -443,10 +452,7 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
     pool.emplace_back([&, t] {
       for (const Projected& f : prints) {
         if (!f.used) continue;
-        const int y0 = std::max(0, int(std::ceil(f.row - f.half_row - 0.5)));
-        const int y1 = std::min(camera.height - 1, int(std::floor(f.row + f.half_row - 0.5)));
-        const int x0 = std::max(0, int(std::ceil(f.column - f.half_column - 0.5)));
-        const int x1 = std::min(camera.width - 1, int(std::floor(f.column + f.half_column - 0.5)));
+        const auto [x0, x1, y0, y1] = pixel_box(f, camera);
         for (int j = y0; j <= y1; ++j) {
           if (!owns_row(j, t, threads)) continue;
           const double dr = (j + 0.5) - f.row;
@@ -637,10 +643,7 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
           }
         for (const Projected& k : slabs) {
           if (k.depth_lo > c1 || k.depth_hi < c0) continue;
-          const int y0 = std::max(0, int(std::ceil(k.row - k.half_row - 0.5)));
-          const int y1 = std::min(camera.height - 1, int(std::floor(k.row + k.half_row - 0.5)));
-          const int x0 = std::max(0, int(std::ceil(k.column - k.half_column - 0.5)));
-          const int x1 = std::min(camera.width - 1, int(std::floor(k.column + k.half_column - 0.5)));
+          const auto [x0, x1, y0, y1] = pixel_box(k, camera);
           const double sigma = k.depth_sigma, inv_sigma = 1.0 / sigma, step = thickness * inv_sigma;
           // Along a row mu is linear in the column: only the columns whose mu +- reach sigma meets the
           // chunk's depths [c0, c1] can add to it (one column of slack for rounding; each pixel's sheet
