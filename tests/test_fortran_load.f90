@@ -17,11 +17,11 @@ program test_fortran_load
   integer(c_size_t) :: count, i
   integer :: p, q, r, m, failures
   character(len=1024) :: folder
-  character(len=:), allocatable :: path
+  character(len=1100) :: path
 
   if (command_argument_count() < 1) stop 'usage: test_fortran_load FOLDER'
   call get_command_argument(1, folder)
-  path = trim(folder) // '/fortran_load.csv'
+  path = trim(folder) // '/fortran_load.csv' ! fixed length: nothing for a leak checker to find at exit
   failures = 0
   status = egk_load_options_default(load)
   if (load%struct_size /= c_sizeof(load)) call fail('egk_load_options_t differs from egk_load_options')
