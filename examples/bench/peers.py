@@ -59,7 +59,7 @@ def timed(run):
 rows = []
 egk_density = np.fromfile(f"{out}/egk_density.bin")
 egk_seconds = meta["seconds_fit"] + meta["seconds_resample"]
-rows.append(("egk (fit lm + resample, %d threads)" % meta["threads"], egk_seconds, *score(egk_density)))
+rows.append(("egk (fit + resample, default pipeline, %d threads)" % meta["threads"], egk_seconds, *score(egk_density)))
 
 import vtk  # noqa: E402
 from vtk.util import numpy_support  # noqa: E402
