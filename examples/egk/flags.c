@@ -498,6 +498,60 @@ unsigned command_bit(const char* name) {
   return 0;
 }
 
+void init_args(cli_args* args, const char* command);
+
+/* A flag's default as the library's _default() functions give it (init_args), so that the help cannot
+ * drift from the library; the table's text for the rest (words such as "none", "by extension"). */
+static const char* default_of(const flag_spec* f, char* buffer, size_t size) {
+  static const char* const methods[] = {"lm", "praxis", "pca", "isotropic"};
+  static const char* const energies[] = {"default", "paper"};
+  static const char* const topologies[] = {"auto", "delaunay", "cells"};
+  static const char* const terms[] = {"plain", "first-order", "interpolating"};
+  static const char* const modes[] = {"xray", "composite"};
+  cli_args d;
+  init_args(&d, "fit");
+  if (f->apply == set_method && (unsigned)d.fit.method < 4) return methods[d.fit.method];
+  if (f->apply == set_energy && (unsigned)d.fit.energy < 2) return energies[d.fit.energy];
+  if (f->apply == set_topology && (unsigned)d.fit.topology < 3) return topologies[d.fit.topology];
+  if (f->apply == set_terms && (unsigned)d.fit.terms < 3) return terms[d.fit.terms];
+  if (f->apply == set_mode && (unsigned)d.render.mode < 2) return modes[d.render.mode];
+  if (f->apply == set_threads)
+    snprintf(buffer, size, "%u", d.fit.threads);
+  else if (f->apply == set_far_factor)
+    snprintf(buffer, size, "%g", d.fit.far_factor);
+  else if (f->apply == set_axis_bound)
+    snprintf(buffer, size, "%g", d.fit.axis_bound);
+  else if (f->apply == set_penalty)
+    snprintf(buffer, size, "%g", d.fit.penalty);
+  else if (f->apply == set_restarts)
+    snprintf(buffer, size, "%d", d.fit.restarts);
+  else if (f->apply == set_outside_weight)
+    snprintf(buffer, size, "%g", d.refine.outside_weight);
+  else if (f->apply == set_vdb_threshold)
+    snprintf(buffer, size, "%g", d.export_options.threshold);
+  else if (f->apply == set_sphere)
+    snprintf(buffer, size, "%dx%d", d.export_options.sphere_rings, d.export_options.sphere_segments);
+  else if (f->apply == set_iso)
+    snprintf(buffer, size, "%g", d.export_options.iso_level);
+  else if (f->apply == set_cutoff)
+    snprintf(buffer, size, "%g", d.eval.cutoff);
+  else if (f->apply == set_grid)
+    snprintf(buffer, size, "%zu", (size_t)d.eval.grid);
+  else if (f->apply == set_size)
+    snprintf(buffer, size, "%ux%u", d.render.width, d.render.height);
+  else if (f->apply == set_azimuth)
+    snprintf(buffer, size, "%g", d.render.azimuth);
+  else if (f->apply == set_elevation)
+    snprintf(buffer, size, "%g", d.render.elevation);
+  else if (f->apply == set_zoom)
+    snprintf(buffer, size, "%g", d.render.zoom);
+  else if (f->apply == set_sheets)
+    snprintf(buffer, size, "%d", d.render.sheets);
+  else
+    return f->default_text;
+  return buffer;
+}
+
 void print_command_help(FILE* out, unsigned command) {
   for (size_t c = 0; c < sizeof kCommands / sizeof kCommands[0]; ++c)
     if (kCommands[c].bit == command) fprintf(out, "usage: %s\n", kCommands[c].usage);
@@ -509,7 +563,8 @@ void print_command_help(FILE* out, unsigned command) {
     char left[64];
     snprintf(left, sizeof left, "%s%s%s", f->name, f->value_name ? " " : "",
              f->value_name ? f->value_name : "");
-    fprintf(out, "  %-30s %s [default: %s]\n", left, f->help, f->default_text);
+    char buffer[64];
+    fprintf(out, "  %-30s %s [default: %s]\n", left, f->help, default_of(f, buffer, sizeof buffer));
   }
 }
 
@@ -523,7 +578,8 @@ void print_command_markdown(FILE* out, unsigned command) {
     if (f->value_name) fputc(' ', out);
     for (const char* c = f->value_name ? f->value_name : ""; *c; ++c) /* '|' would end the cell */
       *c == '|' ? fputs("\\|", out) : fputc(*c, out);
-    fprintf(out, "` | %s | %s |\n", f->help, f->default_text);
+    char buffer[64];
+    fprintf(out, "` | %s | %s |\n", f->help, default_of(f, buffer, sizeof buffer));
   }
 }
 
