@@ -349,28 +349,27 @@ static const flag_spec kFlags[] = {
     {"--method", "lm|praxis|pca|isotropic", FITTING, "fit",
      "lm Levenberg-Marquardt, praxis NLopt's PRAXIS (the paper's method), pca the initial guess only, "
      "isotropic spheres of the RMS guide distance",
-     "pca", set_method},
+     NULL, set_method},
     {"--energy", "default|paper", FITTING, "fit",
-     "default: eq. 6 plus a log-axis penalty towards the PCA shape; paper: eq. 6 alone", "default",
-     set_energy},
+     "default: eq. 6 plus a log-axis penalty towards the PCA shape; paper: eq. 6 alone", NULL, set_energy},
     {"--topology", "auto|delaunay|cells", FITTING, "fit",
      "delaunay (CGAL), cells (the file's cells, hexahedra split into 5 tetrahedra), auto = cells when the "
      "input "
      "has them",
-     "auto", set_topology},
+     NULL, set_topology},
     {"--threads", "N", FITTING | MERGE, "fit", "worker threads, 0 = all cores; results do not depend on N",
-     "0", set_threads},
+     NULL, set_threads},
     {"--far-factor", "F", FITTING, "fit",
      "a circumcenter farther than F x the tetrahedron's longest edge at the point is replaced by the "
      "opposite "
      "face's",
-     "2", set_far_factor},
+     NULL, set_far_factor},
     {"--axis-bound", "B", FITTING, "fit", "semi-axes within [0.001, B] x the point's largest guide distance",
-     "3", set_axis_bound},
-    {"--penalty", "MU", FITTING, "fit", "weight of the default energy's penalty", "0.05", set_penalty},
+     NULL, set_axis_bound},
+    {"--penalty", "MU", FITTING, "fit", "weight of the default energy's penalty", NULL, set_penalty},
     {"--restarts", "K", FITTING, "fit",
      "LM, where the fit stays poor: the algebraic start, then up to K (0-6) rotated starts; 0 = no search",
-     "4", set_restarts},
+     NULL, set_restarts},
     {"--no-ghosts", NULL, FITTING, "fit",
      "no ghost splats (by default mirrored tetrahedra across the boundary shape the boundary points' guide "
      "points)",
@@ -379,12 +378,12 @@ static const flag_spec kFlags[] = {
      "no partition-of-unity amplitudes after the fit (all amplitudes 1, as the paper)", "refine",
      set_no_refine},
     {"--outside-weight", "W", FITTING, "fit",
-     "refinement: weight of the target-0 samples just outside the boundary (less leakage, larger S)", "0",
+     "refinement: weight of the target-0 samples just outside the boundary (less leakage, larger S)", NULL,
      set_outside_weight},
     {"--terms", "plain|first-order|interpolating", FITTING, "fit",
      "the kernels' first-order terms: plain = the paper's normalised sum of values, first-order = gradients "
      "from the mesh neighbours, interpolating = gradients and coefficients that meet the data at the points",
-     "interpolating", set_terms},
+     NULL, set_terms},
     {"--faithful", NULL, FITTING, "fit",
      "the paper's method as written: --method praxis --energy paper --no-ghosts --no-refine --terms plain "
      "(flags given explicitly still apply)",
@@ -404,15 +403,15 @@ static const flag_spec kFlags[] = {
      "budget",
      set_voxel_size},
     {"--vdb-threshold", "T", EXPORTING | MERGE, "export", "vdb: voxels are active where the weight exceeds T",
-     "1e-3", set_vdb_threshold},
+     NULL, set_vdb_threshold},
     {"--inside-only", NULL, EXPORTING, "export", "vdb: only voxels inside the mesh are active", "off",
      set_inside_only},
     {"--gltf-instancing", NULL, EXPORTING, "export",
      "glb: one unit sphere per kernel through EXT_mesh_gpu_instancing, 16 value classes", "merged mesh",
      set_gltf_instancing},
     {"--sphere", "RxS", EXPORTING, "export", "glb: UV-sphere resolution, R rings (2-64) x S segments (3-128)",
-     "6x8", set_sphere},
-    {"--iso", "L", EXPORTING, "export", "glb: draw the iso-surface g = L, L in (0, 1)", "0.25", set_iso},
+     NULL, set_sphere},
+    {"--iso", "L", EXPORTING, "export", "glb: draw the iso-surface g = L, L in (0, 1)", NULL, set_iso},
     {"--every", "K", EXPORTING, "export", "glb ply vtk vtu: keep kernels 0, K, 2K, ... (input order)", "1",
      set_every},
     {"--value-range", "LO:HI", EXPORTING, "export", "glb ply vtk vtu: keep kernels with LO <= value <= HI",
@@ -420,8 +419,8 @@ static const flag_spec kFlags[] = {
     {"--region", "X0,Y0,Z0:X1,Y1,Z1", EXPORTING, "export",
      "glb ply vtk vtu: keep kernels whose centre lies in the box", "everywhere", set_region},
     {"--cutoff", "C", EXPORTING, "export",
-     "kernels truncated where g < C (vdb; eval: the resampler; the refinement too)", "1e-3", set_cutoff},
-    {"--grid", "N", EVAL, "eval", "N points per axis spanning the bounding box of the points", "64",
+     "kernels truncated where g < C (vdb; eval: the resampler; the refinement too)", NULL, set_cutoff},
+    {"--grid", "N", EVAL, "eval", "N points per axis spanning the bounding box of the points", NULL,
      set_grid},
     {"--field", "wave|ramp|blob", EVAL, "eval",
      "replace the values by an analytic field (blob: a narrow Gaussian, sigma 0.08 of the box) and report "
@@ -436,11 +435,11 @@ static const flag_spec kFlags[] = {
     {"--png-density", "D.png", EVAL, "eval", "write that slice's normalised density image (needs --slice)",
      "none", set_png_density},
     {"--mode", "xray|composite", RENDER, "render", "whole-kernel footprints, or sheet-buffer compositing",
-     "xray", set_mode},
-    {"--size", "WxH", RENDER, "render", "image size in pixels (1-16384 each)", "512x512", set_size},
-    {"--azimuth", "A", RENDER, "render", "orbit camera: degrees around +z from +x", "30", set_azimuth},
-    {"--elevation", "E", RENDER, "render", "orbit camera: degrees towards +z", "20", set_elevation},
-    {"--zoom", "Z", RENDER, "render", "1 = the bounding sphere fills the shorter side", "1", set_zoom},
+     NULL, set_mode},
+    {"--size", "WxH", RENDER, "render", "image size in pixels (1-16384 each)", NULL, set_size},
+    {"--azimuth", "A", RENDER, "render", "orbit camera: degrees around +z from +x", NULL, set_azimuth},
+    {"--elevation", "E", RENDER, "render", "orbit camera: degrees towards +z", NULL, set_elevation},
+    {"--zoom", "Z", RENDER, "render", "1 = the bounding sphere fills the shorter side", NULL, set_zoom},
     {"--perspective", "FOV", RENDER, "render",
      "perspective camera with this field of view, degrees across the shorter side, in (0, 179)",
      "orthographic", set_perspective},
@@ -455,7 +454,7 @@ static const flag_spec kFlags[] = {
     {"--sheets", "N", RENDER, "render",
      "composite: number of sheets, 1-100000 (refused where the estimated work exceeds 2^32 pixel-sheet "
      "updates)",
-     "128", set_sheets},
+     NULL, set_sheets},
     {"-o", "IMAGE.png", RENDER, "output",
      "X-ray: the channel through viridis with a colour bar; composite: RGBA", "required", set_output},
     {"--json", NULL, EXPORTING | RENDER | MERGE, "output",
@@ -548,7 +547,7 @@ static const char* default_of(const flag_spec* f, char* buffer, size_t size) {
   else if (f->apply == set_sheets)
     snprintf(buffer, size, "%d", d.render.sheets);
   else
-    return f->default_text;
+    return f->default_text ? f->default_text : "?"; /* an enum value without a name */
   return buffer;
 }
 

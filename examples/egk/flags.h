@@ -13,7 +13,7 @@ typedef struct flag_spec {
   unsigned commands;      /* CMD_* bits */
   const char* group;
   const char* help;
-  const char* default_text;
+  const char* default_text; /* NULL: printed from the library's _default() functions */
   int (*apply)(cli_args* args, const char* flag, const char* value); /* 0, or 2 after a message */
 } flag_spec;
 
