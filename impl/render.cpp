@@ -221,6 +221,27 @@ class NormalCdfTable {
 
 namespace {
 
+// An X-ray image of the camera's size, both channels 0.
+XrayImage empty_xray(const Camera& camera) {
+  XrayImage image;
+  image.width = camera.width;
+  image.height = camera.height;
+  image.pixel_size = camera.pixel_size;
+  const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
+  image.weight.assign(pixels, 0.0);
+  image.value_sum.assign(pixels, 0.0);
+  return image;
+}
+
+// Every kernel in ray space (skipped ones unused).
+std::vector<Projected> project_all(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                                   const Camera& camera, double m2_max) {
+  std::vector<Projected> prints(kernels.size());
+  for (std::size_t k = 0; k < kernels.size(); ++k)
+    if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
+  return prints;
+}
+
 // The X-ray inside the domain. Along pixel p's ray kernel k's weight is F(p) times the normal density of
 // depth around mu(p) = depth + drift . offset with deviation s = depth_sigma; over an inside interval
 // [t0, t1], with a = (t0 - mu) / s, b = (t1 - mu) / s, it adds (render_composite's slab integrals)
@@ -236,21 +257,14 @@ namespace {
 XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const Camera& camera, double cutoff, unsigned threads,
                               const RayDomain& domain) {
-  XrayImage image;
-  image.width = camera.width;
-  image.height = camera.height;
-  image.pixel_size = camera.pixel_size;
-  const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
-  image.weight.assign(pixels, 0.0);
-  image.value_sum.assign(pixels, 0.0);
+  XrayImage image = empty_xray(camera);
+  const std::size_t pixels = image.weight.size();
   if (domain.offsets.size() != pixels + 1 || domain.bounds.size() != 2 * domain.offsets[pixels])
     throw Error(ErrorCode::InvalidArgument, "render: the ray domain's arrays do not match its size");
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
   const double reach = std::sqrt(m2_max);
-  std::vector<Projected> prints(kernels.size());
-  for (std::size_t k = 0; k < kernels.size(); ++k)
-    if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
+  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max);
   static const NormalCdfTable cdf;
   const std::size_t* offsets = domain.offsets.data();
   const double* bounds = domain.bounds.data();
@@ -433,18 +447,10 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
       throw Error(ErrorCode::InvalidArgument, "render: the ray domain is not the camera's");
     return render_xray_clipped(kernels, skip, camera, cutoff, threads, *domain);
   }
-  XrayImage image;
-  image.width = camera.width;
-  image.height = camera.height;
-  image.pixel_size = camera.pixel_size;
-  const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
-  image.weight.assign(pixels, 0.0);
-  image.value_sum.assign(pixels, 0.0);
+  XrayImage image = empty_xray(camera);
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
-  std::vector<Projected> prints(kernels.size());
-  for (std::size_t k = 0; k < kernels.size(); ++k)
-    if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
+  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max);
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
   std::vector<std::thread> pool;
