@@ -25,7 +25,7 @@ function(egk_add_test name)
     file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/memcheck_${name}.tmp)
     string(REPLACE "${name}.tmp" "memcheck_${name}.tmp" memcheck_environment "${environment}")
     set_tests_properties(memcheck_${name} PROPERTIES ENVIRONMENT "${memcheck_environment};EGK_UNDER_VALGRIND=1"
-                         SKIP_RETURN_CODE 77 LABELS valgrind TIMEOUT 3600)
+                         SKIP_RETURN_CODE 77 LABELS valgrind TIMEOUT 1800)
   endif()
 endfunction()
 

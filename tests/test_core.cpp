@@ -360,7 +360,11 @@ void test_z_curve_order(void**) {
 // cospherical lattice (every cube's 8 corners on one sphere, settled by the symbolic perturbation) and
 // duplicates (left to their representative); crowded points take the sequential path.
 void test_parallel_delaunay_identical(void**) {
-  const int random_count = std::getenv("EGK_UNDER_VALGRIND") ? 2000 : 12000;
+  // Valgrind runs one thread at a time, and CGAL's parallel insertion retries a locked cell by spinning:
+  // there it once spun for an hour. Under valgrind only the sequential insertion and the cost rule run;
+  // the parallel one is checked natively and under ASan (check.sh steps 1 and 2).
+  const bool under_valgrind = std::getenv("EGK_UNDER_VALGRIND") != nullptr;
+  const int random_count = under_valgrind ? 2000 : 12000;
   std::mt19937_64 rng(2024);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
   std::vector<Vec3> random_points(random_count), lattice;
@@ -384,6 +388,7 @@ void test_parallel_delaunay_identical(void**) {
     assert_int_equal(delaunay_tetrahedra(*points, unique, sequential, 1), 3);
     assert_true(sequential.size() > points->size());
     for (unsigned threads : {2u, 3u}) {
+      if (under_valgrind) break;
       assert_int_equal(delaunay_tetrahedra(*points, unique, parallel, threads), 3);
       assert_true(parallel == sequential);
     }
