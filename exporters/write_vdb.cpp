@@ -593,6 +593,8 @@ std::string file_text(const std::string& text) {
   return out + (text.size() > 32 ? "...'" : "'");
 }
 
+constexpr std::uint32_t kBloscPadBytes = 128;
+
 // A blosc chunk's 16-byte header against the chunk's size and the bytes it must give.
 bool check_blosc_header(VdbBytes& in, const char* chunk, std::size_t chunk_bytes, std::size_t plain_bytes) {
   if (chunk_bytes < 16) return in.fail("a blosc chunk of " + std::to_string(chunk_bytes) + " bytes");
@@ -600,8 +602,12 @@ bool check_blosc_header(VdbBytes& in, const char* chunk, std::size_t chunk_bytes
   std::memcpy(&nbytes, chunk + 4, 4), std::memcpy(&blocksize, chunk + 8, 4),
       std::memcpy(&cbytes, chunk + 12, 4);
   const bool copied = (static_cast<unsigned char>(chunk[2]) & 0x02) != 0;  // BLOSC_MEMCPYED
-  if (nbytes != plain_bytes || cbytes != chunk_bytes || (copied && cbytes != nbytes + 16) || blocksize == 0 ||
-      (nbytes > 0 && blocksize > nbytes))
+  // OpenVDB pads shorter input with zeros to 128 bytes before compressing (its delayed-load metadata of a
+  // file with fewer than 128 leaves, say): such a chunk gives 128 bytes, of which the first plain_bytes
+  // count.
+  const bool padded = plain_bytes < kBloscPadBytes && nbytes == kBloscPadBytes;
+  if ((nbytes != plain_bytes && !padded) || cbytes != chunk_bytes || (copied && cbytes != nbytes + 16) ||
+      blocksize == 0 || (nbytes > 0 && blocksize > nbytes))
     return in.fail("a blosc chunk whose header does not match its node");
   return true;
 }
