@@ -56,7 +56,7 @@ find_package(Threads REQUIRED)
 # --- impl/: the C++ core (the only room that includes CGAL) ---------------------------------------
 add_library(egk_impl STATIC
   impl/geometry.cpp impl/ellipsoid_distance.cpp impl/triangulation.cpp impl/guides.cpp
-  impl/pca.cpp impl/energy.cpp impl/minimize.cpp impl/parallel.cpp impl/pipeline.cpp impl/ghosts.cpp
+  impl/pca.cpp impl/energy.cpp impl/minimize.cpp impl/parallel.cpp impl/pipeline.cpp impl/ghosts.cpp impl/neighbours.cpp impl/hull.cpp
   impl/evaluate.cpp impl/refine.cpp impl/render.cpp impl/transfer.cpp impl/output_file.cpp
   impl/settings.cpp impl/reconstruct.cpp impl/sampling.cpp impl/ray_domain.cpp)
 target_include_directories(egk_impl PUBLIC ${CMAKE_SOURCE_DIR}/impl)

@@ -31,7 +31,8 @@ using egk::capi::fenced;
 static_assert(EGK_KERNEL_DUPLICATE == egk::kFlagDuplicate &&
               EGK_KERNEL_PCA_FALLBACK == egk::kFlagPcaFallback && EGK_KERNEL_BOUNDED == egk::kFlagBounded &&
               EGK_KERNEL_DEGENERATE == egk::kFlagDegenerate && EGK_KERNEL_BOUNDARY == egk::kFlagBoundary &&
-              EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide && EGK_KERNEL_GHOST_POINT == egk::kFlagGhostPoint);
+              EGK_KERNEL_FAR_GUIDE == egk::kFlagFarGuide && EGK_KERNEL_GHOST_POINT == egk::kFlagGhostPoint &&
+              EGK_KERNEL_FLATTENED == egk::kFlagFlattened);
 
 namespace {
 
@@ -297,6 +298,9 @@ egk_status fit_settings_of(const egk_fit_options& o, egk::FitSettings& settings)
   if (unsigned(enum_bits(o.terms)) > EGK_TERMS_INTERPOLATING)
     return fail(EGK_ERROR_INVALID_ARGUMENT, "options.terms is not an egk_terms");
   settings.terms = static_cast<egk::Terms>(o.terms);
+  if (o.compact != 0 && o.compact != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.compact must be 0 or 1");
+  settings.compact = o.compact == 1;
   return EGK_OK;
 }
 
@@ -654,6 +658,7 @@ egk_status egk_fit_options_default_v2(egk_fit_options* options) {
   options->ghosts = defaults.ghosts ? 1 : 0;
   options->refine = defaults.refine ? 1 : 0;
   options->terms = static_cast<egk_terms>(defaults.terms);
+  options->compact = defaults.compact ? 1 : 0;
   return EGK_OK;
 }
 
@@ -751,6 +756,10 @@ egk_status egk_ensemble_get_stats(egk_ensemble ensemble, egk_fit_stats* out) {
     full.residual_before = terms.residual_before;
     full.residual_after = terms.residual_after;
     full.flat_gradients = terms.flat_gradients;
+    full.pulled_in = s.pulled_in;
+    full.flattened = s.flattened;
+    full.oversized = s.oversized;
+    full.median_spacing = s.median_spacing;
     full.points = s.points;
     full.unique_points = s.unique_points;
     full.tetrahedra = s.tetrahedra;

@@ -21,11 +21,11 @@ Incidence build_incidence(std::size_t point_count, const std::vector<Tet>& tets)
 }
 
 void gather_guides(Index point, const std::vector<Vec3>& points, const std::vector<Tet>& tets,
-                   const Incidence& incidence, double far_factor, GuideSet& guides) {
+                   const Incidence& incidence, double far_factor, double reach, GuideSet& guides) {
   guides.offsets.clear();
   guides.weights.clear();
   guides.weight_sum = guides.max_radius = 0.0;
-  guides.far_replaced = 0;
+  guides.far_replaced = guides.pulled_in = 0;
   const Vec3& v = points[point];
   for (Index k = incidence.start[point]; k < incidence.start[point + 1]; ++k) {
     const Tet& tet = tets[incidence.tets[k]];
@@ -43,6 +43,11 @@ void gather_guides(Index point, const std::vector<Vec3>& points, const std::vect
     if (!has_center || guide.norm() > far_factor * longest_edge) {
       if (!triangle_circumcenter(a, b, c, guide)) continue;
       ++guides.far_replaced;
+    }
+    const double distance = guide.norm();
+    if (reach > 0.0 && distance > reach) {
+      guide *= reach / distance;
+      ++guides.pulled_in;
     }
     guides.offsets.push_back(guide);
     guides.weights.push_back(weight);

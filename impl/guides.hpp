@@ -20,14 +20,16 @@ struct GuideSet {
   double weight_sum = 0.0;  // total solid angle: 4*pi when the tetrahedra surround the point
   double max_radius = 0.0;  // largest |offset|
   int far_replaced = 0;     // circumcenters replaced by the opposite face's circumcenter
+  int pulled_in = 0;        // guides moved in to the reach
 };
 
 // Gathers the guide points of `point`: the circumcenter of each incident tetrahedron, weighted by the
 // tetrahedron's solid angle at the point. A circumcenter farther than far_factor times the longest
 // edge of the tetrahedron at the point (or that of a flat tetrahedron) is replaced by the circumcenter
 // of the face opposite the point. Tetrahedra with no solid angle at the point (flat, or with a repeated
-// vertex) give no guide.
+// vertex) give no guide. reach > 0: a guide farther than reach from the point is then moved in along
+// its direction to that distance (the point cloud's neighbour-based bound, pipeline.cpp).
 void gather_guides(Index point, const std::vector<Vec3>& points, const std::vector<Tet>& tets,
-                   const Incidence& incidence, double far_factor, GuideSet& guides);
+                   const Incidence& incidence, double far_factor, double reach, GuideSet& guides);
 
 }  // namespace egk

@@ -12,6 +12,8 @@
 #include "errors.hpp"
 #include "geometry.hpp"
 #include "ghosts.hpp"
+#include "hull.hpp"
+#include "neighbours.hpp"
 #include "guides.hpp"
 #include "minimize.hpp"
 #include "parallel.hpp"
@@ -163,11 +165,17 @@ std::vector<Tet> build_mesh(const FitInput& input, Topology topology, const Uniq
   return tets;
 }
 
-// True if some tetrahedron has a volume that is not negligible against its edge lengths.
+// True if some tetrahedron has a volume that is not negligible against its edge lengths, each axis in
+// units of the points' extent along it (so that points spread 1e10 times wider along x than along y
+// still span a volume).
 bool mesh_has_volume(const std::vector<Vec3>& points, const std::vector<Tet>& tets) {
+  const auto [lo, hi] = bounding_box(points);
+  const Vec3 extent = hi - lo;
+  const Vec3 unit = (extent.array() > 0.0).select(extent.cwiseInverse(), Vec3::Ones());
   for (const Tet& t : tets) {
-    const Vec3 a = points[t[1]] - points[t[0]], b = points[t[2]] - points[t[0]],
-               c = points[t[3]] - points[t[0]];
+    const Vec3 a = (points[t[1]] - points[t[0]]).cwiseProduct(unit),
+               b = (points[t[2]] - points[t[0]]).cwiseProduct(unit),
+               c = (points[t[3]] - points[t[0]]).cwiseProduct(unit);
     if (std::abs(a.dot(b.cross(c))) > 1e-12 * a.norm() * b.norm() * c.norm()) return true;
   }
   return false;
@@ -260,7 +268,7 @@ bool fits_as_well(const Objective& objective, const Vec3& log_axes, const Mat3& 
 }
 
 Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
-                            unsigned long seed, const Kernel* warm) {
+                            unsigned long seed, const Kernel* warm, double axis_cap) {
   Kernel kernel;
   kernel.guide_count = std::uint32_t(guides.offsets.size());
   kernel.guide_radius = guides.max_radius;
@@ -275,6 +283,7 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
     const double rms =
         guides.weight_sum > 0.0 ? std::sqrt(mean_square_radius(guides) / guides.weight_sum) : 0.0;
     kernel.axes = Vec3::Constant(rms > 0.0 ? rms : fallback_radius);
+    if (axis_cap > 0.0) kernel.axes = kernel.axes.cwiseMin(axis_cap);
     if (!has_guess) kernel.flags |= kFlagDegenerate;
     if (guides.weight_sum > 0.0) {
       Objective objective;
@@ -291,6 +300,7 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   objective.root_hints = &root_hints;
   objective.log_lower = std::log(kAxisLowerBound * guides.max_radius);
   objective.log_upper = std::log(settings.axis_bound * guides.max_radius);
+  if (axis_cap > 0.0) objective.log_upper = std::min(objective.log_upper, std::log(axis_cap));
   objective.reference_log_axes =
       guess.axes.array().log().cwiseMax(objective.log_lower).cwiseMin(objective.log_upper);
   if (settings.energy == EnergyKind::Default)
@@ -341,12 +351,12 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
 // points at extreme scales) becomes the documented fallback, a sphere of fallback_radius flagged
 // DEGENERATE, so that no NaN or infinity ever leaves the library.
 Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
-                  unsigned long seed, const Kernel* warm) {
-  Kernel kernel = fit_kernel_unguarded(guides, settings, fallback_radius, seed, warm);
+                  unsigned long seed, const Kernel* warm, double axis_cap) {
+  Kernel kernel = fit_kernel_unguarded(guides, settings, fallback_radius, seed, warm, axis_cap);
   const bool usable = kernel.axes.allFinite() && kernel.axes.minCoeff() > 0.0 &&
                       kernel.rotation.allFinite() && std::abs(kernel.rotation.determinant() - 1.0) < 1e-6;
   if (!usable) {
-    kernel.axes = Vec3::Constant(fallback_radius);
+    kernel.axes = Vec3::Constant(axis_cap > 0.0 ? std::min(fallback_radius, axis_cap) : fallback_radius);
     kernel.rotation = Mat3::Identity();
     kernel.flags = (kernel.flags & ~std::uint32_t(kFlagBounded | kFlagPcaFallback)) | kFlagDegenerate;
     kernel.energy = kernel.initial_energy = kernel.paper_energy = 0.0;  // as for a point without guides
@@ -472,6 +482,40 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
 
 namespace {
 
+// Neighbour distances of the distinct points (neighbours.hpp), per input index (a representative's).
+struct Spacing {
+  std::vector<double> nearest, kth;  // by input index; set at representatives
+  double median_nearest = 0.0;
+};
+Spacing neighbour_spacing(const std::vector<Vec3>& points, const std::vector<Index>& representative,
+                          unsigned threads) {
+  std::vector<Index> sites;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (representative[i] == Index(i)) sites.push_back(Index(i));
+  const NeighbourDistances distances = neighbour_distances(points, sites, kCompactNeighbour, threads);
+  Spacing spacing;
+  spacing.nearest.assign(points.size(), 0.0);
+  spacing.kth.assign(points.size(), 0.0);
+  for (std::size_t s = 0; s < sites.size(); ++s) {
+    spacing.nearest[sites[s]] = distances.nearest[s];
+    spacing.kth[sites[s]] = distances.kth[s];
+  }
+  std::vector<double> nearest = distances.nearest;
+  std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
+  spacing.median_nearest = nearest.empty() ? 0.0 : nearest[nearest.size() / 2];
+  return spacing;
+}
+
+// Compact kernels leave the convex hull of the points by at most the median nearest-neighbour distance,
+// and at most half their own d8 (hull.hpp).
+std::size_t flatten_to_hull(const std::vector<Vec3>& points, FitResult& result,
+                            const std::vector<Index>& work, const Spacing& spacing, unsigned threads) {
+  std::vector<double> margin(points.size(), 0.0);
+  for (Index i : work) margin[i] = std::min(0.5 * spacing.kth[i], spacing.median_nearest);
+  return flatten_against_hull(result.kernels, work, points, boundary_facets(points, result.tets), margin,
+                              threads);
+}
+
 FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   const auto start = Clock::now();
   const FitSettings settings = resolved(requested, input);
@@ -513,6 +557,9 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   for (std::size_t i = 0; i < input.points.size(); ++i)
     if (result.representative[i] == Index(i) && needed[i]) work.push_back(Index(i));
   sort_along_z_curve(input.points, work);  // cache locality only: each point's fit is independent
+  const Spacing spacing = neighbour_spacing(input.points, result.representative, settings.threads);
+  stats.median_spacing = spacing.median_nearest;
+  const bool compact = settings.compact && settings.topology == Topology::Delaunay;
   if (!report(Phase::Guides, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   stats.seconds_guides = seconds_since(guides_start);
 
@@ -520,23 +567,31 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   const auto fit_start = Clock::now();
   const double fallback_radius = 0.5 * typical_spacing(input.points, stats.unique_points);
   result.kernels.resize(input.points.size());
-  std::vector<int> far_counts(input.points.size(), 0);
+  std::vector<int> far_counts(input.points.size(), 0), pulled_in(input.points.size(), 0);
   parallel_for(
       work.size(), settings.threads, 64,
       [&](std::size_t begin, std::size_t end) {
         GuideSet guides;
         for (std::size_t w = begin; w < end; ++w) {
           const Index i = work[w];
-          gather_guides(i, mesh_points, mesh_tets, incidence, settings.far_factor, guides);
+          const double scale = spacing.kth[i];  // d8
+          gather_guides(i, mesh_points, mesh_tets, incidence, settings.far_factor,
+                        compact ? kCompactReach * scale : 0.0, guides);
           const Kernel* warm = settings.warm_start ? &(*settings.warm_start)[i] : nullptr;
-          result.kernels[i] = fit_kernel(guides, settings, fallback_radius, 1000003ul + std::size_t(i), warm);
+          result.kernels[i] = fit_kernel(guides, settings, fallback_radius, 1000003ul + std::size_t(i), warm,
+                                         compact ? kCompactAxisCap * scale : 0.0);
+          if (compact && !(result.kernels[i].flags & kFlagDegenerate))
+            result.kernels[i].axes =
+                (kCompactGrowth * result.kernels[i].axes).cwiseMin(kCompactAxisCap * scale);
           far_counts[i] = guides.far_replaced;
+          pulled_in[i] = guides.pulled_in;
           if (settings.ghosts)
             result.kernels[i].flags = (result.kernels[i].flags & ~std::uint32_t(kFlagBoundary)) |
                                       (on_boundary[i] ? kFlagBoundary : 0u);
         }
       },
       [&](double fraction) { return report(Phase::Fit, fraction); });
+  if (compact) stats.flattened = flatten_to_hull(input.points, result, work, spacing, settings.threads);
 
   // Twins share their representative's kernel; every kernel gets its own center and value. A ghost
   // point's kernel is a placeholder sphere of the fallback radius. Two passes: the non-ghost points copy
@@ -568,6 +623,8 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
     stats.bounded += (k.flags & kFlagBounded) ? 1 : 0;
     stats.boundary += (k.flags & kFlagBoundary) ? 1 : 0;
     stats.far_guides += std::size_t(far_counts[i]);
+    stats.pulled_in += std::size_t(pulled_in[i]);
+    stats.oversized += k.axes.maxCoeff() > kCompactAxisCap * spacing.kth[i] ? 1 : 0;
     stats.iterations += k.iterations;
   }
   if (energies.empty())
@@ -626,6 +683,7 @@ FitResult fit_kernels(const FitInput& input, const FitSettings& settings) {
   result.stats.energy_median *= energy_scale;
   result.stats.paper_energy_mean *= energy_scale;
   result.stats.initial_energy_mean *= energy_scale;
+  result.stats.median_spacing /= scale;
   return result;
 }
 

@@ -38,9 +38,11 @@ struct FitSettings {
   double penalty = 0.05;
   double tolerance = 1e-6;
   int max_iterations = 100;
-  int restarts = 4;    // extra LM runs from rotated starts where the fit stays poor (LM only)
-  bool ghosts = true;  // mirror tetrahedra across the boundary to close boundary cells (ghosts.hpp)
-  bool refine = true;  // partition-of-unity amplitudes (refine.hpp) after the fit, RefineSettings' defaults
+  int restarts = 4;     // extra LM runs from rotated starts where the fit stays poor (LM only)
+  bool ghosts = true;   // mirror tetrahedra across the boundary to close boundary cells (ghosts.hpp)
+  bool refine = true;   // partition-of-unity amplitudes (refine.hpp) after the fit, RefineSettings' defaults
+  bool compact = true;  // Delaunay topology: kernels bounded by the neighbour distances and the hull
+                        // (kCompactReach, kCompactAxisCap; hull.hpp)
   Terms terms = Terms::Interpolating;  // the kernels' first-order terms, computed last
   // Warm start: one kernel per input point (a previous fit of the same points, maybe moved); the
   // minimiser starts from its axes and rotation instead of the PCA guess. The energy is unchanged.
@@ -48,6 +50,17 @@ struct FitSettings {
   // Returns false to cancel. Called on the calling thread.
   std::function<bool(Phase, double)> progress;
 };
+
+// Compact kernels on the Delaunay topology (FitSettings.compact), in units of the point's distance d8
+// to its 8th nearest neighbour: guides farther than kCompactReach are moved in to it, and no semi-axis
+// exceeds kCompactAxisCap (the PCA axes of guides within r stay below sqrt(3) r = 2.6 d8 already).
+constexpr int kCompactNeighbour = 8;
+constexpr double kCompactReach = 1.5;
+constexpr double kCompactAxisCap = 3.0;
+// The fitted axes (but a DEGENERATE sphere's) are then grown by kCompactGrowth, within the cap: a random
+// cloud's kernels overlap less than a grid's, and on 5,000 uniform points eq. 10 S fell from 0.15 to
+// 0.07 with it and the wave field's RMS error by 12 % (docs/evaluation.md).
+constexpr double kCompactGrowth = 1.5;
 
 // Lower bound of the semi-axes, relative to the largest guide distance.
 constexpr double kAxisLowerBound = 1e-3;
@@ -76,6 +89,10 @@ struct FitStats {
   std::size_t fallbacks = 0, degenerate = 0, bounded = 0, boundary = 0, far_guides = 0, ghosts = 0;
   std::size_t ghost_points = 0;  // input points flagged ghost (no kernel fitted)
   std::size_t iterations = 0;    // minimiser iterations summed over the fitted points
+  std::size_t pulled_in = 0;     // compact: guides moved in to the reach
+  std::size_t flattened = 0;     // compact: kernels flattened against the convex hull
+  std::size_t oversized = 0;     // fitted kernels whose largest semi-axis exceeds 3 d8
+  double median_spacing = 0.0;   // median distance of the distinct points to their nearest neighbour
 };
 
 // What computing the kernels' terms did (reconstruct.hpp).
@@ -114,8 +131,9 @@ FitResult fit(const FitInput& input, const FitSettings& settings);
 FitResult with_kernels(const FitInput& input, const FitSettings& settings, std::vector<Kernel> kernels);
 
 // Fits the kernel of one point from its guide set (fit() calls it per point; tests call it directly).
-// warm: the kernel to start from instead of the PCA guess (may be null).
+// warm: the kernel to start from instead of the PCA guess (may be null). axis_cap > 0: no semi-axis
+// longer than that (the point cloud's neighbour-based bound).
 Kernel fit_kernel(const GuideSet& guides, const FitSettings& settings, double fallback_radius,
-                  unsigned long seed, const Kernel* warm = nullptr);
+                  unsigned long seed, const Kernel* warm = nullptr, double axis_cap = 0.0);
 
 }  // namespace egk

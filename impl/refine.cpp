@@ -566,7 +566,7 @@ RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<ch
                   const double denominator = row_dot(g, local, start, stop, current.data());
                   if (denominator > 0.0) {
                     const double factor = numerator[b * kBlock + r] / denominator;
-                    amp *= factor;
+                    amp = std::min(amp * factor, kMaxAmplitude);
                     largest_change = std::max(largest_change, std::abs(factor - 1.0));
                   }
                 }

@@ -27,6 +27,11 @@ struct RefineStats {
 // proportional scaling: every kernel sees a mean weight of 1 over its support. Kernels flagged in `skip`
 // (twins) are left out and keep amplitude 1.
 //
+// No amplitude exceeds kMaxAmplitude: where few samples fall in a kernel's support (a thin kernel at the
+// hull of a point cloud) the update could raise it a hundredfold, and the sum between the samples with
+// it (on 5,000 uniform points eq. 10 S fell from 0.23 to 0.085 with the bound; Blunt Fin's and
+// Combustion's amplitudes stay below 1, where it does not act).
+//
 // The update stops after max_iterations, once every factor is within 1e-6 of 1, or once an update
 // lowers the sample RMS by less than 0.5 % of itself. The last rule cuts the update's slow tail, which
 // fits the centroids ever closer without helping between them: on Blunt Fin and Combustion it stops
@@ -35,6 +40,7 @@ struct RefineStats {
 //
 // G is built once (sparse, found through a k-d tree over the samples) and the update runs on it in
 // parallel on `threads` threads; the result does not depend on the thread count.
+constexpr double kMaxAmplitude = 3.0;
 RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const std::vector<Tet>& tets, double cutoff, int max_iterations,
                               unsigned threads, double outside_weight);

@@ -19,6 +19,7 @@ enum KernelFlag : std::uint32_t {
   kFlagBoundary = 16u,
   kFlagFarGuide = 32u,
   kFlagGhostPoint = 64u,  // a caller's ghost (halo) point: shapes the mesh and guides, gets no kernel
+  kFlagFlattened = 128u,  // compact: flattened against the convex hull (hull.hpp)
 };
 
 // One fitted kernel (docs/api.md conventions: world = center + R * local, axes of the 0.25 iso-surface).

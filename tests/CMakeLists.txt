@@ -39,6 +39,8 @@ target_link_libraries(test_reconstruct PRIVATE egk_impl)
 # Tests through the C ABI
 egk_add_test(test_fit test_fit.c)
 target_link_libraries(test_fit PRIVATE egk m)
+egk_add_test(test_scattered test_scattered.c)
+target_link_libraries(test_scattered PRIVATE egk m)
 egk_add_test(test_plugins test_plugins.c)
 target_link_libraries(test_plugins PRIVATE egk m)
 egk_add_test(test_datasets test_datasets.c)

@@ -231,7 +231,7 @@ void test_far_circumcenter_rule(void**) {
   std::vector<Tet> tets = {{0, 1, 2, 3}};
   const Incidence incidence = build_incidence(points.size(), tets);
   GuideSet guides;
-  gather_guides(0, points, tets, incidence, 2.0, guides);
+  gather_guides(0, points, tets, incidence, 2.0, 0.0, guides);
   assert_int_equal(guides.offsets.size(), 1);
   assert_int_equal(guides.far_replaced, 1);
   Vec3 tet_center, face_center;
@@ -243,11 +243,11 @@ void test_far_circumcenter_rule(void**) {
 
   // A well-shaped tetrahedron keeps its circumcenter.
   points[3] = Vec3(0, 0, 1);
-  gather_guides(0, points, tets, incidence, 2.0, guides);
+  gather_guides(0, points, tets, incidence, 2.0, 0.0, guides);
   assert_int_equal(guides.far_replaced, 0);
   assert_true((guides.offsets[0] - Vec3(0.5, 0.5, 0.5)).norm() < 1e-12);
   // ... unless the threshold is below its distance (sqrt(3)/2 against a longest edge of 1).
-  gather_guides(0, points, tets, incidence, 0.8, guides);
+  gather_guides(0, points, tets, incidence, 0.8, 0.0, guides);
   assert_int_equal(guides.far_replaced, 1);
 }
 
@@ -517,7 +517,7 @@ std::vector<double> reference_amplitudes(const std::vector<Kernel>& kernels,
       for (const auto& [s, g] : rows[k])
         numerator += weight[s] * g * target[s], denominator += weight[s] * g * sum[s];
       if (!(denominator > 0.0)) continue;
-      amplitude[k] *= numerator / denominator;
+      amplitude[k] = std::min(amplitude[k] * numerator / denominator, kMaxAmplitude);
       largest_change = std::max(largest_change, std::abs(numerator / denominator - 1.0));
     }
     ++iterations;

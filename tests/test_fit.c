@@ -26,7 +26,7 @@ static lattice make_lattice(int n, const double h[3], const double r[9]) {
   return l;
 }
 
-static egk_ensemble fit_lattice(const lattice* l, egk_topology topology, egk_method method) {
+static egk_ensemble fit_lattice(const lattice* l, egk_topology topology, egk_method method, int compact) {
   egk_context context = NULL;
   CHECK_OK(egk_context_create(&context));
   const size_t count = (size_t)l->n * l->n * l->n;
@@ -37,15 +37,17 @@ static egk_ensemble fit_lattice(const lattice* l, egk_topology topology, egk_met
   CHECK_OK(egk_fit_options_default_v2(&options));
   options.topology = topology;
   options.method = method;
+  options.compact = compact;
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &options, &ensemble));
   egk_context_release(context); /* the ensemble outlives its context */
   return ensemble;
 }
 
-/* Interior kernels of the lattice have semi-axes sqrt(3)/2 h along the lattice axes (columns of r). */
+/* Interior kernels of the lattice have semi-axes sqrt(3)/2 h along the lattice axes (columns of r), times
+ * growth. */
 static void check_lattice_kernels(const lattice* l, egk_ensemble ensemble, const double h[3],
-                                  const double r[9]) {
+                                  const double r[9], double growth) {
   const int n = l->n;
   /* expected semi-axes, descending, and which lattice axis each belongs to */
   int order[3] = {0, 1, 2};
@@ -63,7 +65,7 @@ static void check_lattice_kernels(const lattice* l, egk_ensemble ensemble, const
         const egk_kernel kernel = test_kernel(ensemble, (size_t)i + n * (j + (size_t)n * k));
         assert_false(kernel.flags & EGK_KERNEL_BOUNDARY);
         for (int a = 0; a < 3; ++a) {
-          const double expected = sqrt(3.0) / 2.0 * h[order[a]];
+          const double expected = growth * sqrt(3.0) / 2.0 * h[order[a]];
           if (fabs(kernel.axes[a] - expected) > 1e-6 * expected)
             fail_msg("kernel (%d,%d,%d) axis %d = %.12g, expected %.12g", i, j, k, a, kernel.axes[a],
                      expected);
@@ -88,8 +90,15 @@ static void test_cubic_lattice_spheres(void** state) {
    * does not emulate, and the Delaunay triangulation of cospherical lattice points can loop there. */
   for (int topology = test_under_valgrind() ? EGK_TOPOLOGY_CELLS : EGK_TOPOLOGY_DELAUNAY;
        topology <= EGK_TOPOLOGY_CELLS; ++topology) {
-    egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, EGK_METHOD_LM);
-    check_lattice_kernels(&l, ensemble, h, identity);
+    egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, EGK_METHOD_LM, 0);
+    check_lattice_kernels(&l, ensemble, h, identity, 1.0);
+    egk_ensemble_release(ensemble);
+  }
+  /* Compact kernels (the default on the Delaunay topology) are the paper's grown by 1.5: here within 3 d8
+   * (d8 = sqrt 2) and within the hull's margin (no interior kernel is flattened). */
+  if (!test_under_valgrind()) {
+    egk_ensemble ensemble = fit_lattice(&l, EGK_TOPOLOGY_DELAUNAY, EGK_METHOD_PCA, 1);
+    check_lattice_kernels(&l, ensemble, h, identity, 1.5);
     egk_ensemble_release(ensemble);
   }
   free(l.xyz);
@@ -104,8 +113,8 @@ static void test_rotated_rectilinear_lattice(void** state) {
   for (int topology = test_under_valgrind() ? EGK_TOPOLOGY_CELLS : EGK_TOPOLOGY_DELAUNAY;
        topology <= EGK_TOPOLOGY_CELLS; ++topology)
     for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PCA; ++method) {
-      egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, (egk_method)method);
-      check_lattice_kernels(&l, ensemble, h, r);
+      egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, (egk_method)method, 0);
+      check_lattice_kernels(&l, ensemble, h, r, 1.0);
       egk_ensemble_release(ensemble);
     }
   free(l.xyz);

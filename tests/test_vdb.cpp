@@ -425,6 +425,7 @@ void test_vdb_voxel_budget(void**) {
   CHECK_OK(egk_context_set_values(context, values, 7, 0, EGK_ARRAY_BORROW));
   egk_fit_options fit;
   egk_fit_options_default_v2(&fit);
+  fit.compact = 0;  // the paper's guides: compact kernels stay within 3 d8, far below the budget
   egk_ensemble ensemble = nullptr;
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   const std::string dir = tmp_dir() + "/budget";

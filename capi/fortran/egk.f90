@@ -30,7 +30,7 @@ module egk
   integer(c_int32_t), parameter :: EGK_KERNEL_DUPLICATE = 1, EGK_KERNEL_PCA_FALLBACK = 2, &
                                    EGK_KERNEL_BOUNDED = 4, EGK_KERNEL_DEGENERATE = 8, &
                                    EGK_KERNEL_BOUNDARY = 16, EGK_KERNEL_FAR_GUIDE = 32, &
-                                   EGK_KERNEL_GHOST_POINT = 64
+                                   EGK_KERNEL_GHOST_POINT = 64, EGK_KERNEL_FLATTENED = 128
   integer(c_int), parameter :: EGK_TERMS_PLAIN = 0, EGK_TERMS_FIRST_ORDER = 1, EGK_TERMS_INTERPOLATING = 2
 
   type, bind(C) :: egk_fit_options_t
@@ -44,6 +44,7 @@ module egk
     integer(c_int) :: ghosts
     type(c_ptr) :: warm_start ! an egk ensemble or c_null_ptr
     integer(c_int) :: refine, terms ! EGK_TERMS_*
+    integer(c_int) :: compact
   end type
 
   type, bind(C) :: egk_kernel_t
@@ -68,7 +69,8 @@ module egk
     integer(c_size_t) :: ghost_points, iterations
     integer(c_int) :: terms, sweeps
     real(c_double) :: seconds_terms, residual_before, residual_after
-    integer(c_size_t) :: flat_gradients
+    integer(c_size_t) :: flat_gradients, pulled_in, flattened, oversized
+    real(c_double) :: median_spacing
   end type
 
   type, bind(C) :: egk_export_options_t

@@ -48,7 +48,8 @@ enum {
   EXPLICIT_ENERGY = 2,
   EXPLICIT_GHOSTS = 4,
   EXPLICIT_REFINE = 8,
-  EXPLICIT_TERMS = 16
+  EXPLICIT_TERMS = 16,
+  EXPLICIT_COMPACT = 32
 };
 
 typedef struct progress_state {

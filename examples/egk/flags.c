@@ -179,6 +179,12 @@ static int set_no_refine(cli_args* a, const char* flag, const char* value) {
   a->explicit_fit |= EXPLICIT_REFINE;
   return 0;
 }
+static int set_no_compact(cli_args* a, const char* flag, const char* value) {
+  (void)flag, (void)value;
+  a->fit.compact = 0;
+  a->explicit_fit |= EXPLICIT_COMPACT;
+  return 0;
+}
 static int set_terms(cli_args* a, const char* flag, const char* value) {
   static const char* const names[] = {"plain", "first-order", "interpolating"};
   int choice = 0;
@@ -377,6 +383,11 @@ static const flag_spec kFlags[] = {
     {"--no-refine", NULL, FITTING, "fit",
      "no partition-of-unity amplitudes after the fit (all amplitudes 1, as the paper)", "refine",
      set_no_refine},
+    {"--no-compact", NULL, FITTING, "fit",
+     "Delaunay topology: the paper's guide points and shapes (by default guides lie within 1.5 d8 of the "
+     "point, d8 its 8th-nearest-neighbour distance, the semi-axes are grown by 1.5 to at most 3 d8, and "
+     "kernels leave the convex hull by at most min(d8/2, the median nearest-neighbour distance))",
+     "compact", set_no_compact},
     {"--outside-weight", "W", FITTING, "fit",
      "refinement: weight of the target-0 samples just outside the boundary (less leakage, larger S)", NULL,
      set_outside_weight},
@@ -385,7 +396,8 @@ static const flag_spec kFlags[] = {
      "from the mesh neighbours, interpolating = gradients and coefficients that meet the data at the points",
      NULL, set_terms},
     {"--faithful", NULL, FITTING, "fit",
-     "the paper's method as written: --method praxis --energy paper --no-ghosts --no-refine --terms plain "
+     "the paper's method as written: --method praxis --energy paper --no-ghosts --no-refine --no-compact "
+     "--terms plain "
      "(flags given explicitly still apply)",
      "off", set_faithful},
     {"-o", "OUT", EXPORTING | MERGE, "output",
@@ -611,6 +623,7 @@ static void apply_faithful(cli_args* a) {
   if (!(a->explicit_fit & EXPLICIT_GHOSTS)) a->fit.ghosts = 0;
   if (!(a->explicit_fit & EXPLICIT_REFINE)) a->fit.refine = 0;
   if (!(a->explicit_fit & EXPLICIT_TERMS)) a->fit.terms = EGK_TERMS_PLAIN;
+  if (!(a->explicit_fit & EXPLICIT_COMPACT)) a->fit.compact = 0;
 }
 
 int parse_args(int argc, char** argv, cli_args* args) {

@@ -66,18 +66,6 @@ const char* topology_name(egk_topology t) {
   return t == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay";
 }
 
-/* Kernels whose largest semi-axis exceeds twice their largest guide distance. */
-static size_t count_oversized(egk_ensemble ensemble, size_t count) {
-  size_t oversized = 0;
-  egk_kernel k;
-  k.struct_size = sizeof k;
-  for (size_t i = 0; i < count; ++i)
-    if (egk_ensemble_get_kernel(ensemble, i, &k) == EGK_OK && !(k.flags & EGK_KERNEL_DUPLICATE) &&
-        k.axes[0] > 2.0 * k.guide_radius)
-      ++oversized;
-  return oversized;
-}
-
 static const char* terms_name(egk_terms t) {
   return t == EGK_TERMS_INTERPOLATING ? "interpolating"
          : t == EGK_TERMS_FIRST_ORDER ? "first-order"
@@ -89,7 +77,6 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
   egk_fit_stats s;
   s.struct_size = sizeof s;
   egk_ensemble_get_stats(ensemble, &s);
-  const size_t oversized = count_oversized(ensemble, s.points);
   if (args->json) {
     printf(
         "{\"input\": \"%s\", \"points\": %zu, \"unique_points\": %zu, \"tetrahedra\": %zu, "
@@ -99,13 +86,14 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
         "\"terms\": \"%s\", \"sweeps\": %d, \"residual\": {\"before\": %.6g, \"after\": %.6g}, "
         "\"energy\": {\"mean\": %.9g, \"median\": %.9g, \"paper_mean\": %.9g, \"pca_mean\": %.9g}, "
         "\"fallbacks\": %zu, \"degenerate\": %zu, \"bounded\": %zu, "
-        "\"boundary\": %zu, \"far_guides\": %zu, \"oversized\": %zu, \"outputs\": [",
+        "\"boundary\": %zu, \"far_guides\": %zu, \"pulled_in\": %zu, \"flattened\": %zu, "
+        "\"oversized\": %zu, \"median_spacing\": %.9g, \"outputs\": [",
         input_name, s.points, s.unique_points, s.tetrahedra, topology_name(s.topology), method_name(s.method),
         s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, seconds_read, s.seconds_triangulate,
         s.seconds_guides, s.seconds_fit, s.seconds_terms, s.seconds_total, seconds_export, s.ghosts,
         s.refined, terms_name(s.terms), s.sweeps, s.residual_before, s.residual_after, s.energy_mean,
         s.energy_median, s.paper_energy_mean, s.initial_energy_mean, s.fallbacks, s.degenerate, s.bounded,
-        s.boundary, s.far_guides, oversized);
+        s.boundary, s.far_guides, s.pulled_in, s.flattened, s.oversized, s.median_spacing);
     for (int k = 0; k < args->output_count; ++k) printf("%s\"%s\"", k ? ", " : "", args->outputs[k]);
     printf("]}\n");
   } else {
@@ -118,9 +106,12 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
         s.seconds_triangulate, s.seconds_guides, s.seconds_fit, terms_name(s.terms), s.seconds_terms);
     printf(
         "energy: mean %.6g, median %.6g; fallbacks %zu, degenerate %zu, bounded %zu, boundary %zu, "
-        "far guides %zu, largest axis > 2x guide radius: %zu\n",
-        s.energy_mean, s.energy_median, s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides,
-        oversized);
+        "far guides %zu\n",
+        s.energy_mean, s.energy_median, s.fallbacks, s.degenerate, s.bounded, s.boundary, s.far_guides);
+    printf(
+        "size: median nearest-neighbour distance %.6g, largest axis > 3 d8 (8th-neighbour distance): %zu; "
+        "guides pulled in %zu, kernels flattened against the hull %zu\n",
+        s.median_spacing, s.oversized, s.pulled_in, s.flattened);
     for (int k = 0; k < args->output_count; ++k) printf("wrote %s\n", args->outputs[k]);
   }
 }

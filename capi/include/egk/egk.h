@@ -194,6 +194,14 @@ typedef struct egk_fit_options {
   int refine;      /* 1: partition-of-unity amplitudes after the fit, egk_refine_options' defaults
                       (egk_ensemble_refine with other options replaces them); default 1 */
   egk_terms terms; /* the kernels' first-order terms, computed last; default EGK_TERMS_INTERPOLATING */
+  int compact;     /* 1: on the Delaunay topology (point clouds), kernels sized by the neighbours: d8 = the
+                      distance of a point to its 8th nearest neighbour; guide points farther than 1.5 d8
+                      are moved in to 1.5 d8, the fitted semi-axes are grown by 1.5 (not a DEGENERATE
+                      sphere's), no semi-axis exceeds 3 d8, and a kernel's 0.25 ellipsoid leaves the
+                      convex hull of the points by at most min(d8 / 2, the median nearest-neighbour
+                      distance) (it is flattened along the facet's normal: flag FLATTENED). Energies are
+                      those of the fitted shape. No effect on the cells topology. Default 1; 0 = the
+                      paper's guides and shapes */
 } egk_fit_options;
 
 /* Fills *options with the defaults above (and struct_size = sizeof(egk_fit_options)). */
@@ -222,6 +230,7 @@ EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options, 
 #define EGK_KERNEL_GHOST_POINT                                                \
   64u /* a ghost point (egk_context_set_ghost_points): placeholder, no kernel \
        */
+#define EGK_KERNEL_FLATTENED 128u /* compact: flattened to stay near the convex hull */
 
 typedef struct egk_kernel {
   size_t struct_size; /* = sizeof(egk_kernel): set it before calling egk_ensemble_get_kernel */
@@ -281,6 +290,10 @@ typedef struct egk_fit_stats {
   double residual_before;   /* RMS of (data - reconstruction) at the points with coefficient = value */
   double residual_after;    /* the same with the final coefficients */
   size_t flat_gradients;    /* kernels whose neighbours left a direction undetermined (slope 0 there) */
+  size_t pulled_in;         /* compact: guide points moved in to 1.5 d8, summed over all points */
+  size_t flattened;         /* compact: kernels flagged FLATTENED */
+  size_t oversized;         /* fitted kernels whose largest semi-axis exceeds 3 d8 (any topology) */
+  double median_spacing;    /* median distance of the distinct points to their nearest neighbour */
 } egk_fit_stats;
 
 EGK_API void egk_ensemble_release(egk_ensemble ensemble); /* NULL is a no-op */
