@@ -58,9 +58,10 @@ constexpr int kCompactNeighbour = 8;
 constexpr double kCompactReach = 1.5;
 constexpr double kCompactAxisCap = 3.0;
 // The fitted axes (but a DEGENERATE sphere's) are then grown by kCompactGrowth, within the cap: a random
-// cloud's kernels overlap less than a grid's, and on 5,000 uniform points eq. 10 S fell from 0.15 to
-// 0.07 with it and the wave field's RMS error by 12 % (docs/evaluation.md).
-constexpr double kCompactGrowth = 1.5;
+// cloud's kernels overlap less than a grid's. On 5,000 uniform points eq. 10 S falls from 0.15 to 0.085
+// and the wave field's RMS error by 11 %; the refinement's work grows about as kCompactGrowth^3 (1 M
+// points: 55 s and 2.6 GB without, 68 s and 3.9 GB at 1.3, 94 s and 5.2 GB at 1.5, where S is 0.069).
+constexpr double kCompactGrowth = 1.3;
 
 // Lower bound of the semi-axes, relative to the largest guide distance.
 constexpr double kAxisLowerBound = 1e-3;

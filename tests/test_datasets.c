@@ -73,7 +73,7 @@ static void check_dataset(const dataset* d) {
         "%s %s: %zu of %zu kernels within 2x guide radius (%.4f %%), bounded %zu, density [%g, %g]\n", d->xyz,
         topology == EGK_TOPOLOGY_CELLS ? "cells" : "delaunay", compact, kernels,
         100.0 * (double)compact / (double)kernels, s.bounded, density_min, density_max);
-    /* Compact kernels (the Delaunay default) are the fitted ones grown by 1.5 within 3 d8 (test_scattered
+    /* Compact kernels (the Delaunay default) are the fitted ones grown by 1.3 within 3 d8 (test_scattered
      * checks d8 against brute force); the cells' kernels keep within 2x their guide radius. */
     if (topology == EGK_TOPOLOGY_CELLS)
       assert_true((double)compact >= 0.999 * (double)kernels);

@@ -94,11 +94,11 @@ static void test_cubic_lattice_spheres(void** state) {
     check_lattice_kernels(&l, ensemble, h, identity, 1.0);
     egk_ensemble_release(ensemble);
   }
-  /* Compact kernels (the default on the Delaunay topology) are the paper's grown by 1.5: here within 3 d8
+  /* Compact kernels (the default on the Delaunay topology) are the paper's grown by 1.3: here within 3 d8
    * (d8 = sqrt 2) and within the hull's margin (no interior kernel is flattened). */
   if (!test_under_valgrind()) {
     egk_ensemble ensemble = fit_lattice(&l, EGK_TOPOLOGY_DELAUNAY, EGK_METHOD_PCA, 1);
-    check_lattice_kernels(&l, ensemble, h, identity, 1.5);
+    check_lattice_kernels(&l, ensemble, h, identity, 1.3);
     egk_ensemble_release(ensemble);
   }
   free(l.xyz);

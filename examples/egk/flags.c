@@ -385,7 +385,7 @@ static const flag_spec kFlags[] = {
      set_no_refine},
     {"--no-compact", NULL, FITTING, "fit",
      "Delaunay topology: the paper's guide points and shapes (by default guides lie within 1.5 d8 of the "
-     "point, d8 its 8th-nearest-neighbour distance, the semi-axes are grown by 1.5 to at most 3 d8, and "
+     "point, d8 its 8th-nearest-neighbour distance, the semi-axes are grown by 1.3 to at most 3 d8, and "
      "kernels leave the convex hull by at most min(d8/2, the median nearest-neighbour distance))",
      "compact", set_no_compact},
     {"--outside-weight", "W", FITTING, "fit",

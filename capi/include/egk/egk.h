@@ -196,7 +196,7 @@ typedef struct egk_fit_options {
   egk_terms terms; /* the kernels' first-order terms, computed last; default EGK_TERMS_INTERPOLATING */
   int compact;     /* 1: on the Delaunay topology (point clouds), kernels sized by the neighbours: d8 = the
                       distance of a point to its 8th nearest neighbour; guide points farther than 1.5 d8
-                      are moved in to 1.5 d8, the fitted semi-axes are grown by 1.5 (not a DEGENERATE
+                      are moved in to 1.5 d8, the fitted semi-axes are grown by 1.3 (not a DEGENERATE
                       sphere's), no semi-axis exceeds 3 d8, and a kernel's 0.25 ellipsoid leaves the
                       convex hull of the points by at most min(d8 / 2, the median nearest-neighbour
                       distance) (it is flattened along the facet's normal: flag FLATTENED). Energies are
