@@ -156,9 +156,10 @@ void set_shape(Kernel& k, const Mat3& shape) {
   if (rotation.determinant() < 0.0) rotation.col(2) = -rotation.col(2);
   k.rotation = rotation;
   // Too thin an ellipsoid is shrunk to kThinnest's ratio as a whole (within the same support, so no
-  // farther out), not thickened.
+  // farther out); only one thinner than kThinnest^2 of its length before is thickened to that, and may
+  // then reach past the margin.
   const double thinnest = std::max(k.axes[2], kThinnest * kThinnest * longest_before);
-  k.axes = k.axes.cwiseMax(thinnest).cwiseMin(thinnest / kThinnest);
+  k.axes = k.axes.cwiseMax(thinnest).cwiseMin(thinnest / kThinnest).cwiseMin(longest_before);
 }
 
 // Flattens one kernel against the facets listed in the grid cells its box overlaps; true if it changed.
@@ -210,14 +211,21 @@ std::size_t flatten_against_hull(std::vector<Kernel>& kernels, const std::vector
                                  const std::vector<Vec3>& points, const std::vector<HullFacet>& facets,
                                  const std::vector<double>& margin, unsigned threads) {
   if (facets.empty() || which.empty()) return 0;
+  // The grid covers every facet and every kernel's box (with ghost points the hull reaches beyond the
+  // fitted points); its cells are the median kernel's size, so that one large kernel (an outlier's)
+  // does not collapse it to a single cell.
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  double largest_axis = 0.0;
+  std::vector<double> longest_axes;
+  longest_axes.reserve(which.size());
   for (Index i : which) {
-    lo = lo.cwiseMin(points[i]);
-    hi = hi.cwiseMax(points[i]);
-    largest_axis = std::max(largest_axis, kernels[i].axes.maxCoeff());
+    const double longest = kernels[i].axes.maxCoeff();
+    lo = lo.cwiseMin(points[i] - Vec3::Constant(longest));
+    hi = hi.cwiseMax(points[i] + Vec3::Constant(longest));
+    longest_axes.push_back(longest);
   }
-  const FacetGrid grid = build_grid(facets, lo, hi, largest_axis);
+  for (const HullFacet& facet : facets) lo = lo.cwiseMin(facet.lo), hi = hi.cwiseMax(facet.hi);
+  std::nth_element(longest_axes.begin(), longest_axes.begin() + longest_axes.size() / 2, longest_axes.end());
+  const FacetGrid grid = build_grid(facets, lo, hi, longest_axes[longest_axes.size() / 2]);
   std::vector<char> flattened(which.size(), 0);
   parallel_for(
       which.size(), threads, 256,

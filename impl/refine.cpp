@@ -566,8 +566,9 @@ RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<ch
                   const double denominator = row_dot(g, local, start, stop, current.data());
                   if (denominator > 0.0) {
                     const double factor = numerator[b * kBlock + r] / denominator;
-                    amp = std::min(amp * factor, kMaxAmplitude);
-                    largest_change = std::max(largest_change, std::abs(factor - 1.0));
+                    const double updated = std::min(amp * factor, kMaxAmplitude);
+                    if (amp > 0.0) largest_change = std::max(largest_change, std::abs(updated / amp - 1.0));
+                    amp = updated;
                   }
                 }
                 for (std::size_t e = start; e < stop; ++e) slice[local[e]] += amp * double(g[e]);

@@ -517,8 +517,10 @@ std::vector<double> reference_amplitudes(const std::vector<Kernel>& kernels,
       for (const auto& [s, g] : rows[k])
         numerator += weight[s] * g * target[s], denominator += weight[s] * g * sum[s];
       if (!(denominator > 0.0)) continue;
-      amplitude[k] = std::min(amplitude[k] * numerator / denominator, kMaxAmplitude);
-      largest_change = std::max(largest_change, std::abs(numerator / denominator - 1.0));
+      const double updated = std::min(amplitude[k] * numerator / denominator, kMaxAmplitude);
+      if (amplitude[k] > 0.0)
+        largest_change = std::max(largest_change, std::abs(updated / amplitude[k] - 1.0));
+      amplitude[k] = updated;
     }
     ++iterations;
     current = rms();

@@ -199,7 +199,8 @@ typedef struct egk_fit_options {
                       are moved in to 1.5 d8, the fitted semi-axes are grown by 1.3 (not a DEGENERATE
                       sphere's), no semi-axis exceeds 3 d8, and a kernel's 0.25 ellipsoid leaves the
                       convex hull of the points by at most min(d8 / 2, the median nearest-neighbour
-                      distance) (it is flattened along the facet's normal: flag FLATTENED). Energies are
+                      distance) (it is flattened along the facet's normal: flag FLATTENED; not a
+                      DEGENERATE sphere; docs/evaluation.md lists where the bound is loose). Energies are
                       those of the fitted shape. No effect on the cells topology. Default 1; 0 = the
                       paper's guides and shapes */
 } egk_fit_options;
