@@ -222,10 +222,9 @@ section "in situ"; log "in situ"
 
 # --- scattered points -----------------------------------------------------------------------------
 section scattered
-# The default pipeline up to 100,000 points; the shapes alone (no refinement, no terms) at every size: the
-# refinement and the terms of the default pipeline take minutes and gigabytes on a million scattered points.
+# The default pipeline and the shapes alone (no refinement, no terms) at every size.
 runs_list="10000:default 10000:shapes 100000:default 100000:shapes"
-[ $quick = 1 ] || runs_list="$runs_list 1000000:shapes"
+[ $quick = 1 ] || runs_list="$runs_list 1000000:default 1000000:shapes"
 {
   echo "| points | kind | pipeline | tetrahedra | threads | median s | µs per point | triangulate s | guides s | fit s | refinement + terms s | peak RSS MiB |"
   echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
@@ -451,10 +450,9 @@ are the last fit's), and the peak RSS of the whole process (`/usr/bin/time -v`):
 build/bin/egk_bench --mode scattered --kind uniform|clustered --n N --repeats @R@ [--pipeline shapes]
 ```
 
-On point clouds the kernels at and near the convex hull are far larger than the point spacing, so the
-refinement's sample-kernel matrix and the terms' neighbourhoods grow faster than the point count: the
-default pipeline on a million uniform points ran for more than 8 minutes at 9 GB before it was stopped,
-which is why that row is measured with the shapes alone. Compact kernels on point clouds are open work.
+Point-cloud kernels are compact (docs/evaluation.md: within 3 d8 and the convex hull), so the refinement's
+sample-kernel matrix and the terms' neighbourhoods grow with the point count; they are still most of the
+default pipeline's time and memory.
 
 EOF
   cat "$tmp/scattered.md"

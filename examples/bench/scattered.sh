@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Scattered points: uniform and clustered, median fit time, time per point and peak RSS (/usr/bin/time -v
 # of one process per row), the rows of docs/benchmarks.md: the default pipeline at 10k and 100k points, the
-# shapes alone (no refinement, plain terms) at 10k, 100k and 1M. Prints a Markdown table.
+# shapes alone (no refinement, plain terms) at 10k, 100k and 1M, the default pipeline at 1M too. Prints a
+# Markdown table.
 #   examples/bench/scattered.sh [REPEATS]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -10,7 +11,7 @@ times=$(mktemp)
 trap 'rm -f "$times"' EXIT
 echo "| points | kind | pipeline | tetrahedra | median s | µs per point | triangulate s | guides s | fit s | refinement + terms s | peak RSS MiB |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|"
-for spec in 10000:default 10000:shapes 100000:default 100000:shapes 1000000:shapes; do
+for spec in 10000:default 10000:shapes 100000:default 100000:shapes 1000000:default 1000000:shapes; do
   n=${spec%%:*} pipeline=${spec#*:}
   for kind in uniform clustered; do
     r=$repeats; [ "$n" -ge 1000000 ] && r=1  # one run of a million points
