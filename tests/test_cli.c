@@ -201,6 +201,50 @@ static void test_export_flags(void** state) {
   assert_int_equal(access(path, F_OK), -1);
 }
 
+/* The JSON number after "key": in out (-1 if absent). */
+static long json_count(const char* out, const char* key) {
+  const char* at = strstr(out, key);
+  long value = -1;
+  return at && sscanf(at + strlen(key), ": %ld", &value) == 1 ? value : -1;
+}
+
+/* Compact kernels act on a point cloud by default; --no-compact and --faithful give the paper's guides,
+ * whose hull kernels run past 3 d8. */
+static void test_compact_flags(void** state) {
+  (void)state;
+  char path[1200], command[4096], out[8192];
+  snprintf(path, sizeof path, "%s/cli_cloud.csv", tmp);
+  FILE* f = fopen(path, "w");
+  assert_non_null(f);
+  fprintf(f, "x,y,z,value\n");
+  unsigned long long state_bits = 5;
+  for (int i = 0; i < 1000; ++i) {
+    double p[3];
+    for (int a = 0; a < 3; ++a) { /* xorshift64*, uniform in [0, 1) */
+      state_bits ^= state_bits >> 12, state_bits ^= state_bits << 25, state_bits ^= state_bits >> 27;
+      p[a] = (double)((state_bits * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
+    }
+    fprintf(f, "%.17g,%.17g,%.17g,%.17g\n", p[0], p[1], p[2], p[0] + p[1] * p[2]);
+  }
+  fclose(f);
+  const char* const variants[3] = {"", "--no-compact", "--faithful --method pca"};
+  long oversized[3], flattened[3];
+  for (int v = 0; v < 3; ++v) {
+    snprintf(command, sizeof command, "'%s' fit '%s' %s --json", cli, path, variants[v]);
+    assert_int_equal(run(command, out, sizeof out), 0);
+    oversized[v] = json_count(out, "\"oversized\"");
+    flattened[v] = json_count(out, "\"flattened\"");
+    print_message("egk fit %s: oversized %ld, flattened %ld\n", variants[v][0] ? variants[v] : "(default)",
+                  oversized[v], flattened[v]);
+  }
+  assert_int_equal(oversized[0], 0);
+  assert_true(flattened[0] > 0);
+  for (int v = 1; v < 3; ++v) {
+    assert_true(oversized[v] > 0);
+    assert_int_equal(flattened[v], 0);
+  }
+}
+
 int main(void) {
   cli = getenv("EGK_CLI");
   if (!cli) {
@@ -217,7 +261,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_demo_and_plugins), cmocka_unit_test(test_usage_errors),
       cmocka_unit_test(test_export_flags),     cmocka_unit_test(test_fit_blunt_fin),
-      cmocka_unit_test(test_fit_combustion),
+      cmocka_unit_test(test_fit_combustion),   cmocka_unit_test(test_compact_flags),
   };
   const int failures = cmocka_run_group_tests(tests, NULL, NULL);
   if (failures == 0 && !have_data()) return 77; /* ctest reports the skip */
