@@ -9,8 +9,13 @@
 namespace egk {
 
 std::size_t add_mirror_ghosts(std::vector<Vec3>& points, std::vector<Tet>& tets) {
+  return add_mirror_ghosts(points, tets, boundary_faces(tets));
+}
+
+std::size_t add_mirror_ghosts(std::vector<Vec3>& points, std::vector<Tet>& tets,
+                              const std::vector<BoundaryFace>& faces) {
   std::size_t added = 0;
-  for (const BoundaryFace& face : boundary_faces(tets)) {
+  for (const BoundaryFace& face : faces) {
     const Vec3 &a = points[face.vertices[0]], &b = points[face.vertices[1]], &c = points[face.vertices[2]];
     const Vec3 normal = (b - a).cross(c - a);
     const double area2 = normal.squaredNorm();

@@ -12,5 +12,9 @@ namespace egk {
 // mirror images of the inner ones, so a boundary point's Voronoi cell is closed symmetrically instead
 // of being left open (and its kernel inflated) on the outside. Returns the number of ghosts added.
 std::size_t add_mirror_ghosts(std::vector<Vec3>& points, std::vector<Tet>& tets);
+// The same with the boundary faces of `tets` already found (boundary_faces, hull.hpp).
+struct BoundaryFace;
+std::size_t add_mirror_ghosts(std::vector<Vec3>& points, std::vector<Tet>& tets,
+                              const std::vector<BoundaryFace>& faces);
 
 }  // namespace egk

@@ -37,7 +37,8 @@ std::vector<BoundaryFace> boundary_faces(const std::vector<Tet>& tets) {
   return boundary;
 }
 
-std::vector<HullFacet> boundary_facets(const std::vector<Vec3>& points, const std::vector<Tet>& tets) {
+std::vector<HullFacet> boundary_facets(const std::vector<Vec3>& points, const std::vector<Tet>& tets,
+                                       const std::vector<BoundaryFace>& faces) {
   std::vector<HullFacet> facets;
   // A point inside the hull: the centroid of the tetrahedra's vertices. Outward is away from it, also for
   // the facets of flat tetrahedra (coplanar points on the hull), whose fourth vertex lies in their plane.
@@ -45,7 +46,7 @@ std::vector<HullFacet> boundary_facets(const std::vector<Vec3>& points, const st
   for (const Tet& t : tets)
     for (Index v : t) inner += points[v];
   inner /= double(4 * std::max<std::size_t>(tets.size(), 1));
-  for (const BoundaryFace& face : boundary_faces(tets)) {
+  for (const BoundaryFace& face : faces) {
     const Vec3 &a = points[face.vertices[0]], &b = points[face.vertices[1]], &c = points[face.vertices[2]];
     Vec3 normal = (b - a).cross(c - a);
     const double length = normal.norm();

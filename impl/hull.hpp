@@ -22,7 +22,8 @@ struct HullFacet {
   Vec3 lo, hi;    // the facet's bounding box
   Vec3 corner[3];
 };
-std::vector<HullFacet> boundary_facets(const std::vector<Vec3>& points, const std::vector<Tet>& tets);
+std::vector<HullFacet> boundary_facets(const std::vector<Vec3>& points, const std::vector<Tet>& tets,
+                                       const std::vector<BoundaryFace>& faces);
 
 // For each kernel k in `which` (centred on points[k]; DEGENERATE ones are left spheres): wherever its 0.25
 // ellipsoid reaches more than margin[k] beyond a facet's plane (a facet the centre lies beyond by more than

@@ -482,9 +482,9 @@ FitResult with_kernels(const FitInput& input, const FitSettings& requested, std:
 
 namespace {
 
-// Neighbour distances of the distinct points (neighbours.hpp), per input index (a representative's).
+// Neighbour distances of the distinct points (neighbours.hpp).
 struct Spacing {
-  std::vector<double> nearest, kth;  // by input index; set at representatives
+  std::vector<double> kth;  // d8 by input index; set at representatives
   double median_nearest = 0.0;
 };
 Spacing neighbour_spacing(const std::vector<Vec3>& points, const std::vector<Index>& representative,
@@ -494,12 +494,8 @@ Spacing neighbour_spacing(const std::vector<Vec3>& points, const std::vector<Ind
     if (representative[i] == Index(i)) sites.push_back(Index(i));
   const NeighbourDistances distances = neighbour_distances(points, sites, kCompactNeighbour, threads);
   Spacing spacing;
-  spacing.nearest.assign(points.size(), 0.0);
   spacing.kth.assign(points.size(), 0.0);
-  for (std::size_t s = 0; s < sites.size(); ++s) {
-    spacing.nearest[sites[s]] = distances.nearest[s];
-    spacing.kth[sites[s]] = distances.kth[s];
-  }
+  for (std::size_t s = 0; s < sites.size(); ++s) spacing.kth[sites[s]] = distances.kth[s];
   std::vector<double> nearest = distances.nearest;
   std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
   spacing.median_nearest = nearest.empty() ? 0.0 : nearest[nearest.size() / 2];
@@ -509,11 +505,12 @@ Spacing neighbour_spacing(const std::vector<Vec3>& points, const std::vector<Ind
 // Compact kernels leave the convex hull of the points by at most the median nearest-neighbour distance,
 // and at most half their own d8 (hull.hpp).
 std::size_t flatten_to_hull(const std::vector<Vec3>& points, FitResult& result,
-                            const std::vector<Index>& work, const Spacing& spacing, unsigned threads) {
+                            const std::vector<BoundaryFace>& faces, const std::vector<Index>& work,
+                            const Spacing& spacing, unsigned threads) {
   std::vector<double> margin(points.size(), 0.0);
   for (Index i : work) margin[i] = std::min(0.5 * spacing.kth[i], spacing.median_nearest);
-  return flatten_against_hull(result.kernels, work, points, boundary_facets(points, result.tets), margin,
-                              threads);
+  return flatten_against_hull(result.kernels, work, points, boundary_facets(points, result.tets, faces),
+                              margin, threads);
 }
 
 FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
@@ -527,13 +524,17 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
 
   // 2. Incidence (the guide points themselves are gathered per point inside the fit loop).
   const auto guides_start = Clock::now();
+  const bool compact = settings.compact && settings.topology == Topology::Delaunay;
+  // The mesh's boundary faces, found once for the ghosts and the hull (a sort of every face).
+  const std::vector<BoundaryFace> boundary =
+      settings.ghosts || compact ? boundary_faces(result.tets) : std::vector<BoundaryFace>{};
   // Guide points come from the data mesh, plus mirrored ghost tetrahedra across its boundary if asked.
   std::vector<Vec3> guide_points;
   std::vector<Tet> guide_tets;
   if (settings.ghosts) {
     guide_points = input.points;
     guide_tets = result.tets;
-    stats.ghosts = add_mirror_ghosts(guide_points, guide_tets);
+    stats.ghosts = add_mirror_ghosts(guide_points, guide_tets, boundary);
   }
   // With ghosts every solid angle sums to 4 pi: the boundary points are then the data vertices of the
   // mirrored faces.
@@ -559,7 +560,6 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   sort_along_z_curve(input.points, work);  // cache locality only: each point's fit is independent
   const Spacing spacing = neighbour_spacing(input.points, result.representative, settings.threads);
   stats.median_spacing = spacing.median_nearest;
-  const bool compact = settings.compact && settings.topology == Topology::Delaunay;
   if (!report(Phase::Guides, 1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   stats.seconds_guides = seconds_since(guides_start);
 
@@ -591,7 +591,8 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
         }
       },
       [&](double fraction) { return report(Phase::Fit, fraction); });
-  if (compact) stats.flattened = flatten_to_hull(input.points, result, work, spacing, settings.threads);
+  if (compact)
+    stats.flattened = flatten_to_hull(input.points, result, boundary, work, spacing, settings.threads);
 
   // Twins share their representative's kernel; every kernel gets its own center and value. A ghost
   // point's kernel is a placeholder sphere of the fallback radius. Two passes: the non-ghost points copy
