@@ -153,7 +153,7 @@ else()
   message(WARNING "no Fortran compiler: the Fortran module is not built (run ./setup.sh)")
 endif()
 
-# --- the installed package: headers, libegk.so.MAJOR, plugins, egk::egk (CMake), egk.pc ------------
+# --- the installed package: headers, libegk.so.MAJOR, plugins, egk::egk (CMake), egk.pc, egk(1), docs --
 install(TARGETS egk EXPORT egkTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY capi/include/egk DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT egkTargets NAMESPACE egk:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/egk)
@@ -172,12 +172,48 @@ string(REPLACE "/" ";" egk_libdir_parts "${CMAKE_INSTALL_LIBDIR}")
 foreach(part IN LISTS egk_libdir_parts)
   string(APPEND EGK_PC_PREFIX "/..")
 endforeach()
+# egk.pc's Libs end in ${rpath}, -Wl,-rpath,${libdir}, so that `cc app.c $(pkg-config --cflags --libs egk)`
+# runs without LD_LIBRARY_PATH or ldconfig; it is empty where libdir is a folder the dynamic loader searches
+# by itself (prefix /usr or /, as for a distribution's package). Decided when installing, from the prefix
+# installed into (cmake --install --prefix P; DESTDIR does not count). egk-fortran.pc gets it through
+# Requires: egk.
+set(EGK_PC_RPATH "-Wl,-rpath,\${libdir}")
 configure_file(cmake/egk.pc.in ${CMAKE_BINARY_DIR}/egk.pc @ONLY)
-install(FILES ${CMAKE_BINARY_DIR}/egk.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+set(EGK_PC_RPATH "")
+configure_file(cmake/egk.pc.in ${CMAKE_BINARY_DIR}/pkgconfig-loader-default/egk.pc @ONLY)
+set(egk_loader_dirs /lib /lib64 /usr/lib /usr/lib64)
+if(CMAKE_LIBRARY_ARCHITECTURE)
+  list(APPEND egk_loader_dirs /lib/${CMAKE_LIBRARY_ARCHITECTURE} /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE})
+endif()
+string(CONFIGURE [[
+  string(REGEX REPLACE "/+" "/" egk_libdir "${CMAKE_INSTALL_PREFIX}/@CMAKE_INSTALL_LIBDIR@")
+  string(REGEX REPLACE "(.)/$" "\\1" egk_libdir "${egk_libdir}")
+  list(FIND egk_loader_dirs_ "${egk_libdir}" egk_loader_default)
+  set(egk_pc "@CMAKE_BINARY_DIR@/egk.pc")
+  if(NOT egk_loader_default EQUAL -1)
+    set(egk_pc "@CMAKE_BINARY_DIR@/pkgconfig-loader-default/egk.pc")
+  endif()
+  file(INSTALL DESTINATION "${CMAKE_INSTALL_PREFIX}/@CMAKE_INSTALL_LIBDIR@/pkgconfig" TYPE FILE FILES "${egk_pc}")
+]] egk_install_pc @ONLY)
+install(CODE "set(egk_loader_dirs_ \"${egk_loader_dirs}\")\n${egk_install_pc}")
 if(TARGET egk_fortran)
   configure_file(cmake/egk-fortran.pc.in ${CMAKE_BINARY_DIR}/egk-fortran.pc @ONLY)
   install(FILES ${CMAKE_BINARY_DIR}/egk-fortran.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 endif()
+# egk(1), written at build time from the program's own help (examples/egk/make_man.sh).
+if(EGK_BUILD_EXAMPLES AND NOT CMAKE_CROSSCOMPILING)
+  set(egk_man_page ${CMAKE_BINARY_DIR}/share/man/man1/egk.1)
+  add_custom_command(OUTPUT ${egk_man_page}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/share/man/man1
+    COMMAND ${CMAKE_SOURCE_DIR}/examples/egk/make_man.sh $<TARGET_FILE:egk_cli> ${egk_man_page} ${CMAKE_INSTALL_LIBDIR}
+    DEPENDS egk_cli ${CMAKE_SOURCE_DIR}/examples/egk/make_man.sh
+    COMMENT "Writing the egk(1) man page" VERBATIM)
+  add_custom_target(egk_man ALL DEPENDS ${egk_man_page})
+  install(FILES ${egk_man_page} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+endif()
+# The documents, with the images they show; cli.md is the manual the program's usage names
+# (share/doc/egk/cli.md: CMAKE_INSTALL_DOCDIR is share/doc/egk unless set otherwise).
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md" PATTERN "*.png")
 
 if(EGK_BUILD_EXAMPLES)
   add_subdirectory(examples)
