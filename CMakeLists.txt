@@ -108,11 +108,19 @@ if(EGK_WITH_OPENVDB)
   endif()
   find_package(OpenVDB)
   if(OpenVDB_FOUND)
-    egk_add_plugin(vdb exporters/write_vdb.cpp)
-    target_link_libraries(egk_plugin_vdb PRIVATE OpenVDB::openvdb)
+    # The plugin holds the descriptor; the exporter, which links OpenVDB, is egk_vdb_openvdb.so beside it,
+    # loaded on the first vdb write or merge (start-up does not pay for OpenVDB).
+    egk_add_plugin(vdb exporters/vdb_plugin.cpp)
+    target_link_libraries(egk_plugin_vdb PRIVATE ${CMAKE_DL_LIBS})
+    add_library(egk_vdb_openvdb MODULE exporters/write_vdb.cpp)
+    set_target_properties(egk_vdb_openvdb PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${EGK_PLUGIN_OUTPUT_DIRECTORY})
+    target_link_libraries(egk_vdb_openvdb PRIVATE egk OpenVDB::openvdb)
+    target_compile_options(egk_vdb_openvdb PRIVATE -Wall -Wextra)
+    install(TARGETS egk_vdb_openvdb LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/egk/plugins)
+    add_dependencies(egk_plugin_vdb egk_vdb_openvdb)
     # OpenVDB's grid templates must keep default visibility: instantiated hidden inside a plugin they make
     # openvdb::initialize() crash (seen with Debian 12's OpenVDB 10).
-    set_target_properties(egk_plugin_vdb PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
+    set_target_properties(egk_vdb_openvdb PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
   else()
     message(WARNING "OpenVDB not found: the vdb exporter is not built (run ./setup.sh)")
   endif()

@@ -109,6 +109,8 @@ template <>
 constexpr std::size_t kOlderSize<egk_fit_stats> = offsetof(egk_fit_stats, terms);
 template <>
 constexpr std::size_t kOlderSize<egk_render_options> = offsetof(egk_render_options, clip);
+template <>
+constexpr std::size_t kOlderSize<egk_export_options> = offsetof(egk_export_options, progress);
 
 template <class Struct>
 egk_status check_struct(const Struct* given, const char* name) {
@@ -148,7 +150,7 @@ egk_status make_defaults(egk_eval_options* o) {
   return egk_eval_options_default(o);
 }
 egk_status make_defaults(egk_render_options* o) {
-  return egk_render_options_default(o);
+  return egk_render_options_default_v2(o);
 }
 egk_status make_defaults(egk_read_options* o) {
   return egk_read_options_default(o);
@@ -157,7 +159,7 @@ egk_status make_defaults(egk_load_options* o) {
   return egk_load_options_default(o);
 }
 egk_status make_defaults(egk_export_options* o) {
-  return egk_export_options_default(o);
+  return egk_export_options_default_v2(o);
 }
 
 // The start of every _default() function: NULL is refused, else *options is zeroed (padding too) and
@@ -522,6 +524,28 @@ egk_status take_kernels(void* sink_data, const egk_kernel* kernels, size_t count
   });
 }
 
+// A 0.2 _default() function: the defaults of the fields a 0.2 struct has, and its struct_size; never a
+// byte past that struct (the caller's is that small).
+template <class Options>
+egk_status older_defaults(Options* options, egk_status (*full_defaults)(Options*)) {
+  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
+  Options full;
+  full_defaults(&full);
+  full.struct_size = kOlderSize<Options>;
+  std::memcpy(static_cast<void*>(options), &full, kOlderSize<Options>);
+  return EGK_OK;
+}
+
+// egk_export_options.progress around an exporter: fraction 0 before it (which may cancel), 1 after it.
+egk_status export_started(const egk_export_options& o) {
+  if (o.progress && o.progress(o.progress_user_data, EGK_PHASE_EXPORT, 0.0) != 0)
+    return fail(EGK_ERROR_CANCELLED, "cancelled by the progress callback");
+  return EGK_OK;
+}
+void export_finished(const egk_export_options& o) {
+  if (o.progress) o.progress(o.progress_user_data, EGK_PHASE_EXPORT, 1.0);  // the file is written
+}
+
 }  // namespace
 
 extern "C" {
@@ -663,12 +687,15 @@ egk_status egk_fit_options_default_v2(egk_fit_options* options) {
 }
 
 egk_status egk_fit_options_default(egk_fit_options* options) {
-  if (!options) return fail(EGK_ERROR_NULL_POINTER, "options is NULL");
-  egk_fit_options full;
-  egk_fit_options_default_v2(&full);
-  full.struct_size = kOlderSize<egk_fit_options>;
-  std::memcpy(static_cast<void*>(options), &full, kOlderSize<egk_fit_options>);
-  return EGK_OK;
+  return older_defaults(options, egk_fit_options_default_v2);
+}
+
+egk_status egk_render_options_default(egk_render_options* options) {
+  return older_defaults(options, egk_render_options_default_v2);
+}
+
+egk_status egk_export_options_default(egk_export_options* options) {
+  return older_defaults(options, egk_export_options_default_v2);
 }
 
 egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble) {
@@ -1019,7 +1046,7 @@ void egk_volume_release(egk_volume volume) {
   if (volume && unregister_handle(volume)) delete volume;
 }
 
-egk_status egk_render_options_default(egk_render_options* options) {
+egk_status egk_render_options_default_v2(egk_render_options* options) {
   EGK_TRY(cleared(options));
   const egk::RenderSettings defaults;
   options->mode = defaults.composite ? EGK_RENDER_COMPOSITE : EGK_RENDER_XRAY;
@@ -1145,7 +1172,7 @@ egk_status egk_read_options_default(egk_read_options* options) {
   return cleared(options);
 }
 
-egk_status egk_export_options_default(egk_export_options* options) {
+egk_status egk_export_options_default_v2(egk_export_options* options) {
   EGK_TRY(cleared(options));
   const egk::ExportSettings defaults;
   options->voxel_size = defaults.voxel_size;
@@ -1216,7 +1243,10 @@ egk_status egk_export_file(egk_ensemble ensemble, const char* path, const egk_ex
     EGK_TRY(check_export_options(*options));
     const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
-    return plugin_status(entry->write(ensemble, path, options), "exporter", *entry);
+    EGK_TRY(export_started(*options));
+    EGK_TRY(plugin_status(entry->write(ensemble, path, options), "exporter", *entry));
+    export_finished(*options);
+    return EGK_OK;
   });
 }
 
@@ -1239,7 +1269,10 @@ egk_status egk_merge_files(const char* const* inputs, size_t input_count, const 
     EGK_TRY(find_plugin(EGK_PLUGIN_EXPORTER, options->format, path, entry));
     if (!entry->merge)
       return fail(EGK_ERROR_NOT_FOUND, std::string("exporter '") + entry->name + "' cannot merge files");
-    return plugin_status(entry->merge(inputs, input_count, path, options), "merging with exporter", *entry);
+    EGK_TRY(export_started(*options));
+    EGK_TRY(plugin_status(entry->merge(inputs, input_count, path, options), "merging with exporter", *entry));
+    export_finished(*options);
+    return EGK_OK;
   });
 }
 

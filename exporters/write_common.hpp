@@ -2,6 +2,7 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <vector>
 
 #include "egk/egk_plugin.h"
@@ -29,9 +30,23 @@ inline egk_status data_kernels(egk_ensemble ensemble, std::vector<egk_kernel>& k
   return status;
 }
 
+// Reports an exporter's progress through options->progress (phase EGK_PHASE_EXPORT), if the options are
+// large enough to hold it (a library older than the plugin hands a smaller struct) and one is set. False
+// if the callback asks to cancel: the exporter then returns EGK_ERROR_CANCELLED and writes nothing.
+inline bool report_progress(const egk_export_options* options, double fraction) {
+  if (options->struct_size < offsetof(egk_export_options, progress_user_data) + sizeof(void*) ||
+      !options->progress)
+    return true;
+  return options->progress(options->progress_user_data, EGK_PHASE_EXPORT, fraction) == 0;
+}
+
+inline egk_status cancelled() {
+  return egk_plugin_error(EGK_ERROR_CANCELLED, "cancelled by the progress callback");
+}
+
 // The kernels an exporter of kernels writes: data_kernels thinned by the options (every k-th, value range,
 // region; see egk_export_options). lo and hi stay the whole ensemble's value range, so thinned files colour
-// like the full one.
+// like the full one. INVALID_ARGUMENT if none is left.
 inline egk_status selected_kernels(egk_ensemble ensemble, const egk_export_options* options,
                                    std::vector<egk_kernel>& kernels, double* lo, double* hi) {
   std::vector<egk_kernel> all;
@@ -45,6 +60,15 @@ inline egk_status selected_kernels(egk_ensemble ensemble, const egk_export_optio
       keep = keep && k.center[a] >= options->region_min[a] && k.center[a] <= options->region_max[a];
     if (keep) kernels.push_back(k);
   }
+  // One rule for every kernel exporter: a selection that keeps no kernel is refused, and nothing is
+  // written (an empty file is no valid answer for the viewers: splat tools reject an empty PLY).
+  if (kernels.empty())
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
+                            all.empty() ? "no kernels to write (the ensemble holds only ghost points)"
+                                        : "no kernels left to write: --every, --value-range and --region "
+                                          "(egk_export_options every, value_min/max, region_min/max) "
+                                          "keep none of the %zu",
+                            all.size());
   return EGK_OK;
 }
 

@@ -279,7 +279,6 @@ egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_o
   double lo = 0.0, hi = 0.0;
   const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, &lo, &hi);
   if (status != EGK_OK) return status;
-  if (kernels.empty()) return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT, "glb: no kernels left to write");
   const Sphere sphere = uv_sphere(options->sphere_rings, options->sphere_segments);
   const double span = hi > lo ? hi - lo : 1.0;
   const double scale = std::sqrt(std::log(options->iso_level) / std::log(0.25));

@@ -1,4 +1,5 @@
-// Exporter plugin: the resampled ensemble as an OpenVDB file for Blender and Houdini. Float grids
+// The vdb exporter, egk_vdb_openvdb.so (loaded by the plugin egk_plugin_vdb.so, vdb_plugin.cpp): the
+// resampled ensemble as an OpenVDB file for Blender and Houdini. Float grids
 // "density", "weight" and "value" of the reconstruction contract (egk.h): with w_k = amplitude 0.25^q_k
 // truncated where 0.25^q_k < cutoff, "weight" = sum_k w_k, "value" = sum_k w_k (coefficient_k +
 // gradient_k . (x - center_k)) and "density" = value / weight clamped to [lo - 0.05 (hi - lo),
@@ -8,8 +9,8 @@
 // bounding box / 256, grown where the splat would exceed its budget, below) and no offset: voxel (i, j, k) is
 // centred at world (i h, j h, k h). So every file written with the same h shares one index space, and files
 // of parts of an ensemble (MPI ranks) merge by adding voxels (merge_vdb, which checks each file before
-// OpenVDB reads it). Voxels are active where the weight exceeds options->threshold (and, with inside_only,
-// inside the mesh).
+// OpenVDB reads it). Voxels are active where the weight exceeds options->threshold and, with inside_only
+// (the default), inside the mesh.
 //
 // Splatting is sparse: each kernel's truncated support (g >= cutoff, the core resampler's rule) is binned
 // by the 8^3 leaves it overlaps; worker threads fill whole leaves (no write contention), each leaf summing
@@ -351,9 +352,12 @@ struct Leaves {
 };
 
 // The three grids of the binned kernels, splatted sparsely (see the file comment); inside_mask (may be
-// null) has FloatLeaf::SIZE entries per leaf of bins.
-void splat_grids(const Binning& bins, const egk_export_options& options, double voxel, const ClampBand& band,
-                 const std::vector<char>* inside_mask, Leaves& leaves) {
+// null) has FloatLeaf::SIZE entries per leaf of bins. The calling thread reports progress (fractions from
+// `from` to `to`, every kProgressLeaves of its leaves); false if the callback cancelled (leaves then kept
+// for the caller to free).
+constexpr std::size_t kProgressLeaves = 64;
+bool splat_grids(const Binning& bins, const egk_export_options& options, double voxel, const ClampBand& band,
+                 const std::vector<char>* inside_mask, Leaves& leaves, double from, double to) {
   const std::size_t leaf_count = bins.keys.size();
   leaves.density.assign(leaf_count, nullptr), leaves.weight.assign(leaf_count, nullptr);
   leaves.value.assign(leaf_count, nullptr);
@@ -362,9 +366,14 @@ void splat_grids(const Binning& bins, const egk_export_options& options, double 
   unsigned threads = options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
   threads = unsigned(std::min<std::size_t>(threads, std::max<std::size_t>(leaf_count, 1)));
   std::atomic<std::size_t> next{0};
-  auto work = [&] {
+  std::atomic<bool> stop{false};
+  auto work = [&](bool reporting) {
     std::vector<double> weight(FloatLeaf::SIZE), value(FloatLeaf::SIZE);
-    for (std::size_t l; (l = next.fetch_add(1)) < leaf_count;) {
+    std::size_t done = 0;
+    for (std::size_t l; !stop.load(std::memory_order_relaxed) && (l = next.fetch_add(1)) < leaf_count;) {
+      if (reporting && ++done % kProgressLeaves == 0 &&
+          !egk_write::report_progress(&options, from + (to - from) * double(l) / double(leaf_count)))
+        stop = true;
       const LeafKey key = bins.keys[l];
       fill_leaf(key, &bins.members[bins.starts[l]], bins.starts[l + 1] - bins.starts[l], bins.splats, voxel,
                 q_max, weight.data(), value.data());
@@ -389,9 +398,10 @@ void splat_grids(const Binning& bins, const egk_export_options& options, double 
     }
   };
   std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
+  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work, false);
+  work(true);
   for (auto& thread : pool) thread.join();
+  return !stop;
 }
 
 openvdb::FloatGrid::Ptr make_grid(const char* name, double voxel) {
@@ -497,11 +507,17 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
   std::vector<char> inside;
   if (options->inside_only && (status = inside_mask_of(ensemble, bins, *options, voxel, inside)) != EGK_OK)
     return status;
+  if (!egk_write::report_progress(options, 0.05)) return egk_write::cancelled();
   try {
     openvdb::initialize();
     Leaves leaves;
-    splat_grids(bins, *options, voxel, clamp_band(value_min, value_max),
-                options->inside_only ? &inside : nullptr, leaves);
+    const bool splatted = splat_grids(bins, *options, voxel, clamp_band(value_min, value_max),
+                                      options->inside_only ? &inside : nullptr, leaves, 0.05, 0.85);
+    if (!splatted) {
+      for (std::size_t l = 0; l < leaves.weight.size(); ++l)
+        delete leaves.density[l], delete leaves.weight[l], delete leaves.value[l];
+      return egk_write::cancelled();
+    }
     openvdb::FloatGrid::Ptr density = make_grid("density", voxel), weight = make_grid("weight", voxel),
                             value = make_grid("value", voxel);
     for (std::size_t l = 0; l < leaves.weight.size(); ++l) {
@@ -525,6 +541,7 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
     meta.insertMeta("egk_max_weight", openvdb::DoubleMetadata(stats.max_weight));
     meta.insertMeta("egk_mean_weight", openvdb::DoubleMetadata(stats.mean_weight));
     meta.insertMeta("egk_leakage", openvdb::DoubleMetadata(stats.leakage));
+    if (!egk_write::report_progress(options, 0.85)) return egk_write::cancelled();
     return write_grids(path, {density, weight, value}, meta);
   } catch (const std::exception& error) {
     return egk_plugin_error(EGK_ERROR_IO, "vdb: writing %s failed: %s", path, error.what());
@@ -1002,11 +1019,16 @@ egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const c
   }
 }
 
-const egk_exporter_desc kExporters[] = {{"vdb", "vdb",
-                                         "OpenVDB fog volumes density, weight, value (Blender, Houdini); "
-                                         "mergeable",
-                                         write_vdb, merge_vdb}};
-
 }  // namespace
 
-EGK_EXPORTER_PLUGIN("vdb", kExporters)
+// This file is the OpenVDB half of the vdb exporter, egk_vdb_openvdb.so: the plugin egk_plugin_vdb.so
+// (vdb_plugin.cpp) loads it on its first write or merge, so that OpenVDB is loaded only when a vdb is made.
+extern "C" EGK_PLUGIN_EXPORT egk_status egk_vdb_write(egk_ensemble ensemble, const char* path,
+                                                      const egk_export_options* options) {
+  return write_vdb(ensemble, path, options);
+}
+
+extern "C" EGK_PLUGIN_EXPORT egk_status egk_vdb_merge(const char* const* inputs, std::size_t input_count,
+                                                      const char* path, const egk_export_options* options) {
+  return merge_vdb(inputs, input_count, path, options);
+}

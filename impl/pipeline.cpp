@@ -326,10 +326,15 @@ Kernel fit_kernel_unguarded(const GuideSet& guides, const FitSettings& settings,
   else if (settings.method == Method::Praxis)
     minimum = minimize_praxis(objective, from_axes, from_rotation, settings.tolerance,
                               100 * settings.max_iterations, seed);
-  if (!(minimum.value.total <= initial.total) || !minimum.log_axes.allFinite() ||
-      !minimum.rotation.allFinite()) {
-    minimum = Minimum{start_axes, guess.rotation, initial, 0};
-    kernel.flags |= kFlagPcaFallback;
+  // The guess is kept where the minimiser failed (a non-finite result: flagged PCA_FALLBACK) and where it
+  // found nothing lower, as where the guess already is the exact minimum (a rectilinear cell) and the
+  // minimiser only wanders by rounding: that is no failure and is not flagged.
+  const bool failed =
+      !std::isfinite(minimum.value.total) || !minimum.log_axes.allFinite() || !minimum.rotation.allFinite();
+  if (failed || !(minimum.value.total <= initial.total)) {
+    const int iterations = minimum.iterations;
+    minimum = Minimum{start_axes, guess.rotation, initial, failed ? 0 : iterations};
+    if (failed) kernel.flags |= kFlagPcaFallback;
   }
   kernel.rotation = minimum.rotation;
   kernel.axes = minimum.log_axes.array().exp();

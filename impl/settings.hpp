@@ -63,7 +63,7 @@ struct ExportSettings {
   double voxel_size = 0.0;  // vdb: 0 = automatic
   double threshold = 1e-3;  // vdb: active where the weight exceeds it
   double cutoff = 1e-3;
-  bool inside_only = false;
+  bool inside_only = true;  // vdb: only voxels inside the mesh are active
   bool gltf_instancing = false;
   double value_min = -HUGE_VAL, value_max = HUGE_VAL;
   Vec3 region_min = Vec3::Constant(-HUGE_VAL), region_max = Vec3::Constant(HUGE_VAL);

@@ -62,7 +62,7 @@ PIN(sizeof(egk_array_mode) == 4);
 PIN(sizeof(egk_energy) == 4);
 PIN(sizeof(egk_eval_options) == 104);
 PIN(sizeof(egk_eval_stats) == 136);
-PIN(sizeof(egk_export_options) == 152);
+PIN(sizeof(egk_export_options) == 168);
 PIN(sizeof(egk_exporter_desc) == 40);
 PIN(sizeof(egk_fit_options) == 112);
 PIN(offsetof(egk_fit_options, compact) == 104);
@@ -99,6 +99,8 @@ PIN(sizeof(egk_volume_field) == 4);
 PIN(offsetof(egk_kernel, amplitude) == 248);
 PIN(offsetof(egk_fit_options, warm_start) == 88);
 PIN(offsetof(egk_export_options, iso_level) == 144);
+PIN(offsetof(egk_export_options, progress) == 152);
+PIN(offsetof(egk_export_options, progress_user_data) == 160);
 PIN(offsetof(egk_plugin_desc, abi_version) == 0);
 
 int main(void) {
@@ -115,9 +117,9 @@ int main(void) {
   DEFAULT_SIZE(egk_fit_options, egk_fit_options_default_v2);
   DEFAULT_SIZE(egk_eval_options, egk_eval_options_default);
   DEFAULT_SIZE(egk_refine_options, egk_refine_options_default);
-  DEFAULT_SIZE(egk_render_options, egk_render_options_default);
+  DEFAULT_SIZE(egk_render_options, egk_render_options_default_v2);
   DEFAULT_SIZE(egk_read_options, egk_read_options_default);
-  DEFAULT_SIZE(egk_export_options, egk_export_options_default);
+  DEFAULT_SIZE(egk_export_options, egk_export_options_default_v2);
   DEFAULT_SIZE(egk_load_options, egk_load_options_default);
   if (egk_version() != EGK_VERSION_NUMBER)
     printf("egk_version() %u, header %d\n", egk_version(), EGK_VERSION_NUMBER), ++failures;

@@ -1,18 +1,22 @@
 /* A consumer built against the frozen 0.2 header (tests/abi/egk-0.2) runs unchanged against this library:
  * - egk_fit_options_default writes no byte past the 0.2 struct, and egk_fit gives the fields that 0.2
  *   lacks their defaults (refinement on: amplitudes differ from 1, stats.refined = 1);
- * - egk_ensemble_get_kernel and egk_ensemble_get_stats write no byte past a 0.2 struct;
+ * - egk_ensemble_get_kernel and egk_ensemble_get_stats write no byte past a 0.2 struct, nor does any
+ *   0.2 _default() function, and the calls take those structs;
  * - egk_ensemble_from_kernels takes an array of 0.2 kernels (its stride) and evaluates them as the
  *   paper's normalised sum (coefficient = value, gradient 0): the density at a grid point equals
  *   sum w v / sum w computed here from the kernels. */
-#include <egk/egk.h> /* the frozen 0.2 copy: the include path puts tests/abi/egk-0.2 first */
+#define _XOPEN_SOURCE 700 /* mkdtemp */
+#include <egk/egk.h>      /* the frozen 0.2 copy: the include path puts tests/abi/egk-0.2 first */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include <cmocka.h>
 
 #if EGK_VERSION_MINOR != 2
@@ -89,6 +93,49 @@ static void old_consumer_fits_with_new_defaults(void** state) {
   egk_context_release(context);
 }
 
+/* Every 0.2 _default() function fills the 0.2 struct and no byte past it, and the calls take the result
+ * (the fields 0.2 lacks get their defaults: an X-ray renders, a csv export writes). */
+#define DEFAULTS_STAY_IN(type, fn)                                                      \
+  do {                                                                                  \
+    GUARDED(type) options;                                                              \
+    memset(&options, CANARY, sizeof options);                                           \
+    assert_int_equal(fn(&options.s), EGK_OK);                                           \
+    if (!canary_intact(options.canary)) fail_msg("%s writes past the 0.2 struct", #fn); \
+    assert_int_equal(options.s.struct_size, sizeof(type));                              \
+  } while (0)
+
+static void old_option_defaults_stay_in_their_structs(void** state) {
+  (void)state;
+  DEFAULTS_STAY_IN(egk_fit_options, egk_fit_options_default);
+  DEFAULTS_STAY_IN(egk_eval_options, egk_eval_options_default);
+  DEFAULTS_STAY_IN(egk_refine_options, egk_refine_options_default);
+  DEFAULTS_STAY_IN(egk_render_options, egk_render_options_default);
+  DEFAULTS_STAY_IN(egk_read_options, egk_read_options_default);
+  DEFAULTS_STAY_IN(egk_export_options, egk_export_options_default);
+
+  egk_context context = make_context();
+  egk_ensemble ensemble = NULL;
+  assert_int_equal(egk_fit(context, NULL, &ensemble), EGK_OK);
+  GUARDED(egk_render_options) render;
+  memset(&render, CANARY, sizeof render);
+  assert_int_equal(egk_render_options_default(&render.s), EGK_OK);
+  render.s.width = render.s.height = 32;
+  egk_image image = NULL;
+  assert_int_equal(egk_render(ensemble, &render.s, &image), EGK_OK);
+  egk_image_release(image);
+  GUARDED(egk_export_options) export_options;
+  memset(&export_options, CANARY, sizeof export_options);
+  assert_int_equal(egk_export_options_default(&export_options.s), EGK_OK);
+  char folder[] = "/tmp/egk_old_consumer_XXXXXX", path[64];
+  assert_non_null(mkdtemp(folder));
+  snprintf(path, sizeof path, "%s/kernels.csv", folder);
+  assert_int_equal(egk_export_file(ensemble, path, &export_options.s), EGK_OK);
+  assert_int_equal(remove(path), 0);
+  assert_int_equal(rmdir(folder), 0);
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
 static void old_kernels_evaluate_as_the_normalised_sum(void** state) {
   (void)state;
   egk_context context = make_context();
@@ -136,6 +183,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(old_consumer_fits_with_new_defaults),
       cmocka_unit_test(old_kernels_evaluate_as_the_normalised_sum),
+      cmocka_unit_test(old_option_defaults_stay_in_their_structs),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

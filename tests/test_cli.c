@@ -201,6 +201,106 @@ static void test_export_flags(void** state) {
   assert_int_equal(access(path, F_OK), -1);
 }
 
+/* Width and height of a PNG file (its IHDR chunk); 0 if unreadable. */
+static void png_size(const char* path, unsigned* width, unsigned* height) {
+  unsigned char b[24] = {0};
+  FILE* f = fopen(path, "rb");
+  *width = *height = 0;
+  if (!f) return;
+  if (fread(b, 1, sizeof b, f) == sizeof b && memcmp(b + 12, "IHDR", 4) == 0) {
+    *width = (unsigned)b[16] << 24 | (unsigned)b[17] << 16 | (unsigned)b[18] << 8 | b[19];
+    *height = (unsigned)b[20] << 24 | (unsigned)b[21] << 16 | (unsigned)b[22] << 8 | b[23];
+  }
+  fclose(f);
+}
+
+/* A 4 x 3 x 3 PLOT3D grid file (whole, single grid, float, little endian) and no q file. */
+static void write_small_plot3d(const char* path) {
+  FILE* f = fopen(path, "wb");
+  assert_non_null(f);
+  const int dims[3] = {4, 3, 3};
+  fwrite(dims, sizeof(int), 3, f);
+  for (int axis = 0; axis < 3; ++axis)
+    for (int k = 0; k < 3; ++k)
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 4; ++i) {
+          const float v = (float)(axis == 0 ? i + 0.1 * j : axis == 1 ? j + 0.05 * k : k);
+          fwrite(&v, sizeof v, 1, f);
+        }
+  fclose(f);
+}
+
+/* What a user trips over: an export flag no output takes, an empty selection, a grid without values, the
+ * X-ray's size. Each is refused or said, never silent. */
+static void test_no_surprises(void** state) {
+  (void)state;
+  char command[4096], out[8192], input[1100], path[1200];
+  snprintf(input, sizeof input, "%s/cli_small.csv", tmp);
+  write_small_csv(input);
+  /* An export flag without an output of its formats: a usage error that names both. */
+  const char* idle[][2] = {{"--every 2 -o s.csv", "--every"},
+                           {"--value-range 0:1 -o s.vdb", "--value-range"},
+                           {"--voxel-size 0.5 -o s.ply", "--voxel-size"},
+                           {"--no-inside-only -o s.glb", "--no-inside-only"},
+                           {"--sphere 6x8 -o s.vtu", "--sphere"},
+                           {"--inside-only -o s.vdb", "--inside-only"}};
+  for (size_t k = 0; k < sizeof idle / sizeof *idle; ++k) {
+    snprintf(command, sizeof command, "cd '%s' && rm -f s.* && '%s' fit '%s' %s 2>&1", tmp, cli, input,
+             idle[k][0]);
+    if (run(command, out, sizeof out) != 2 || !strstr(out, idle[k][1]))
+      fail_msg("'%s' not refused: %s", idle[k][0], out);
+  }
+  snprintf(command, sizeof command, "cd '%s' && '%s' fit '%s' --every 2 --format ply -o s.bin 2>&1", tmp, cli,
+           input);
+  assert_int_equal(run(command, out, sizeof out), 0); /* the format named by --format counts */
+
+  /* A selection that keeps no kernel: every kernel exporter refuses it and writes nothing. */
+  snprintf(command, sizeof command,
+           "cd '%s' && rm -f e.* && '%s' fit '%s' --value-range 100:200 -o e.ply -o e.vtu -o e.vtk -o e.glb "
+           "-o e.csv 2>&1",
+           tmp, cli, input);
+  assert_int_equal(run(command, out, sizeof out), 1);
+  assert_non_null(strstr(out, "4 of 5 outputs failed"));
+  assert_non_null(strstr(out, "no kernels left to write"));
+  const char* empty[] = {"e.ply", "e.vtu", "e.vtk", "e.glb"};
+  for (size_t k = 0; k < 4; ++k) {
+    snprintf(path, sizeof path, "%s/%s", tmp, empty[k]);
+    if (access(path, F_OK) == 0) fail_msg("%s was written for an empty selection", empty[k]);
+  }
+  snprintf(path, sizeof path, "%s/e.csv", tmp); /* csv is never thinned */
+  assert_int_equal(access(path, F_OK), 0);
+
+  /* A grid without values: said on stderr and in the JSON; a file with values says so too. */
+  char grid[1200];
+  snprintf(grid, sizeof grid, "%s/cli_grid.xyz", tmp);
+  write_small_plot3d(grid);
+  snprintf(command, sizeof command, "cd '%s' && '%s' fit '%s' --json -o g.csv 2>&1", tmp, cli, grid);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  assert_non_null(strstr(out, "gives no values"));
+  assert_non_null(strstr(out, "--q QFILE"));
+  assert_non_null(strstr(out, "\"has_values\": false"));
+  snprintf(command, sizeof command, "cd '%s' && '%s' fit '%s' --json -o g.csv 2>&1", tmp, cli, input);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  assert_null(strstr(out, "gives no values"));
+  assert_non_null(strstr(out, "\"has_values\": true"));
+
+  /* The X-ray's size is the size asked for; --colorbar adds the bar beside it. */
+  unsigned width = 0, height = 0;
+  snprintf(command, sizeof command, "cd '%s' && '%s' render '%s' --size 320x240 -o x.png", tmp, cli, input);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  snprintf(path, sizeof path, "%s/x.png", tmp);
+  png_size(path, &width, &height);
+  if (width != 320 || height != 240) fail_msg("--size 320x240 wrote %u x %u", width, height);
+  snprintf(command, sizeof command, "cd '%s' && '%s' render '%s' --size 320x240 --colorbar -o x.png", tmp,
+           cli, input);
+  assert_int_equal(run(command, out, sizeof out), 0);
+  png_size(path, &width, &height);
+  if (width != 440 || height != 280) fail_msg("--colorbar wrote %u x %u", width, height);
+  snprintf(command, sizeof command, "cd '%s' && '%s' render '%s' --mode composite --colorbar -o x.png 2>&1",
+           tmp, cli, input);
+  assert_int_equal(run(command, out, sizeof out), 2); /* the bar is the X-ray's */
+}
+
 /* The JSON number after "key": in out (-1 if absent). */
 static long json_count(const char* out, const char* key) {
   const char* at = strstr(out, key);
@@ -262,6 +362,7 @@ int main(void) {
       cmocka_unit_test(test_demo_and_plugins), cmocka_unit_test(test_usage_errors),
       cmocka_unit_test(test_export_flags),     cmocka_unit_test(test_fit_blunt_fin),
       cmocka_unit_test(test_fit_combustion),   cmocka_unit_test(test_compact_flags),
+      cmocka_unit_test(test_no_surprises),
   };
   const int failures = cmocka_run_group_tests(tests, NULL, NULL);
   if (failures == 0 && !have_data()) return 77; /* ctest reports the skip */

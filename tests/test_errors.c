@@ -382,7 +382,7 @@ static void test_unwritable_path(void** state) {
   egk_ensemble ensemble = small_ensemble();
   record("E37", egk_export_file(ensemble, tmp_path("no_such_folder/kernels.csv"), NULL));
   egk_export_options options;
-  CHECK_OK(egk_export_options_default(&options));
+  CHECK_OK(egk_export_options_default_v2(&options));
   options.format = "nonesuch";
   record("E38", egk_export_file(ensemble, tmp_path("kernels.any"), &options));
   egk_ensemble_release(ensemble);
@@ -405,7 +405,7 @@ static void test_atomic_exports(void** state) {
     const char* path = tmp_path(name);
     write_text(path, "precious\n");
     egk_export_options options;
-    CHECK_OK(egk_export_options_default(&options));
+    CHECK_OK(egk_export_options_default_v2(&options));
     options.voxel_size = 0.1; /* 10 voxels per grid spacing (the default, box / 256, is for big data) */
     struct rlimit small = saved;
     small.rlim_cur = 1024;
@@ -525,7 +525,7 @@ static void test_kernel_magnitudes(void** state) {
 static egk_ensemble grid_ensemble_and_vdb(const char* vdb_path) {
   egk_ensemble ensemble = small_ensemble();
   egk_export_options options;
-  CHECK_OK(egk_export_options_default(&options));
+  CHECK_OK(egk_export_options_default_v2(&options));
   options.voxel_size = 0.25;
   if (vdb_path) CHECK_OK(egk_export_file(ensemble, vdb_path, &options));
   return ensemble;
@@ -562,7 +562,7 @@ static void test_paths(void** state) {
   assert_true(before.st_ino == after.st_ino && before.st_mtime == after.st_mtime);
   /* a control byte in a name is shown as \x01, never written raw into a message */
   egk_export_options options;
-  CHECK_OK(egk_export_options_default(&options));
+  CHECK_OK(egk_export_options_default_v2(&options));
   options.format = "nonesuch\x01";
   record("E63", egk_export_file(ensemble, tmp_path("kernels.csv"), &options));
   assert_int_equal(leftover_temporaries(NULL), 0);
@@ -682,7 +682,7 @@ static void test_render_work(void** state) {
   (void)state;
   egk_ensemble ensemble = small_ensemble();
   egk_render_options options;
-  CHECK_OK(egk_render_options_default(&options));
+  CHECK_OK(egk_render_options_default_v2(&options));
   options.mode = EGK_RENDER_COMPOSITE;
   options.sheets = 100000;
   egk_image image = (egk_image)(uintptr_t)1;
@@ -841,7 +841,7 @@ static void test_vdb_limits(void** state) {
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, NULL, &ensemble));
   egk_export_options options;
-  CHECK_OK(egk_export_options_default(&options));
+  CHECK_OK(egk_export_options_default_v2(&options));
   options.voxel_size = 12.0 / 256.0; /* the longest side (z, 12) / 256: the default rule before its cap */
   record("E90", egk_export_file(ensemble, tmp_path("needles.vdb"), &options));
   assert_int_equal(access(tmp_path("needles.vdb"), F_OK), -1);

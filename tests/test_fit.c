@@ -115,6 +115,13 @@ static void test_rotated_rectilinear_lattice(void** state) {
     for (int method = EGK_METHOD_LM; method <= EGK_METHOD_PCA; ++method) {
       egk_ensemble ensemble = fit_lattice(&l, (egk_topology)topology, (egk_method)method, 0);
       check_lattice_kernels(&l, ensemble, h, r, 1.0);
+      /* The PCA guess is the exact minimum in these cells: the minimiser finding nothing lower is no
+       * failure, so no kernel is counted as a fallback. */
+      egk_fit_stats stats;
+      stats.struct_size = sizeof stats;
+      CHECK_OK(egk_ensemble_get_stats(ensemble, &stats));
+      if (stats.fallbacks != 0)
+        fail_msg("method %d: %zu fallbacks on a rectilinear lattice", method, stats.fallbacks);
       egk_ensemble_release(ensemble);
     }
   free(l.xyz);

@@ -181,7 +181,7 @@ void test_merged_default(void** state) {
 void test_sphere_resolution_and_iso_level(void** state) {
   auto* f = static_cast<Fixture*>(*state);
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
   options.sphere_rings = 4, options.sphere_segments = 5, options.iso_level = 0.5;
   const std::string path = temp_path("kernels_4x5.glb");
   export_or_fail(f->ensemble, path, options);
@@ -191,7 +191,7 @@ void test_sphere_resolution_and_iso_level(void** state) {
 void test_thinning(void** state) {
   auto* f = static_cast<Fixture*>(*state);
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
   options.every = 3;
   options.value_min = -0.2, options.value_max = 1.1;
   for (int a = 0; a < 3; ++a) options.region_min[a] = 0.1, options.region_max[a] = 0.9;
@@ -222,7 +222,7 @@ void rotation_of(const float* q, double r[9]) {
 void test_instancing(void** state) {
   auto* f = static_cast<Fixture*>(*state);
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
   options.gltf_instancing = 1;
   const std::string path = temp_path("kernels_instancing.glb");
   export_or_fail(f->ensemble, path, options);
@@ -318,7 +318,7 @@ void test_bad_options_leave_no_file(void** state) {
     assert_true(std::fopen(path.c_str(), "rb") == nullptr);
   };
   egk_export_options o;
-  egk_export_options_default(&o);
+  egk_export_options_default_v2(&o);
   egk_export_options bad = o;
   bad.iso_level = 1.0;
   refused(bad, EGK_ERROR_INVALID_ARGUMENT);

@@ -109,7 +109,7 @@ static void round_trip(int refine, egk_terms terms, const char* name) {
   CHECK_OK(egk_fit(context, &fit, &fitted));
   const char* path = tmp_path(name);
   egk_export_options export_options;
-  CHECK_OK(egk_export_options_default(&export_options));
+  CHECK_OK(egk_export_options_default_v2(&export_options));
   export_options.format = "csv";
   CHECK_OK(egk_export_file(fitted, path, &export_options));
   /* the columns the exporter wrote */

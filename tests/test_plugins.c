@@ -760,6 +760,58 @@ static void test_reader_memory_bounds(void** state) {
   check_memory_bound("PLOT3D grid + q", xyz, q, EGK_OK, 4.0);
 }
 
+/* Whether this process has mapped a file whose path contains `name` (/proc/self/maps). */
+static int mapped(const char* name) {
+  FILE* maps = fopen("/proc/self/maps", "r");
+  assert_non_null(maps);
+  char line[4096];
+  int found = 0;
+  while (!found && fgets(line, sizeof line, maps)) found = strstr(line, name) != NULL;
+  fclose(maps);
+  return found;
+}
+
+/* OpenVDB, most of a process's start-up cost, is loaded only by a vdb export: reading, the other
+ * exporters and the plugin list never map it. */
+static void test_openvdb_loaded_only_for_vdb(void** state) {
+  (void)state;
+  const char* points = temp_path("lazy.csv");
+  FILE* f = fopen(points, "w");
+  assert_non_null(f);
+  fprintf(f, "x,y,z,value\n");
+  unsigned long long seed = 7;
+  for (int i = 0; i < 200; ++i) {
+    const double x = test_random(&seed), y = test_random(&seed), z = test_random(&seed);
+    fprintf(f, "%.17g,%.17g,%.17g,%.17g\n", x, y, z, x + y);
+  }
+  fclose(f);
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_read_file(context, points, NULL));
+  egk_ensemble ensemble = NULL;
+  CHECK_OK(egk_fit(context, NULL, &ensemble));
+  CHECK_OK(egk_export_file(ensemble, temp_path("lazy_kernels.csv"), NULL));
+  CHECK_OK(egk_export_file(ensemble, temp_path("lazy.ply"), NULL));
+  size_t count = 0;
+  CHECK_OK(egk_plugin_count(&count));
+  int has_vdb = 0;
+  for (size_t i = 0; i < count; ++i) {
+    egk_plugin_info info;
+    info.struct_size = sizeof info;
+    CHECK_OK(egk_plugin_get_info(i, &info));
+    has_vdb |= info.kind == EGK_PLUGIN_EXPORTER && strcmp(info.name, "vdb") == 0;
+  }
+  assert_true(count >= 6);
+  if (mapped("libopenvdb") || mapped("egk_vdb_openvdb"))
+    fail_msg("OpenVDB is loaded though no vdb was written");
+  if (has_vdb) { /* built with OpenVDB: the first vdb export loads it */
+    CHECK_OK(egk_export_file(ensemble, temp_path("lazy.vdb"), NULL));
+    assert_true(mapped("egk_vdb_openvdb") && mapped("libopenvdb"));
+  }
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
 int main(void) {
   snprintf(temp_dir, sizeof temp_dir, "%s/plugins_tmp", test_tmp_dir());
   char command[600];
@@ -774,6 +826,7 @@ int main(void) {
       cmocka_unit_test(test_vtk_reader),
       cmocka_unit_test(test_csv_line_endings_and_bom),
       cmocka_unit_test(test_reader_memory_bounds),
+      cmocka_unit_test(test_openvdb_loaded_only_for_vdb), /* last: it writes this process's only vdb */
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -33,7 +33,7 @@ static egk_ensemble single_kernel(const double axes[3], const double rotation[9]
 static egk_image render_centered_fov(egk_ensemble ensemble, double azimuth, double elevation,
                                      unsigned threads, double fov) {
   egk_render_options options;
-  CHECK_OK(egk_render_options_default(&options));
+  CHECK_OK(egk_render_options_default_v2(&options));
   options.width = 300, options.height = 260;
   options.azimuth = azimuth, options.elevation = elevation;
   options.extent = 12.0;
@@ -159,7 +159,7 @@ static void test_sheets_sum_to_xray(void** state) {
   egk_ensemble ensemble = NULL;
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   egk_render_options options;
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   options.width = 160, options.height = 120, options.cutoff = 1e-8, options.sheets = 40;
   options.clip = 0; /* the composite's sheets are not clipped to the mesh */
   egk_image xray = NULL, composite = NULL;
@@ -203,7 +203,7 @@ static void test_composite_silhouette(void** state) {
   double values[5] = {1, 1, 1, 1, 1};
   CHECK_OK(egk_ensemble_set_values(ensemble, values, 5, 0));
   egk_render_options options;
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   options.mode = EGK_RENDER_COMPOSITE;
   options.width = options.height = 300;
   options.extent = 6.0;
@@ -258,7 +258,7 @@ static void test_transfer_files(void** state) {
   double values[5] = {1, 1, 1, 1, 1};
   CHECK_OK(egk_ensemble_set_values(ensemble, values, 5, 0));
   egk_render_options options;
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   options.mode = EGK_RENDER_COMPOSITE;
   options.width = options.height = 64;
   options.extent = 5.0;
@@ -290,16 +290,16 @@ static void test_render_bad_calls(void** state) {
   const double axes[3] = {1, 1, 1}, identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
   egk_ensemble ensemble = single_kernel(axes, identity, 1.0);
   egk_render_options options;
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   egk_image image = NULL;
   options.width = 0;
   assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   options.zoom = -1;
   assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
   options.struct_size = 8;
   assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_STRUCT_SIZE);
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   options.clip = 2;
   assert_int_equal(egk_render(ensemble, &options, &image), EGK_ERROR_INVALID_ARGUMENT);
   assert_null(image);
@@ -330,7 +330,7 @@ static void test_xray_clip(void** state) {
   CHECK_OK(egk_fit(context, &fit, &ensemble));
   egk_context_release(context);
   egk_render_options options;
-  egk_render_options_default(&options);
+  egk_render_options_default_v2(&options);
   assert_int_equal(options.clip, 1);
   options.width = 96, options.height = 80;
   const size_t n = 96 * 80;

@@ -155,7 +155,7 @@ static void check_kind(int kind) {
 
   /* Every exporter a point-cloud user reaches for, at its defaults. */
   egk_export_options export_options;
-  CHECK_OK(egk_export_options_default(&export_options));
+  CHECK_OK(egk_export_options_default_v2(&export_options));
   const char* const extensions[3] = {"vdb", "glb", "ply"};
   for (int e = 0; e < 3; ++e) {
     char path[600];

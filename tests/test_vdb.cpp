@@ -3,6 +3,7 @@
 // contract (first-order terms, clamp) against a brute-force sum; merging; the splat's budget for the
 // default and a given voxel size.
 #include <openvdb/openvdb.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
@@ -66,7 +67,8 @@ void test_vdb_round_trip(void**) {
   CHECK_OK(egk_ensemble_refine(ensemble, nullptr, nullptr));
   const std::string path = tmp_dir() + "/kernels.vdb";
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
+  options.inside_only = 0;  // the kernels' whole support, against the core resampler
   options.voxel_size = 0.04;
   CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
 
@@ -198,7 +200,8 @@ void test_vdb_merge(void**) {
   CHECK_OK(egk_fit(context, &fit, &whole));
   const std::string dir = tmp_dir();
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
+  options.inside_only = 0;  // parts to merge carry their whole support (the merge has no mesh)
   options.voxel_size = 0.05;
   CHECK_OK(egk_export_file(whole, (dir + "/whole.vdb").c_str(), &options));
   std::vector<std::string> parts;
@@ -342,7 +345,8 @@ void test_vdb_contract(void**) {
   const std::string path = dir + "/contract.vdb", part = dir + "/contract_part.vdb",
                     merged = dir + "/contract_merged.vdb";
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
+  options.inside_only = 0;  // the contract on the whole support; parts to merge need it too
   options.voxel_size = h;
   CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
   egk_export_options part_options = options;
@@ -434,7 +438,7 @@ void test_vdb_voxel_budget(void**) {
   const double budget = double(1 << 26) + 7.0 * double(1 << 14);
 
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
   const std::string path = dir + "/default.vdb";
   CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
   openvdb::initialize();
@@ -475,11 +479,148 @@ void test_vdb_voxel_budget(void**) {
   egk_context_release(context);
 }
 
+// The default VDB looks like the data: of Blunt Fin's and Combustion's summed density at most 2 % lies
+// outside the points' bounding box (the kernels' whole support, --no-inside-only, puts 54 % and 10 %
+// there). Natively only (two fits and four splats of the datasets).
+void test_vdb_default_stays_in_the_data(void**) {
+  const char* dir = std::getenv("EGK_DATA_DIR");
+  const std::string data = dir && *dir ? dir : "../shared/data";
+  if (std::getenv("EGK_UNDER_VALGRIND") || !std::filesystem::exists(data + "/bluntfinxyz.bin")) {
+    print_message("the datasets are not at %s (or under valgrind): not checked\n", data.c_str());
+    return;
+  }
+  for (const char* name : {"bluntfin", "comb"}) {
+    egk_context context = nullptr;
+    CHECK_OK(egk_context_create(&context));
+    egk_read_options read;
+    egk_read_options_default(&read);
+    const std::string q = data + "/" + name + "q.bin";
+    read.aux_path = q.c_str();
+    CHECK_OK(egk_read_file(context, (data + "/" + name + "xyz.bin").c_str(), &read));
+    egk_ensemble ensemble = nullptr;
+    CHECK_OK(egk_fit(context, nullptr, &ensemble));
+    double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    size_t count = 0;
+    CHECK_OK(egk_ensemble_count(ensemble, &count));
+    for (size_t i = 0; i < count; ++i) {
+      egk_kernel k;
+      k.struct_size = sizeof k;
+      CHECK_OK(egk_ensemble_get_kernel(ensemble, i, &k));
+      for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], k.center[a]), hi[a] = std::max(hi[a], k.center[a]);
+    }
+    double share[2] = {0, 0};
+    for (int whole = 0; whole < 2; ++whole) {
+      egk_export_options options;
+      egk_export_options_default_v2(&options);
+      options.inside_only = whole ? 0 : 1;
+      const std::string path = tmp_dir() + "/" + name + (whole ? "_whole.vdb" : "_default.vdb");
+      CHECK_OK(egk_export_file(ensemble, path.c_str(), whole ? &options : nullptr));
+      const openvdb::FloatGrid::Ptr density = read_grid(path, "density");
+      double total = 0.0, outside = 0.0;
+      for (auto voxel = density->cbeginValueOn(); voxel; ++voxel) {
+        const openvdb::Vec3d x = density->indexToWorld(voxel.getCoord());
+        bool out = false;
+        for (int a = 0; a < 3; ++a) out = out || x[a] < lo[a] || x[a] > hi[a];
+        total += *voxel;
+        outside += out ? *voxel : 0.0;
+      }
+      share[whole] = outside / total;
+      std::remove(path.c_str());
+    }
+    print_message(
+        "%s: %.2f %% of the default VDB's density outside the data's box (whole support: %.2f %%)\n", name,
+        100 * share[0], 100 * share[1]);
+    assert_true(share[0] <= 0.02);
+    assert_true(share[1] > 0.05);  // the check can fail: the whole support does reach out
+    egk_ensemble_release(ensemble);
+    egk_context_release(context);
+  }
+}
+
+// egk_export_options.progress: every call is phase EXPORT, fractions rise from 0 to 1, the vdb reports
+// fractions between while it splats; a callback that cancels, before the exporter or during the splat,
+// gives EGK_ERROR_CANCELLED and leaves the target as it was. A csv export reports 0 and 1 only.
+struct ProgressLog {
+  std::vector<double> fractions;
+  bool wrong_phase = false;
+  double cancel_above = 2.0;  // cancel at the first fraction above this
+};
+
+int log_progress(void* user, egk_phase phase, double fraction) {
+  auto* log = static_cast<ProgressLog*>(user);
+  log->wrong_phase |= phase != EGK_PHASE_EXPORT;
+  log->fractions.push_back(fraction);
+  return fraction > log->cancel_above ? 1 : 0;
+}
+
+void test_vdb_export_progress(void**) {
+  const std::size_t count = 2000;
+  std::vector<double> xyz(3 * count), values(count);
+  unsigned long long seed = 11;
+  for (double& v : xyz) {
+    seed ^= seed >> 12, seed ^= seed << 25, seed ^= seed >> 27;
+    v = double((seed * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
+  }
+  for (std::size_t i = 0; i < count; ++i) values[i] = xyz[3 * i];
+  egk_context context = nullptr;
+  CHECK_OK(egk_context_create(&context));
+  CHECK_OK(egk_context_set_points(context, &xyz[0], &xyz[1], &xyz[2], count, 24, EGK_ARRAY_BORROW));
+  CHECK_OK(egk_context_set_values(context, values.data(), count, 0, EGK_ARRAY_BORROW));
+  egk_ensemble ensemble = nullptr;
+  CHECK_OK(egk_fit(context, nullptr, &ensemble));
+  const std::string path = tmp_dir() + "/progress.vdb";
+  std::remove(path.c_str());
+  egk_export_options options;
+  egk_export_options_default_v2(&options);
+  options.threads = 2;
+  ProgressLog log;
+  options.progress = log_progress;
+  options.progress_user_data = &log;
+  CHECK_OK(egk_export_file(ensemble, path.c_str(), &options));
+  print_message("vdb export: %zu progress calls\n", log.fractions.size());
+  assert_false(log.wrong_phase);
+  assert_true(log.fractions.size() >= 4);
+  assert_true(log.fractions.front() == 0.0 && log.fractions.back() == 1.0);
+  std::size_t between = 0;
+  for (std::size_t k = 1; k < log.fractions.size(); ++k) {
+    assert_true(log.fractions[k] >= log.fractions[k - 1]);
+    between += log.fractions[k] > 0.05 && log.fractions[k] < 0.85;
+  }
+  assert_true(between >= 1);  // the splat's own reports
+  struct stat before {};
+  assert_int_equal(stat(path.c_str(), &before), 0);
+
+  for (const double cancel_above : {-1.0, 0.05}) {  // before the exporter; during the splat
+    ProgressLog cancelling;
+    cancelling.cancel_above = cancel_above;
+    options.progress_user_data = &cancelling;
+    assert_int_equal(egk_export_file(ensemble, path.c_str(), &options), EGK_ERROR_CANCELLED);
+    assert_true(std::strstr(egk_last_error_message(), "cancelled") != nullptr);
+    assert_true(cancelling.fractions.back() > cancel_above && cancelling.fractions.back() < 1.0);
+    struct stat after {};  // left as it was: a written file would be a new one renamed over it
+    assert_int_equal(stat(path.c_str(), &after), 0);
+    assert_true(after.st_ino == before.st_ino && after.st_size == before.st_size);
+  }
+  std::size_t leftovers = 0;  // no temporary file stays behind
+  for (const auto& entry : std::filesystem::directory_iterator(tmp_dir()))
+    leftovers += entry.path().filename().string().find(".egk-") == 0;
+  assert_int_equal(leftovers, 0);
+
+  ProgressLog csv;
+  options.progress_user_data = &csv;
+  CHECK_OK(egk_export_file(ensemble, (tmp_dir() + "/progress.csv").c_str(), &options));
+  assert_true(csv.fractions == std::vector<double>({0.0, 1.0}));
+  std::remove(path.c_str());
+  egk_ensemble_release(ensemble);
+  egk_context_release(context);
+}
+
 }  // namespace
 
 int main() {
-  const struct CMUnitTest tests[] = {cmocka_unit_test(test_vdb_round_trip), cmocka_unit_test(test_vdb_merge),
-                                     cmocka_unit_test(test_vdb_contract),
-                                     cmocka_unit_test(test_vdb_voxel_budget)};
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_vdb_round_trip),      cmocka_unit_test(test_vdb_merge),
+      cmocka_unit_test(test_vdb_contract),        cmocka_unit_test(test_vdb_voxel_budget),
+      cmocka_unit_test(test_vdb_export_progress), cmocka_unit_test(test_vdb_default_stays_in_the_data)};
   return cmocka_run_group_tests(tests, nullptr, nullptr);
 }

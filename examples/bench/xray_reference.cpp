@@ -546,7 +546,7 @@ int timing(const Options& options) {
     if (options.mode == (composite ? "xray" : "composite")) continue;
     egk_render_options render;
     render.struct_size = sizeof render;
-    if (!check(egk_render_options_default(&render), "render options")) return 1;
+    if (!check(egk_render_options_default_v2(&render), "render options")) return 1;
     render.mode = composite ? EGK_RENDER_COMPOSITE : EGK_RENDER_XRAY;
     render.width = render.height = composite ? 512 : 1024;
     render.threads = 2;

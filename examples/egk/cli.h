@@ -41,6 +41,12 @@ typedef struct cli_args {
   const char* composite_flag; /* the first composite-only flag given (--tf, --sheets) */
   const char* xray_flag;      /* the first X-ray-only flag given (--channel) */
   const char* refine_flag;    /* the first flag that needs refinement (--outside-weight) */
+  int values_missing;         /* the input gave no values (a PLOT3D grid without --q): all are 0 */
+  int colorbar;               /* render --colorbar: the X-ray PNG gets a colour bar beside the image */
+  /* export flags given, each with the output formats it acts on ("vdb", "glb", "glb ply vtk vtu") */
+  const char* export_flags[16];
+  const char* export_flag_formats[16];
+  int export_flag_count;
 } cli_args;
 
 enum {

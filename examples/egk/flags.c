@@ -88,6 +88,18 @@ static int parse_choice(const char* value, const char* const* names, int count, 
 
 #define NUMBER(target, needs) return parse_number(value, &(target)) ? 0 : bad_value(flag, needs, value)
 
+/* An export flag acts only on some formats: noted, so that one given without such an output is refused. */
+static void note_export_flag(cli_args* a, const char* flag, const char* formats) {
+  for (int k = 0; k < a->export_flag_count; ++k)
+    if (strcmp(a->export_flags[k], flag) == 0) return;
+  if (a->export_flag_count == (int)(sizeof a->export_flags / sizeof a->export_flags[0])) return;
+  a->export_flags[a->export_flag_count] = flag;
+  a->export_flag_formats[a->export_flag_count++] = formats;
+}
+#define VDB_FLAG note_export_flag(a, flag, "vdb")
+#define GLB_FLAG note_export_flag(a, flag, "glb")
+#define THINNING_FLAG note_export_flag(a, flag, "glb ply vtk vtu")
+
 static int set_output(cli_args* a, const char* flag, const char* value) {
   if (a->output_count == MAX_OUTPUTS) {
     fprintf(stderr, "egk: more than %d outputs\n", MAX_OUTPUTS);
@@ -200,22 +212,27 @@ static int set_faithful(cli_args* a, const char* flag, const char* value) {
   return 0;
 }
 static int set_voxel_size(cli_args* a, const char* flag, const char* value) {
+  VDB_FLAG;
   NUMBER(a->export_options.voxel_size, "a number");
 }
 static int set_vdb_threshold(cli_args* a, const char* flag, const char* value) {
+  VDB_FLAG;
   NUMBER(a->export_options.threshold, "a number");
 }
-static int set_inside_only(cli_args* a, const char* flag, const char* value) {
-  (void)flag, (void)value;
-  a->export_options.inside_only = 1;
+static int set_no_inside_only(cli_args* a, const char* flag, const char* value) {
+  (void)value;
+  VDB_FLAG;
+  a->export_options.inside_only = 0;
   return 0;
 }
 static int set_gltf_instancing(cli_args* a, const char* flag, const char* value) {
-  (void)flag, (void)value;
+  (void)value;
+  GLB_FLAG;
   a->export_options.gltf_instancing = 1;
   return 0;
 }
 static int set_sphere(cli_args* a, const char* flag, const char* value) {
+  GLB_FLAG;
   unsigned rings = 0, segments = 0;
   if (!parse_pair(value, &rings, &segments) || rings > 1000000 || segments > 1000000)
     return bad_value(flag, "RINGSxSEGMENTS", value);
@@ -224,20 +241,24 @@ static int set_sphere(cli_args* a, const char* flag, const char* value) {
   return 0;
 }
 static int set_iso(cli_args* a, const char* flag, const char* value) {
+  GLB_FLAG;
   NUMBER(a->export_options.iso_level, "a number");
 }
 static int set_every(cli_args* a, const char* flag, const char* value) {
+  THINNING_FLAG;
   if (!parse_count(value, &a->export_options.every) || a->export_options.every < 1)
     return bad_value(flag, "a whole number >= 1", value);
   return 0;
 }
 static int set_value_range(cli_args* a, const char* flag, const char* value) {
+  THINNING_FLAG;
   egk_export_options* x = &a->export_options;
   return parse_range(value, 1, &x->value_min, &x->value_max)
              ? 0
              : bad_value(flag, "LO:HI (finite numbers)", value);
 }
 static int set_region(cli_args* a, const char* flag, const char* value) {
+  THINNING_FLAG;
   egk_export_options* x = &a->export_options;
   return parse_range(value, 3, x->region_min, x->region_max)
              ? 0
@@ -320,6 +341,12 @@ static int set_channel(cli_args* a, const char* flag, const char* value) {
 static int set_no_clip(cli_args* a, const char* flag, const char* value) {
   (void)value;
   a->render.clip = 0;
+  if (!a->xray_flag) a->xray_flag = flag;
+  return 0;
+}
+static int set_colorbar(cli_args* a, const char* flag, const char* value) {
+  (void)value;
+  a->colorbar = 1;
   if (!a->xray_flag) a->xray_flag = flag;
   return 0;
 }
@@ -416,8 +443,10 @@ static const flag_spec kFlags[] = {
      set_voxel_size},
     {"--vdb-threshold", "T", EXPORTING | MERGE, "export", "vdb: voxels are active where the weight exceeds T",
      NULL, set_vdb_threshold},
-    {"--inside-only", NULL, EXPORTING, "export", "vdb: only voxels inside the mesh are active", "off",
-     set_inside_only},
+    {"--no-inside-only", NULL, EXPORTING, "export",
+     "vdb: voxels outside the mesh are active too, wherever the weight exceeds the threshold (by default "
+     "only voxels inside the mesh are, so that the volume looks like the data)",
+     "inside only", set_no_inside_only},
     {"--gltf-instancing", NULL, EXPORTING, "export",
      "glb: one unit sphere per kernel through EXT_mesh_gpu_instancing, 16 value classes", "merged mesh",
      set_gltf_instancing},
@@ -461,6 +490,9 @@ static const flag_spec kFlags[] = {
      "X-ray: integrate along the whole ray (by default only inside the mesh: the boundary faces clip "
      "each pixel's ray)",
      "clip", set_no_clip},
+    {"--colorbar", NULL, RENDER, "render",
+     "X-ray: add a colour bar labelled with the range beside the image (the PNG grows by 120 x 40 pixels)",
+     "off: exactly --size pixels", set_colorbar},
     {"--tf", "viridis|grey|step:V|FILE", RENDER, "render",
      "composite: transfer function preset or file (a regular file of at most 1 MiB)", "viridis", set_tf},
     {"--sheets", "N", RENDER, "render",
@@ -468,7 +500,9 @@ static const flag_spec kFlags[] = {
      "updates)",
      NULL, set_sheets},
     {"-o", "IMAGE.png", RENDER, "output",
-     "X-ray: the channel through viridis with a colour bar; composite: RGBA", "required", set_output},
+     "X-ray: the channel through viridis, its range in the PNG's text chunks egk:min and egk:max; "
+     "composite: RGBA; either exactly --size pixels",
+     "required", set_output},
     {"--json", NULL, EXPORTING | RENDER | MERGE, "output",
      "print one JSON object instead of the text summary", "off", set_json},
 };
@@ -599,10 +633,10 @@ void init_args(cli_args* args, const char* command) {
   args->command = command;
   args->command_bit = command_bit(command);
   egk_fit_options_default_v2(&args->fit);
-  egk_export_options_default(&args->export_options);
+  egk_export_options_default_v2(&args->export_options);
   egk_eval_options_default(&args->eval);
   egk_refine_options_default(&args->refine);
-  egk_render_options_default(&args->render);
+  egk_render_options_default_v2(&args->render);
   args->channel = EGK_IMAGE_VALUE;
 }
 
@@ -611,6 +645,8 @@ static int retired_flag(const char* word) {
   const char* instead = NULL;
   if (strcmp(word, "--ghosts") == 0) instead = "ghost splats are the default (--no-ghosts turns them off)";
   if (strcmp(word, "--refine") == 0) instead = "refinement is the default (--no-refine turns it off)";
+  if (strcmp(word, "--inside-only") == 0)
+    instead = "vdb voxels are inside the mesh by default (--no-inside-only turns it off)";
   if (!instead) return 0;
   fprintf(stderr, "egk: %s is no flag any more: %s\n", word, instead);
   return 1;
@@ -673,6 +709,39 @@ int parse_args(int argc, char** argv, cli_args* args) {
   return 0;
 }
 
+/* The format of output k: its --format, else its extension (lower case). */
+static void output_format(const cli_args* args, int k, char* format, size_t size) {
+  const char* name = args->output_formats[k];
+  if (!name) {
+    const char* slash = strrchr(args->outputs[k], '/');
+    const char* dot = strrchr(slash ? slash : args->outputs[k], '.');
+    name = dot ? dot + 1 : "";
+  }
+  size_t n = 0;
+  for (; name[n] && n + 1 < size; ++n)
+    format[n] = (char)(name[n] >= 'A' && name[n] <= 'Z' ? name[n] + 32 : name[n]);
+  format[n] = '\0';
+}
+
+/* Whether some output (-o; egk merge's output is a vdb) has one of the space-separated formats. */
+static int some_output_in(const cli_args* args, const char* formats) {
+  if (args->command_bit == CMD_MERGE) return strstr(formats, "vdb") != NULL;
+  for (int k = 0; k < args->output_count; ++k) {
+    char format[32];
+    output_format(args, k, format, sizeof format);
+    const size_t length = strlen(format);
+    for (const char* p = formats; length > 0 && (p = strstr(p, format)) != NULL; p += length)
+      if ((p == formats || p[-1] == ' ') && (p[length] == ' ' || p[length] == '\0')) return 1;
+  }
+  return 0;
+}
+
+static const char* export_needs(const char* formats) {
+  return strcmp(formats, "vdb") == 0   ? "a .vdb output"
+         : strcmp(formats, "glb") == 0 ? "a .glb output"
+                                       : "a .glb, .ply, .vtk or .vtu output";
+}
+
 /* A flag that would not act with the others given is refused (exit 2). */
 static int check_combinations(const cli_args* args) {
   const int composite = args->render.mode == EGK_RENDER_COMPOSITE;
@@ -685,6 +754,9 @@ static int check_combinations(const cli_args* args) {
   if (args->refine_flag && args->kernels_path) idle = args->refine_flag, needs = "a fit (not --kernels)";
   if ((args->png_weight || args->png_density) && !args->has_slice)
     idle = args->png_weight ? "--png-weight" : "--png-density", needs = "--slice";
+  for (int k = 0; !idle && k < args->export_flag_count; ++k)
+    if (!some_output_in(args, args->export_flag_formats[k]))
+      idle = args->export_flags[k], needs = export_needs(args->export_flag_formats[k]);
   if (!idle) return 0;
   fprintf(stderr, "egk %s: %s acts only with %s\n", args->command, idle, needs);
   return 2;

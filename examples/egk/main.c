@@ -44,13 +44,13 @@ double now_seconds(void) {
   return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-/* ---- progress bar on stderr (only for long fits, only on a terminal) ----------------------- */
+/* ---- progress bar on stderr (fits and exports that take over a second, only on a terminal) ---- */
 int progress_callback(void* user, egk_phase phase, double fraction) {
   progress_state* state = (progress_state*)user;
-  static const char* const names[] = {"triangulate", "guides", "fit"};
+  static const char* const names[] = {"triangulate", "guides", "fit", "export"};
   if (!state->enabled || now_seconds() - state->start < 1.0) return 0;
   const int width = 40, filled = (int)(fraction * width + 0.5);
-  fprintf(stderr, "\r%-11s [", names[phase]);
+  fprintf(stderr, "\r%-11s [", (unsigned)phase < 4 ? names[phase] : "");
   for (int k = 0; k < width; ++k) fputc(k < filled ? '#' : '.', stderr);
   fprintf(stderr, "] %3d%%", (int)(100.0 * fraction + 0.5));
   state->shown = 1;
@@ -87,13 +87,14 @@ static void print_summary(egk_ensemble ensemble, const cli_args* args, const cha
         "\"energy\": {\"mean\": %.9g, \"median\": %.9g, \"paper_mean\": %.9g, \"pca_mean\": %.9g}, "
         "\"fallbacks\": %zu, \"degenerate\": %zu, \"bounded\": %zu, "
         "\"boundary\": %zu, \"far_guides\": %zu, \"pulled_in\": %zu, \"flattened\": %zu, "
-        "\"oversized\": %zu, \"median_spacing\": %.9g, \"outputs\": [",
+        "\"oversized\": %zu, \"median_spacing\": %.9g, \"has_values\": %s, \"outputs\": [",
         input_name, s.points, s.unique_points, s.tetrahedra, topology_name(s.topology), method_name(s.method),
         s.energy == EGK_ENERGY_PAPER ? "paper" : "default", s.threads, seconds_read, s.seconds_triangulate,
         s.seconds_guides, s.seconds_fit, s.seconds_terms, s.seconds_total, seconds_export, s.ghosts,
         s.refined, terms_name(s.terms), s.sweeps, s.residual_before, s.residual_after, s.energy_mean,
         s.energy_median, s.paper_energy_mean, s.initial_energy_mean, s.fallbacks, s.degenerate, s.bounded,
-        s.boundary, s.far_guides, s.pulled_in, s.flattened, s.oversized, s.median_spacing);
+        s.boundary, s.far_guides, s.pulled_in, s.flattened, s.oversized, s.median_spacing,
+        args->values_missing ? "false" : "true");
     for (int k = 0; k < args->output_count; ++k) printf("%s\"%s\"", k ? ", " : "", args->outputs[k]);
     printf("]}\n");
   } else {
@@ -123,7 +124,12 @@ int export_outputs(egk_ensemble ensemble, const cli_args* args) {
   for (int k = 0; k < args->output_count; ++k) {
     egk_export_options options = args->export_options;
     options.format = args->output_formats[k];
+    progress_state progress = {now_seconds(), isatty(STDERR_FILENO) && (!args->json || isatty(STDOUT_FILENO)),
+                               0};
+    options.progress = progress_callback;
+    options.progress_user_data = &progress;
     const egk_status status = egk_export_file(ensemble, args->outputs[k], &options);
+    if (progress.shown) fputc('\n', stderr);
     written[k] = status == EGK_OK;
     if (status != EGK_OK) {
       fprintf(stderr, "egk: export to %s failed: %s (%s)\n", args->outputs[k], egk_last_error_message(),
@@ -171,6 +177,12 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds) {
     return report_failure("read", status);
   }
   *seconds = now_seconds() - start;
+  int has_values = 1;
+  egk_context_get_info(context, NULL, &has_values, NULL);
+  args->values_missing = !has_values;
+  if (!has_values)
+    fprintf(stderr, "egk: warning: %s gives no values%s: every value is 0\n", args->input,
+            args->q_path ? "" : " (a PLOT3D grid needs its q file: --q QFILE)");
   *out_context = context;
   return 0;
 }

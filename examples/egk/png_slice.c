@@ -123,17 +123,21 @@ static int write_png(const char* path, const unsigned char* pixels, int width, i
   return 0;
 }
 
-int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
-                        int height, double lo, double hi, const char* field, char* errbuf, int errlen) {
+/* The values through the colour map, row 0 at the bottom, nearest-neighbour scaled so that the short side
+ * is >= min_short_side px; with `decorated` in a margin with the colour bar and its labels, otherwise
+ * exactly the scaled size. */
+static int write_mapped_png(const char* path, const double* values, const unsigned char* mask, int width,
+                            int height, double lo, double hi, const char* field, int min_short_side,
+                            int decorated, char* errbuf, int errlen) {
   if (width < 1 || height < 1) {
-    snprintf(errbuf, (size_t)errlen, "empty slice");
+    snprintf(errbuf, (size_t)errlen, "empty image");
     return -1;
   }
   const int short_side = width < height ? width : height;
-  const int scale = short_side >= 256 ? 1 : (256 + short_side - 1) / short_side;
+  const int scale = short_side >= min_short_side ? 1 : (min_short_side + short_side - 1) / short_side;
   const int image_w = width * scale, image_h = height * scale;
-  const int bar_x = image_w + 16, bar_w = 24, label_w = 80;
-  canvas c = {bar_x + bar_w + label_w, image_h + 40, NULL};
+  const int bar_x = image_w + 16, bar_w = 24, label_w = 80, top = decorated ? 20 : 0;
+  canvas c = {decorated ? bar_x + bar_w + label_w : image_w, decorated ? image_h + 40 : image_h, NULL};
   c.rgb = calloc((size_t)c.width * c.height, 3);
   if (!c.rgb) {
     snprintf(errbuf, (size_t)errlen, "out of memory");
@@ -149,20 +153,22 @@ int egk_write_slice_png(const char* path, const double* slice, const unsigned ch
       if (mask && !mask[v])
         memcpy(rgb, grey, 3);
       else
-        egk_colormap((slice[v] - lo) / range, rgb);
+        egk_colormap((values[v] - lo) / range, rgb);
       for (int dy = 0; dy < scale; ++dy)
-        for (int dx = 0; dx < scale; ++dx) put(&c, x * scale + dx, 20 + image_h - 1 - (y * scale + dy), rgb);
+        for (int dx = 0; dx < scale; ++dx) put(&c, x * scale + dx, top + image_h - 1 - (y * scale + dy), rgb);
     }
-  for (int y = 0; y < image_h; ++y) { /* colour bar: lo at the bottom, hi at the top */
-    unsigned char rgb[3];
-    egk_colormap(image_h > 1 ? (double)(image_h - 1 - y) / (image_h - 1) : 0.0, rgb);
-    for (int x = 0; x < bar_w; ++x) put(&c, bar_x + x, 20 + y, rgb);
+  if (decorated) {
+    for (int y = 0; y < image_h; ++y) { /* colour bar: lo at the bottom, hi at the top */
+      unsigned char rgb[3];
+      egk_colormap(image_h > 1 ? (double)(image_h - 1 - y) / (image_h - 1) : 0.0, rgb);
+      for (int x = 0; x < bar_w; ++x) put(&c, bar_x + x, top + y, rgb);
+    }
+    char label[32];
+    snprintf(label, sizeof label, "%.3g", hi);
+    text(&c, bar_x + bar_w + 6, top, label, 2);
+    snprintf(label, sizeof label, "%.3g", lo);
+    text(&c, bar_x + bar_w + 6, top + image_h - 10, label, 2);
   }
-  char label[32];
-  snprintf(label, sizeof label, "%.3g", hi);
-  text(&c, bar_x + bar_w + 6, 20, label, 2);
-  snprintf(label, sizeof label, "%.3g", lo);
-  text(&c, bar_x + bar_w + 6, 20 + image_h - 10, label, 2);
 
   char min_text[40], max_text[40], size_text[40];
   snprintf(min_text, sizeof min_text, "%.17g", lo);
@@ -175,6 +181,16 @@ int egk_write_slice_png(const char* path, const double* slice, const unsigned ch
   const int result = write_png(path, c.rgb, c.width, c.height, 3, texts, 4, errbuf, errlen);
   free(c.rgb);
   return result;
+}
+
+int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
+                        int height, double lo, double hi, const char* field, char* errbuf, int errlen) {
+  return write_mapped_png(path, slice, mask, width, height, lo, hi, field, 256, 1, errbuf, errlen);
+}
+
+int egk_write_image_png(const char* path, const double* values, int width, int height, double lo, double hi,
+                        const char* field, int colorbar, char* errbuf, int errlen) {
+  return write_mapped_png(path, values, NULL, width, height, lo, hi, field, 1, colorbar, errbuf, errlen);
 }
 
 int egk_write_rgba_png(const char* path, const unsigned char* rgba, int width, int height, char* errbuf,

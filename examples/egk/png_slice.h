@@ -10,6 +10,12 @@
 int egk_write_slice_png(const char* path, const double* slice, const unsigned char* mask, int width,
                         int height, double lo, double hi, const char* field, char* errbuf, int errlen);
 
+/* A rendered image (row 0 at the bottom) through the colour map: exactly width x height pixels, or with
+ * `colorbar` the same pixels with the colour bar and its labels beside them (120 x 40 pixels more); the
+ * same tEXt chunks as egk_write_slice_png. 0 or -1 with a message. */
+int egk_write_image_png(const char* path, const double* values, int width, int height, double lo, double hi,
+                        const char* field, int colorbar, char* errbuf, int errlen);
+
 /* An RGBA image (row 0 at the top) as a PNG. 0 or -1 with a message. */
 int egk_write_rgba_png(const char* path, const unsigned char* rgba, int width, int height, char* errbuf,
                        int errlen);

@@ -59,8 +59,8 @@ int command_render(cli_args* args) {
                sizeof(double) * info.width);
       char message[512];
       static const char* const names[] = {"xray weight", "xray value", "xray normalised"};
-      if (egk_write_slice_png(args->outputs[0], flipped, NULL, (int)info.width, (int)info.height, lo, hi,
-                              names[channel], message, sizeof message) != 0) {
+      if (egk_write_image_png(args->outputs[0], flipped, (int)info.width, (int)info.height, lo, hi,
+                              names[channel], args->colorbar, message, sizeof message) != 0) {
         fprintf(stderr, "egk: %s\n", message);
         result = 1;
       }
@@ -74,9 +74,9 @@ int command_render(cli_args* args) {
     if (args->json)
       printf(
           "{\"input\": \"%s\", \"mode\": \"%s\", \"kernels\": %zu, \"size\": [%u, %u], "
-          "\"pixel_size\": %.9g, \"seconds\": %.6f, \"output\": \"%s\"}\n",
+          "\"pixel_size\": %.9g, \"seconds\": %.6f, \"has_values\": %s, \"output\": \"%s\"}\n",
           args->input, mode, kernels, info.width, info.height, info.pixel_size, info.seconds,
-          args->outputs[0]);
+          args->values_missing ? "false" : "true", args->outputs[0]);
     else
       printf("rendered %zu kernels (%s) into %u x %u in %.3f s: wrote %s\n", kernels, mode, info.width,
              info.height, info.seconds, args->outputs[0]);

@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
   if (failed(egk_fit(context, &fit, &ensemble), "fit")) return 1;
   printf("step 0: cold fit, %zu iterations\n", iterations_of(ensemble));
   egk_export_options vdb;
-  egk_export_options_default(&vdb);
+  egk_export_options_default_v2(&vdb);
   vdb.voxel_size = 0.25; /* one voxel size for the whole sequence */
   size_t warm_total = 0, cold_total = 0;
   for (int step = 0; step < steps; ++step) {

@@ -119,15 +119,17 @@ int main(int argc, char** argv) {
   }
   if (!failed) {
     egk_export_options options;
-    egk_export_options_default(&options);
+    egk_export_options_default_v2(&options);
     options.voxel_size = longest / 128.0;
     options.threads = 1;
     options.threshold = 0.0; /* keep every contribution: egk merge applies the threshold to the sum */
+    options.inside_only = 0; /* and beyond the rank's own cells: the merge has no mesh to clip to */
     snprintf(path, sizeof path, "%s/rank%d.vdb", out, rank);
     failed |= check(egk_export_file(ensemble, path, &options), "export", rank);
     if (ranks == 1 && !failed) {
-      egk_export_options_default(&options);
+      egk_export_options_default_v2(&options);
       options.voxel_size = longest / 128.0;
+      options.inside_only = 0; /* as the parts, so that the merged file equals it */
       snprintf(path, sizeof path, "%s/whole.vdb", out);
       failed |= check(egk_export_file(ensemble, path, &options), "export", rank);
     }

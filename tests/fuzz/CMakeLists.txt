@@ -19,8 +19,8 @@ if(TARGET egk_plugin_vdb)
   target_link_options(fuzz_merge PRIVATE -fsanitize=fuzzer)
   set_target_properties(fuzz_merge PROPERTIES LINKER_LANGUAGE CXX)
   add_dependencies(fuzz_merge egk_plugin_vdb)
-  # oneTBB's concurrent_hash_map, inlined into the plugin, trips UBSan (sanitizer_ignorelist.txt).
-  target_compile_options(egk_plugin_vdb PRIVATE -fsanitize-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer_ignorelist.txt)
+  # oneTBB's concurrent_hash_map, inlined into the exporter, trips UBSan (sanitizer_ignorelist.txt).
+  target_compile_options(egk_vdb_openvdb PRIVATE -fsanitize-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/sanitizer_ignorelist.txt)
 endif()
 # The kernel CSV reader plugin through egk_ensemble_load (egk --kernels).
 add_executable(fuzz_kernels fuzz_kernels.c)

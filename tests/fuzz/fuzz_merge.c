@@ -76,7 +76,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (second > 0 && !write_file(input_path[1], data + 2 + first, second)) abort();
   const char* inputs[2] = {input_path[0], input_path[1]};
   egk_export_options options;
-  egk_export_options_default(&options);
+  egk_export_options_default_v2(&options);
   options.format = "vdb";
   options.threads = 1;
   const egk_status status = egk_merge_files(inputs, second > 0 ? 2 : 1, out_path, &options);

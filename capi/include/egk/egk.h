@@ -48,12 +48,13 @@ typedef enum egk_status {
   EGK_ERROR_NONFINITE = 6,        /* a coordinate or value is NaN or infinite */
   EGK_ERROR_CANCELLED = 7,        /* the progress callback asked to stop */
   EGK_ERROR_OUT_OF_MEMORY = 8,
-  EGK_ERROR_IO = 9,            /* a file could not be opened, read or written */
-  EGK_ERROR_FORMAT = 10,       /* a file's content does not match its format */
-  EGK_ERROR_PLUGIN = 11,       /* a plugin could not be loaded or has the wrong ABI version */
-  EGK_ERROR_NOT_FOUND = 12,    /* no reader/exporter for this name or extension */
-  EGK_ERROR_OUT_OF_RANGE = 13, /* an index (kernel, cell vertex) or a magnitude (|x| > 1e100) is out of range */
-  EGK_ERROR_INTERNAL = 14      /* a bug in egk: please report it with the message */
+  EGK_ERROR_IO = 9,         /* a file could not be opened, read or written */
+  EGK_ERROR_FORMAT = 10,    /* a file's content does not match its format */
+  EGK_ERROR_PLUGIN = 11,    /* a plugin could not be loaded or has the wrong ABI version */
+  EGK_ERROR_NOT_FOUND = 12, /* no reader/exporter for this name or extension */
+  EGK_ERROR_OUT_OF_RANGE =
+      13,                 /* an index (kernel, cell vertex) or a magnitude (|x| > 1e100) is out of range */
+  EGK_ERROR_INTERNAL = 14 /* a bug in egk: please report it with the message */
 } egk_status;
 
 /* A short, static, English description of a status code ("invalid argument"). Never NULL. */
@@ -155,11 +156,17 @@ typedef enum egk_terms {
                                  data at the points (default) */
 } egk_terms;
 
-typedef enum egk_phase { EGK_PHASE_TRIANGULATE = 0, EGK_PHASE_GUIDES = 1, EGK_PHASE_FIT = 2 } egk_phase;
+typedef enum egk_phase {
+  EGK_PHASE_TRIANGULATE = 0,
+  EGK_PHASE_GUIDES = 1,
+  EGK_PHASE_FIT = 2,
+  EGK_PHASE_EXPORT = 3 /* since 0.3; only through egk_export_options.progress, never from egk_fit */
+} egk_phase;
 
 /* Progress: called on the thread that called egk_fit, fraction in [0,1] within the phase. Return
  * non-zero to cancel: egk_fit then returns EGK_ERROR_CANCELLED and no ensemble. egk_fit holds copies of
- * the context's arrays and of the warm-start kernels, so the callback may release or change those. */
+ * the context's arrays and of the warm-start kernels, so the callback may release or change those.
+ * egk_fit reports the phases TRIANGULATE, GUIDES and FIT only. */
 typedef int (*egk_progress_callback)(void* user_data, egk_phase phase, double fraction);
 
 typedef struct egk_fit_options {
@@ -223,14 +230,14 @@ EGK_API egk_status egk_fit(egk_context context, const egk_fit_options* options, 
 
 /* Kernel flags (bits). */
 #define EGK_KERNEL_DUPLICATE 1u    /* the point duplicates an earlier one and shares its kernel */
-#define EGK_KERNEL_PCA_FALLBACK 2u /* the minimiser did not improve on the PCA guess: guess kept */
+#define EGK_KERNEL_PCA_FALLBACK 2u /* the minimiser failed (non-finite result): the PCA guess kept */
 #define EGK_KERNEL_BOUNDED 4u      /* a semi-axis sits at the axis bound */
 #define EGK_KERNEL_DEGENERATE 8u   /* too few/flat guide points: isotropic kernel of guide radius */
 #define EGK_KERNEL_BOUNDARY 16u    /* the point's tetrahedra do not surround it (mesh boundary) */
 #define EGK_KERNEL_FAR_GUIDE 32u   /* at least one far circumcenter was replaced (paper 3.1) */
-#define EGK_KERNEL_GHOST_POINT                                                \
-  64u /* a ghost point (egk_context_set_ghost_points): placeholder, no kernel \
-       */
+#define EGK_KERNEL_GHOST_POINT                                                                            \
+  64u                             /* a ghost point (egk_context_set_ghost_points): placeholder, no kernel \
+                                   */
 #define EGK_KERNEL_FLATTENED 128u /* compact: flattened to stay near the convex hull */
 
 typedef struct egk_kernel {
@@ -285,16 +292,16 @@ typedef struct egk_fit_stats {
   size_t ghost_points;               /* points flagged ghost (egk_context_set_ghost_points) */
   size_t iterations;                 /* minimiser iterations summed over the fitted points */
   /* Since 0.3 (a 0.2 struct ends before these: it is written without them). */
-  egk_terms terms;          /* what the kernels' coefficients and gradients hold */
-  int sweeps;               /* coefficient correction sweeps done (EGK_TERMS_INTERPOLATING) */
-  double seconds_terms;     /* refinement and terms after the fit (included in seconds_total) */
-  double residual_before;   /* RMS of (data - reconstruction) at the points with coefficient = value */
-  double residual_after;    /* the same with the final coefficients */
-  size_t flat_gradients;    /* kernels whose neighbours left a direction undetermined (slope 0 there) */
-  size_t pulled_in;         /* compact: guide points moved in to 1.5 d8, summed over all points */
-  size_t flattened;         /* compact: kernels flagged FLATTENED */
-  size_t oversized;         /* fitted kernels whose largest semi-axis exceeds 3 d8 (any topology) */
-  double median_spacing;    /* median distance of the distinct points to their nearest neighbour */
+  egk_terms terms;        /* what the kernels' coefficients and gradients hold */
+  int sweeps;             /* coefficient correction sweeps done (EGK_TERMS_INTERPOLATING) */
+  double seconds_terms;   /* refinement and terms after the fit (included in seconds_total) */
+  double residual_before; /* RMS of (data - reconstruction) at the points with coefficient = value */
+  double residual_after;  /* the same with the final coefficients */
+  size_t flat_gradients;  /* kernels whose neighbours left a direction undetermined (slope 0 there) */
+  size_t pulled_in;       /* compact: guide points moved in to 1.5 d8, summed over all points */
+  size_t flattened;       /* compact: kernels flagged FLATTENED */
+  size_t oversized;       /* fitted kernels whose largest semi-axis exceeds 3 d8 (any topology) */
+  double median_spacing;  /* median distance of the distinct points to their nearest neighbour */
 } egk_fit_stats;
 
 EGK_API void egk_ensemble_release(egk_ensemble ensemble); /* NULL is a no-op */
@@ -376,11 +383,12 @@ typedef struct egk_eval_stats {
 } egk_eval_stats;
 
 typedef enum egk_volume_field {
-  EGK_FIELD_WEIGHT = 0,    /* C = sum amp g */
-  EGK_FIELD_VALUE_SUM = 1, /* sum_k w_k (coefficient_k + gradient_k . (x - center_k)): the contract's numerator */
-  EGK_FIELD_DENSITY = 2,   /* the contract's field: value_sum / weight, clamped, where weight > 1e-9, else 0 */
-  EGK_FIELD_INSIDE = 3,    /* 1 inside the mesh, 0 outside */
-  EGK_FIELD_LINEAR = 4     /* piecewise-linear interpolation of the values in the mesh; NaN outside */
+  EGK_FIELD_WEIGHT = 0, /* C = sum amp g */
+  EGK_FIELD_VALUE_SUM =
+      1, /* sum_k w_k (coefficient_k + gradient_k . (x - center_k)): the contract's numerator */
+  EGK_FIELD_DENSITY = 2, /* the contract's field: value_sum / weight, clamped, where weight > 1e-9, else 0 */
+  EGK_FIELD_INSIDE = 3,  /* 1 inside the mesh, 0 outside */
+  EGK_FIELD_LINEAR = 4   /* piecewise-linear interpolation of the values in the mesh; NaN outside */
 } egk_volume_field;
 
 EGK_API egk_status egk_eval_options_default(egk_eval_options* options);
@@ -395,9 +403,9 @@ EGK_API void egk_volume_release(egk_volume volume); /* NULL is a no-op */
 /* The ensemble's field (the reconstruction contract at egk_kernel) at count points: x, y, z arrays with
  * stride_bytes between elements (0 = sizeof(double)); values receives f, weights (may be NULL) sum_k w_k.
  * options may be NULL; its cutoff and threads are used (the grid fields are not). Since 0.3. */
-EGK_API egk_status egk_ensemble_sample(egk_ensemble ensemble, const egk_eval_options* options, const double* x,
-                                       const double* y, const double* z, size_t count, size_t stride_bytes,
-                                       double* values, double* weights);
+EGK_API egk_status egk_ensemble_sample(egk_ensemble ensemble, const egk_eval_options* options,
+                                       const double* x, const double* y, const double* z, size_t count,
+                                       size_t stride_bytes, double* values, double* weights);
 
 /* Held-out test points: count points drawn uniformly by volume inside the fit's tetrahedra (the same
  * points for the same seed on every platform), interleaved into xyz (3 * count doubles), and in linear
@@ -461,6 +469,11 @@ typedef enum egk_image_channel {
   EGK_IMAGE_NORMALISED = 2 /* value / weight where weight > 1e-12 of its maximum, else 0 (X-ray only) */
 } egk_image_channel;
 
+/* Fills *options with the defaults above (and struct_size = sizeof(egk_render_options)). */
+EGK_API egk_status egk_render_options_default_v2(egk_render_options* options);
+/* The 0.2 function, kept for programs built against 0.2: fills only the fields a 0.2 struct has (up to
+ * fov) and sets struct_size to that struct's size (egk_render gives `clip` its default). New code calls
+ * egk_render_options_default_v2. */
 EGK_API egk_status egk_render_options_default(egk_render_options* options);
 EGK_API egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, egk_image* out_image);
 EGK_API egk_status egk_image_get_info(egk_image image, egk_image_info* out);
@@ -531,12 +544,15 @@ typedef struct egk_export_options {
   /* volume exporters (OpenVDB): */
   double voxel_size; /* 0 = the longest side of the kernel centers' bounding box / 256 */
   double threshold;  /* voxels are active where the weight exceeds this; default 1e-3 */
-  int inside_only;   /* 1: only voxels inside the mesh are active; default 0 */
+  int inside_only;   /* 1 (default): only voxels inside the mesh are active, so that the file looks like
+                        the data; 0: every voxel where the weight exceeds the threshold (the kernels'
+                        whole support, beyond the mesh where boundary kernels reach out) */
   double cutoff;     /* kernel truncation, as egk_eval_options.cutoff; default 1e-3 */
   unsigned threads;  /* 0 = all hardware threads */
   /* Thinning, for the kernel exporters glb, ply, vtk and vtu (csv always writes one row per input point
    * and vdb always splats every kernel). A kernel is written if it passes all three tests; colours keep
-   * the whole ensemble's value range, so thinned files colour like the full one. */
+   * the whole ensemble's value range, so thinned files colour like the full one. A selection that keeps
+   * no kernel is EGK_ERROR_INVALID_ARGUMENT for every one of these exporters, and nothing is written. */
   size_t every;         /* keep kernels 0, k, 2k, ... (input order, twins dropped first); 0 or 1 = all */
   double value_min;     /* keep kernels with value_min <= value <= value_max; default -HUGE_VAL .. */
   double value_max;     /* .. HUGE_VAL */
@@ -549,7 +565,19 @@ typedef struct egk_export_options {
   int sphere_segments; /* segments 3..128, default 8 (42 vertices, 80 triangles) */
   double iso_level;    /* the ellipsoid drawn is the kernel's iso-surface at this level in (0, 1): the
                         * semi-axes scale by sqrt(ln level / ln 0.25); default 0.25 = the fitted axes */
+  /* Since 0.3 (a 0.2 struct ends before these: no progress is reported). Progress of egk_export_file
+   * and egk_merge_files, phase EGK_PHASE_EXPORT, on the calling thread: fraction 0 before the exporter
+   * starts, rising fractions from exporters that report them (vdb: while splatting), and 1 once the file
+   * is written (that last call cannot cancel). Non-zero from any earlier call cancels: the call returns
+   * EGK_ERROR_CANCELLED and the file is left as it was. NULL (default): no calls. */
+  egk_progress_callback progress;
+  void* progress_user_data;
 } egk_export_options;
+/* Fills *options with the defaults above (and struct_size = sizeof(egk_export_options)). */
+EGK_API egk_status egk_export_options_default_v2(egk_export_options* options);
+/* The 0.2 function, kept for programs built against 0.2 (and the Fortran module's 0.2 layout): fills only
+ * the fields a 0.2 struct has (up to iso_level) and sets struct_size to that struct's size (no progress).
+ * New code calls egk_export_options_default_v2. */
 EGK_API egk_status egk_export_options_default(egk_export_options* options);
 
 EGK_API egk_status egk_export_file(egk_ensemble ensemble, const char* path,
