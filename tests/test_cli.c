@@ -230,8 +230,8 @@ static void write_small_plot3d(const char* path) {
   fclose(f);
 }
 
-/* What a user trips over: an export flag no output takes, an empty selection, a grid without values, the
- * X-ray's size. Each is refused or said, never silent. */
+/* What a user trips over: an export flag no output takes, a flag that became the default, an empty
+ * selection, a grid without values, the X-ray's size. Each is refused or said, never silent. */
 static void test_no_surprises(void** state) {
   (void)state;
   char command[4096], out[8192], input[1100], path[1200];
@@ -243,7 +243,9 @@ static void test_no_surprises(void** state) {
                            {"--voxel-size 0.5 -o s.ply", "--voxel-size"},
                            {"--no-inside-only -o s.glb", "--no-inside-only"},
                            {"--sphere 6x8 -o s.vtu", "--sphere"},
-                           {"--inside-only -o s.vdb", "--inside-only"}};
+                           {"--inside-only -o s.vdb", "--inside-only"},
+                           {"--refine -o s.csv", "--no-refine turns it off"},
+                           {"--ghosts -o s.csv", "--no-ghosts turns them off"}};
   for (size_t k = 0; k < sizeof idle / sizeof *idle; ++k) {
     snprintf(command, sizeof command, "cd '%s' && rm -f s.* && '%s' fit '%s' %s 2>&1", tmp, cli, input,
              idle[k][0]);

@@ -27,6 +27,12 @@ static const char* const kUsage =
     "  egk help [COMMAND] | egk help --markdown COMMAND | egk --help | egk --version\n"
     "Manual: docs/cli.md (installed: share/doc/egk/cli.md).\n";
 
+static const char* const kPluginsUsage =
+    "usage: egk plugins  list the readers and exporters found\n"
+    "  Each reader, exporter and kernel reader with its kind, name, extensions, description and file\n"
+    "  (EGK_PLUGIN_PATH folders first, then the library's egk/plugins folder; EGK_PLUGIN_DEBUG=1 traces\n"
+    "  the search). It takes no flags.\n";
+
 int usage_error(const char* message, const char* detail) {
   fprintf(stderr, "egk: %s%s%s\n(egk --help lists the commands, egk COMMAND --help their flags)\n", message,
           detail ? " " : "", detail ? detail : "");
@@ -325,7 +331,14 @@ int main(int argc, char** argv) {
       print_command_help(stdout, command_bit(argv[2]));
       return 0;
     }
-    if (argc > 2 && strcmp(argv[2], "plugins") != 0) return usage_error("no command named", argv[2]);
+    if (argc > 2 && strcmp(argv[2], "plugins") == 0) {
+      fputs(kPluginsUsage, stdout);
+      return 0;
+    }
+    if (argc > 2 && strcmp(argv[2], "--markdown") == 0)
+      return usage_error("help --markdown needs a command with flags: fit, eval, render, demo or merge,",
+                         argc > 3 ? argv[3] : "got none");
+    if (argc > 2) return usage_error("no command named", argv[2]);
     fputs(kUsage, stdout);
     return 0;
   }
@@ -334,6 +347,10 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (strcmp(argv[1], "plugins") == 0) {
+    if (argc > 2 && (strcmp(argv[2], "--help") == 0 || strcmp(argv[2], "-h") == 0)) {
+      fputs(kPluginsUsage, stdout);
+      return 0;
+    }
     if (argc > 2) return usage_error("plugins takes no arguments, got", argv[2]);
     return command_plugins();
   }

@@ -101,7 +101,12 @@ EOF
         group_flags[-1]+="${BASH_REMATCH[1]} "
       fi
     done <<< "$help"
-    [ ${#group_names[@]} -gt 0 ] || die "egk help $command lists no flags"
+    if [ ${#group_names[@]} -eq 0 ]; then  # a command without flags: its usage must say so
+      [[ $help == *"takes no flags"* ]] || die "egk help $command lists no flags"
+      rest=${help#*$'\n'}
+      [ "$rest" = "$help" ] || roffline "$(printf '%s' "$rest" | tr '\n' ' ' | sed 's/  */ /g; s/ $//')"
+      continue
+    fi
     # The markdown rows: "| `FLAG VALUE` | MEANING | DEFAULT |" ('|' in VALUE written as '\|').
     declare -A spec=() meaning=() default=()
     markdown=$("$egk" help --markdown "$command") || die "$egk help --markdown $command failed"
