@@ -2,9 +2,16 @@
 // for ParaView: POLYDATA with one vertex per kernel (twins once; egk_export_options' thinning applies) and
 // POINT_DATA
 //   SCALARS value, SCALARS amplitude, SCALARS coefficient, VECTORS gradient (the kernel's first-order
-//   term of the reconstruction contract, egk.h), TENSORS kernel = R diag(a, b, c) R^T
-// The tensor's eigenvalues are the semi-axes, so ParaView's Tensor Glyph filter (sphere glyph, "extract
-// eigenvalues" on, scale factor 1) draws each fitted (0.25 iso-value) ellipsoid.
+//   term of the reconstruction contract, egk.h), TENSORS kernel = R diag(a, b, c) R^T, SCALARS size =
+//   max(a, b, c)
+// The tensor's eigenvalues are the semi-axes and it maps the unit sphere onto the fitted (0.25 iso-value)
+// ellipsoid. ParaView's Tensor Glyph filter scales its glyph by the eigenvalues times Scale Factor, and its
+// sphere glyph has radius 0.5, so Scale Factor 2 draws each fitted ellipsoid (docs/plugins.md, "ParaView").
+// The tensor is not written doubled to make that factor 1: ParaView's default Scale Factor comes from the
+// data's bounds, not 1, so a recipe sets it anyway, and readers of `kernel` take its eigenvalues as the
+// semi-axes. `size`, the largest semi-axis, is the radius for the Point Gaussian representation's scale
+// array: an isotropic splat of that radius encloses the ellipsoid.
+#include <algorithm>
 #include <cstdio>
 #include <vector>
 
@@ -24,6 +31,11 @@ Tensor kernel_tensor(const egk_kernel& k) {
     for (int c = 0; c < 3; ++c)
       for (int a = 0; a < 3; ++a) t.m[3 * r + c] += k.rotation[3 * r + a] * k.axes[a] * k.rotation[3 * c + a];
   return t;
+}
+
+// The largest semi-axis, whatever the order of axes[].
+double largest_axis(const egk_kernel& k) {
+  return std::max(k.axes[0], std::max(k.axes[1], k.axes[2]));
 }
 
 egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
@@ -51,6 +63,8 @@ egk_status write_vtk(egk_ensemble ensemble, const char* path, const egk_export_o
           for (int r = 0; r < 3; ++r)
             std::fprintf(f, "%.17g %.17g %.17g\n", t.m[3 * r], t.m[3 * r + 1], t.m[3 * r + 2]);
         }
+        std::fprintf(f, "SCALARS size double 1\nLOOKUP_TABLE default\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", largest_axis(k));
         return EGK_OK;
       });
 }
@@ -96,6 +110,8 @@ egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_o
           const Tensor t = kernel_tensor(k);
           for (int c = 0; c < 9; ++c) std::fprintf(f, "%.17g%c", t.m[c], c == 8 ? '\n' : ' ');
         }
+        std::fprintf(f, "</DataArray>\n<DataArray type=\"Float64\" Name=\"size\" format=\"ascii\">\n");
+        for (const egk_kernel& k : kernels) std::fprintf(f, "%.17g\n", largest_axis(k));
         std::fprintf(f, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
         return EGK_OK;
       });
@@ -103,11 +119,11 @@ egk_status write_vtu(egk_ensemble ensemble, const char* path, const egk_export_o
 
 const egk_exporter_desc kExporters[] = {{"vtu", "vtu",
                                          "VTK XML UnstructuredGrid of vertices: value, amplitude, "
-                                         "coefficient, gradient, kernel tensor (ParaView)",
+                                         "coefficient, gradient, kernel tensor, size (ParaView)",
                                          write_vtu, nullptr},
                                         {"vtk", "vtk",
-                                         "legacy VTK POLYDATA: value, amplitude, coefficient, gradient and a "
-                                         "kernel tensor for ParaView's Tensor Glyph",
+                                         "legacy VTK POLYDATA: value, amplitude, coefficient, gradient, a "
+                                         "kernel tensor for ParaView's Tensor Glyph and a size",
                                          write_vtk, nullptr}};
 
 }  // namespace

@@ -258,3 +258,11 @@ target_link_libraries(test_render_domain PRIVATE egk_impl)
 # kernel in closed form, the density against reconstruct_at (a synthetic fit; the Blunt Fin via the C API).
 egk_add_test(test_field_terms test_field_terms.cpp)
 target_link_libraries(test_field_terms PRIVATE egk egk_impl)
+
+# Real client: Debian's ParaView 5.11 (pvbatch under xvfb-run; setup.sh installs it) runs the Tensor Glyph
+# and Point Gaussian recipes of docs/plugins.md on the .vtu and .vtk, checks the glyphs' bounds and renders.
+if(TARGET egk_plugin_vtk_kernels)
+  add_test(NAME test_paraview
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/paraview_check.sh $<TARGET_FILE:egk_cli> ${EGK_TEST_DATA_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/paraview ${CMAKE_SOURCE_DIR}/docs/plugins.md)
+endif()
