@@ -9,6 +9,7 @@ packages=(build-essential cmake pkg-config libcgal-dev libtbb-dev libgmp-dev lib
           libtinygltf-dev libstb-dev nlohmann-json3-dev blender python3-numpy
           gfortran libopenmpi-dev openmpi-bin
           paraview python3-paraview xvfb xauth  # tests/paraview_check.sh (pvbatch needs python3-paraview)
+          groff-base  # tests/install_check.sh renders the man page
           valgrind clang libclang-rt-14-dev)  # check.sh: memcheck, and libFuzzer/sanitizer runtimes
 missing=()
 for package in "${packages[@]}"; do

@@ -8,7 +8,7 @@ egk=$(cd "$(dirname "$0")/../.." && pwd)/build/bin/egk
 mkdir -p "$out"
 echo "| output | median s | size MB |"
 echo "|---|---|---|"
-for spec in "bf.vdb" "bf.glb" "bf.glb --gltf-instancing" "bf.ply" "bf.vtu" "bf.vtk"; do
+for spec in "bf.vdb" "bf_whole.vdb --no-inside-only" "bf.glb" "bf.glb --gltf-instancing" "bf.ply" "bf.vtu" "bf.vtk"; do
   set -- $spec; file=$1; shift
   times=()
   for ((r = 0; r < repeats; ++r)); do
