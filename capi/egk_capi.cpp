@@ -695,7 +695,9 @@ egk_status egk_render_options_default(egk_render_options* options) {
 }
 
 egk_status egk_export_options_default(egk_export_options* options) {
-  return older_defaults(options, egk_export_options_default_v2);
+  EGK_TRY(older_defaults(options, egk_export_options_default_v2));
+  options->inside_only = 0;  // 0.2's default: a 0.2 program's parts to merge keep their whole support
+  return EGK_OK;
 }
 
 egk_status egk_fit(egk_context context, const egk_fit_options* options, egk_ensemble* out_ensemble) {

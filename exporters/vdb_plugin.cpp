@@ -4,6 +4,7 @@
 #include <dlfcn.h>
 
 #include <cstddef>
+#include <cstdlib>
 #include <mutex>
 #include <string>
 
@@ -20,21 +21,28 @@ struct Exporter {
   std::string problem;  // why it could not be loaded
 };
 
-// The folder of this plugin's own file.
+// The folder of this plugin's own file, made absolute when the plugin is loaded (a relative plugin path
+// would break if the host changed its working directory before its first vdb write).
 std::string own_folder() {
   Dl_info info;
   if (!dladdr(reinterpret_cast<void*>(&own_folder), &info) || !info.dli_fname) return ".";
   const std::string file = info.dli_fname;
   const std::size_t slash = file.rfind('/');
-  return slash == std::string::npos ? "." : file.substr(0, slash);
+  const std::string folder = slash == std::string::npos ? "." : file.substr(0, slash);
+  char* absolute = realpath(folder.c_str(), nullptr);
+  if (!absolute) return folder;
+  const std::string resolved = absolute;
+  std::free(absolute);
+  return resolved;
 }
+const std::string kFolder = own_folder();
 
 // Loads egk_vdb_openvdb.so once (thread-safe); never unloaded, like the plugins.
 const Exporter& exporter() {
   static Exporter loaded;
   static std::once_flag once;
   std::call_once(once, [] {
-    const std::string file = own_folder() + "/egk_vdb_openvdb.so";
+    const std::string file = kFolder + "/egk_vdb_openvdb.so";
     void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
     if (!handle) {
       const char* why = dlerror();
@@ -50,14 +58,14 @@ const Exporter& exporter() {
 
 egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   const Exporter& e = exporter();
-  if (!e.problem.empty()) return egk_plugin_error(EGK_ERROR_NOT_FOUND, "vdb: %s", e.problem.c_str());
+  if (!e.problem.empty()) return egk_plugin_error(EGK_ERROR_PLUGIN, "vdb: %s", e.problem.c_str());
   return e.write(ensemble, path, options);
 }
 
 egk_status merge_vdb(const char* const* inputs, std::size_t input_count, const char* path,
                      const egk_export_options* options) {
   const Exporter& e = exporter();
-  if (!e.problem.empty()) return egk_plugin_error(EGK_ERROR_NOT_FOUND, "vdb: %s", e.problem.c_str());
+  if (!e.problem.empty()) return egk_plugin_error(EGK_ERROR_PLUGIN, "vdb: %s", e.problem.c_str());
   return e.merge(inputs, input_count, path, options);
 }
 

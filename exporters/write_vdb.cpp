@@ -440,53 +440,108 @@ egk_status statistics(egk_ensemble ensemble, const egk_export_options& options, 
   return status;
 }
 
-// inside_only: the core's inside test (tetrahedra rasterised by egk_evaluate) on each leaf's voxels.
+// inside_only: the core's inside test (tetrahedra rasterised by egk_evaluate) on the voxels of the binned
+// leaves. The leaves are grouped in bricks of kBrickLeaves^3 leaves, and egk_evaluate runs on each brick
+// that holds one, clipped to the kernel centres' index box (the mesh lies in the points' convex hull), so
+// empty space between parts of the data costs nothing. The bricks' voxels count against the splat's
+// voxel-visit budget (a voxel size beyond it is refused, naming inside_only 0 as the other way out).
+// Progress (from..to) is reported per brick.
+constexpr int kBrickLeaves = 16;  // 128^3 voxels
+
+int floor_div(int a, int b) {
+  return a >= 0 ? a / b : -((-a + b - 1) / b);
+}
+
 egk_status inside_mask_of(egk_ensemble ensemble, const Binning& bins, const egk_export_options& options,
-                          double voxel, std::vector<char>& mask) {
-  // The mesh lies in the convex hull of the points, so inside voxels lie in the index box of the kernel
-  // centres: the dense inside test needs no more.
+                          double voxel, std::vector<char>& mask, double from, double to) {
   double lo_world[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi_world[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
   for (const Splat& s : bins.splats)
     for (int a = 0; a < 3; ++a)
       lo_world[a] = std::min(lo_world[a], s.center[a]), hi_world[a] = std::max(hi_world[a], s.center[a]);
-  int lo[3], hi[3];
+  int lo[3], hi[3];  // the centres' index box
   for (int a = 0; a < 3; ++a)
     lo[a] = int(std::ceil(lo_world[a] / voxel)),
     hi[a] = std::max(lo[a], int(std::floor(hi_world[a] / voxel)));
+  const std::vector<LeafKey>& keys = bins.keys;
+  mask.assign(keys.size() * FloatLeaf::SIZE, 0);
+  // The leaves by brick.
+  std::vector<std::pair<LeafKey, std::size_t>> by_brick(keys.size());
+  for (std::size_t l = 0; l < keys.size(); ++l)
+    by_brick[l] = {{floor_div(keys[l].x, kBrickLeaves), floor_div(keys[l].y, kBrickLeaves),
+                    floor_div(keys[l].z, kBrickLeaves)},
+                   l};
+  std::sort(by_brick.begin(), by_brick.end(), [](const auto& p, const auto& q) {
+    return p.first < q.first || (p.first == q.first && p.second < q.second);
+  });
+  struct Brick {
+    int lo[3], hi[3];        // voxel index range, clipped to the centres' box
+    std::size_t begin, end;  // into by_brick
+  };
+  std::vector<Brick> bricks;
+  double voxels = 0.0;
+  for (std::size_t n = 0; n < by_brick.size();) {
+    std::size_t m = n;
+    while (m < by_brick.size() && by_brick[m].first == by_brick[n].first) ++m;
+    Brick brick{{}, {}, n, m};
+    const int key[3] = {by_brick[n].first.x, by_brick[n].first.y, by_brick[n].first.z};
+    bool empty = false;
+    for (int a = 0; a < 3; ++a) {
+      brick.lo[a] = std::max(lo[a], key[a] * kBrickLeaves * kLeafDim);
+      brick.hi[a] = std::min(hi[a], (key[a] + 1) * kBrickLeaves * kLeafDim - 1);
+      empty = empty || brick.hi[a] < brick.lo[a];
+    }
+    if (!empty) {
+      bricks.push_back(brick);
+      voxels += double(brick.hi[0] - brick.lo[0] + 1) * double(brick.hi[1] - brick.lo[1] + 1) *
+                double(brick.hi[2] - brick.lo[2] + 1);
+    }
+    n = m;
+  }
+  const double budget = budget_for(bins.splats.size()).voxel_visits;
+  if (voxels > budget)
+    return egk_plugin_error(
+        EGK_ERROR_INVALID_ARGUMENT,
+        "vdb: inside_only tests about %.3g voxels for the inside of the mesh (the budget is "
+        "%.3g): raise voxel_size, or set inside_only 0 (--no-inside-only)",
+        voxels, budget);
   egk_eval_options eval;
   egk_eval_options_default(&eval);
   eval.cutoff = options.cutoff;
   eval.threads = options.threads;
-  for (int a = 0; a < 3; ++a) {
-    eval.origin[a] = lo[a] * voxel, eval.spacing[a] = voxel;
-    eval.dims[a] = std::size_t(hi[a] - lo[a] + 1);
+  std::vector<double> inside;
+  for (std::size_t b = 0; b < bricks.size(); ++b) {
+    if (!egk_write::report_progress(&options, from + (to - from) * double(b) / double(bricks.size())))
+      return egk_write::cancelled();
+    const Brick& brick = bricks[b];
+    for (int a = 0; a < 3; ++a) {
+      eval.origin[a] = brick.lo[a] * voxel, eval.spacing[a] = voxel;
+      eval.dims[a] = std::size_t(brick.hi[a] - brick.lo[a] + 1);
+    }
+    egk_volume volume = nullptr;
+    egk_status status = egk_evaluate(ensemble, &eval, &volume);
+    if (status != EGK_OK) return status;
+    const std::size_t total = eval.dims[0] * eval.dims[1] * eval.dims[2];
+    inside.resize(total);
+    status = egk_volume_copy_field(volume, EGK_FIELD_INSIDE, inside.data(), total);
+    egk_volume_release(volume);
+    if (status != EGK_OK) return status;
+    for (std::size_t n = brick.begin; n < brick.end; ++n) {
+      const std::size_t l = by_brick[n].second;
+      for (int x = 0; x < kLeafDim; ++x)
+        for (int y = 0; y < kLeafDim; ++y)
+          for (int z = 0; z < kLeafDim; ++z) {
+            const long i = long(keys[l].x * kLeafDim + x) - brick.lo[0],
+                       j = long(keys[l].y * kLeafDim + y) - brick.lo[1],
+                       k = long(keys[l].z * kLeafDim + z) - brick.lo[2];
+            if (i < 0 || j < 0 || k < 0 || i >= long(eval.dims[0]) || j >= long(eval.dims[1]) ||
+                k >= long(eval.dims[2]))
+              continue;
+            mask[l * FloatLeaf::SIZE + (x << 6) + (y << 3) + z] =
+                inside[std::size_t(i) + eval.dims[0] * (std::size_t(j) + eval.dims[1] * std::size_t(k))] !=
+                0.0;
+          }
+    }
   }
-  if (double(eval.dims[0]) * double(eval.dims[1]) * double(eval.dims[2]) > 2e9)
-    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
-                            "vdb: inside_only needs a dense grid of more than 2e9 "
-                            "voxels: raise voxel_size");
-  egk_volume volume = nullptr;
-  egk_status status = egk_evaluate(ensemble, &eval, &volume);
-  if (status != EGK_OK) return status;
-  const std::size_t total = eval.dims[0] * eval.dims[1] * eval.dims[2];
-  std::vector<double> inside(total);
-  status = egk_volume_copy_field(volume, EGK_FIELD_INSIDE, inside.data(), total);
-  egk_volume_release(volume);
-  if (status != EGK_OK) return status;
-  const std::vector<LeafKey>& keys = bins.keys;
-  mask.assign(keys.size() * FloatLeaf::SIZE, 0);
-  for (std::size_t l = 0; l < keys.size(); ++l)
-    for (int x = 0; x < kLeafDim; ++x)
-      for (int y = 0; y < kLeafDim; ++y)
-        for (int z = 0; z < kLeafDim; ++z) {
-          const long i = long(keys[l].x * kLeafDim + x) - lo[0], j = long(keys[l].y * kLeafDim + y) - lo[1],
-                     k = long(keys[l].z * kLeafDim + z) - lo[2];
-          if (i < 0 || j < 0 || k < 0 || i >= long(eval.dims[0]) || j >= long(eval.dims[1]) ||
-              k >= long(eval.dims[2]))
-            continue;
-          mask[l * FloatLeaf::SIZE + (x << 6) + (y << 3) + z] =
-              inside[std::size_t(i) + eval.dims[0] * (std::size_t(j) + eval.dims[1] * std::size_t(k))] != 0.0;
-        }
   return EGK_OK;
 }
 
@@ -505,14 +560,15 @@ egk_status write_vdb(egk_ensemble ensemble, const char* path, const egk_export_o
   Binning bins;
   if ((status = bin_kernels(kernels, voxel, options->cutoff, bins)) != EGK_OK) return status;
   std::vector<char> inside;
-  if (options->inside_only && (status = inside_mask_of(ensemble, bins, *options, voxel, inside)) != EGK_OK)
+  if (options->inside_only &&
+      (status = inside_mask_of(ensemble, bins, *options, voxel, inside, 0.05, 0.3)) != EGK_OK)
     return status;
-  if (!egk_write::report_progress(options, 0.05)) return egk_write::cancelled();
+  if (!egk_write::report_progress(options, 0.3)) return egk_write::cancelled();
   try {
     openvdb::initialize();
     Leaves leaves;
     const bool splatted = splat_grids(bins, *options, voxel, clamp_band(value_min, value_max),
-                                      options->inside_only ? &inside : nullptr, leaves, 0.05, 0.85);
+                                      options->inside_only ? &inside : nullptr, leaves, 0.3, 0.85);
     if (!splatted) {
       for (std::size_t l = 0; l < leaves.weight.size(); ++l)
         delete leaves.density[l], delete leaves.weight[l], delete leaves.value[l];

@@ -126,6 +126,7 @@ static void old_option_defaults_stay_in_their_structs(void** state) {
   GUARDED(egk_export_options) export_options;
   memset(&export_options, CANARY, sizeof export_options);
   assert_int_equal(egk_export_options_default(&export_options.s), EGK_OK);
+  assert_int_equal(export_options.s.inside_only, 0); /* 0.2's default, whatever today's is */
   char folder[] = "/tmp/egk_old_consumer_XXXXXX", path[64];
   assert_non_null(mkdtemp(folder));
   snprintf(path, sizeof path, "%s/kernels.csv", folder);

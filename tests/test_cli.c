@@ -243,7 +243,7 @@ static void test_no_surprises(void** state) {
                            {"--voxel-size 0.5 -o s.ply", "--voxel-size"},
                            {"--no-inside-only -o s.glb", "--no-inside-only"},
                            {"--sphere 6x8 -o s.vtu", "--sphere"},
-                           {"--inside-only -o s.vdb", "--inside-only"},
+                           {"--inside-only -o s.vdb", "--no-inside-only turns it off"},
                            {"--refine -o s.csv", "--no-refine turns it off"},
                            {"--ghosts -o s.csv", "--no-ghosts turns them off"}};
   for (size_t k = 0; k < sizeof idle / sizeof *idle; ++k) {

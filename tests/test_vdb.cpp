@@ -590,13 +590,15 @@ void test_vdb_export_progress(void**) {
   struct stat before {};
   assert_int_equal(stat(path.c_str(), &before), 0);
 
-  for (const double cancel_above : {-1.0, 0.05}) {  // before the exporter; during the splat
+  // Cancelled before the exporter, during the inside test (0.05-0.3) and during the splat (0.3-0.85).
+  const double cancels[3][2] = {{-1.0, 0.0}, {0.06, 0.3}, {0.31, 0.85}};
+  for (const auto& cancel : cancels) {
     ProgressLog cancelling;
-    cancelling.cancel_above = cancel_above;
+    cancelling.cancel_above = cancel[0];
     options.progress_user_data = &cancelling;
     assert_int_equal(egk_export_file(ensemble, path.c_str(), &options), EGK_ERROR_CANCELLED);
     assert_true(std::strstr(egk_last_error_message(), "cancelled") != nullptr);
-    assert_true(cancelling.fractions.back() > cancel_above && cancelling.fractions.back() < 1.0);
+    assert_true(cancelling.fractions.back() > cancel[0] && cancelling.fractions.back() <= cancel[1]);
     struct stat after {};  // left as it was: a written file would be a new one renamed over it
     assert_int_equal(stat(path.c_str(), &after), 0);
     assert_true(after.st_ino == before.st_ino && after.st_size == before.st_size);

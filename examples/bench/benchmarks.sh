@@ -183,7 +183,7 @@ mkdir -p "$tmp/export"
 {
   echo "| output | median s | size MB | peak RSS MiB |"
   echo "|---|---|---|---|"
-  for spec in "bf.vdb" "bf.glb" "bf_instanced.glb --gltf-instancing" "bf.ply" "bf.vtu" "bf.vtk"; do
+  for spec in "bf.vdb" "bf_whole.vdb --no-inside-only" "bf.glb" "bf_instanced.glb --gltf-instancing" "bf.ply" "bf.vtu" "bf.vtk"; do
     set -- $spec
     file=$1; shift
     name=export_${file//./_} seconds=()
@@ -198,7 +198,7 @@ mkdir -p "$tmp/export"
 rm -rf "$tmp/export"
 section merge; log "merge"
 mkdir -p "$tmp/merge"
-"$egk" fit "${bf[@]}" --vdb-threshold 0 -o "$tmp/merge/part1.vdb" > /dev/null
+"$egk" fit "${bf[@]}" --vdb-threshold 0 --no-inside-only -o "$tmp/merge/part1.vdb" > /dev/null
 cp "$tmp/merge/part1.vdb" "$tmp/merge/part2.vdb"
 seconds=()
 for ((r = 0; r < repeats; ++r)); do
@@ -400,18 +400,20 @@ EOF
   text <<'EOF'
 
 The VDB exporter (default voxel: the longest side of the centres' box / 256) bins each kernel's truncated
-support by the 8³ leaves it overlaps and fills whole leaves on worker threads (no dense grid, no write
-contention); its time includes the eq. 10 statistics of the file's metadata (`egk_evaluate` on 64³ with the
-inside test) and OpenVDB's writing (zip compression). The glb is one merged mesh of 6x8 UV spheres;
+support by the 8³ leaves it overlaps and fills whole leaves on worker threads (no write contention); by
+default only voxels inside the mesh are active, from the core's inside test on the 128³-voxel bricks that
+hold a binned leaf (`--no-inside-only`: the whole support, no inside test). Its time includes the eq. 10
+statistics of the file's metadata (`egk_evaluate` on 64³ with the inside test) and OpenVDB's writing (zip
+compression). The glb is one merged mesh of 6x8 UV spheres;
 `--gltf-instancing` writes one sphere and a transform per kernel.
 
 ### Merge
 
 Two VDB parts summed into one, as the parts of an MPI run are (docs/embedding.md): Blunt Fin's VDB written
-with threshold 0 at the default voxel size, and a copy of it; `seconds` of the JSON, median of @RUNS@:
+with threshold 0 and its whole support (`--no-inside-only`, as parts to merge are) at the default voxel size, and a copy of it; `seconds` of the JSON, median of @RUNS@:
 
 ```sh
-build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --vdb-threshold 0 -o OUT/part1.vdb
+build/bin/egk fit @DATA@/bluntfinxyz.bin --q @DATA@/bluntfinq.bin --vdb-threshold 0 --no-inside-only -o OUT/part1.vdb
 cp OUT/part1.vdb OUT/part2.vdb
 build/bin/egk merge OUT/part1.vdb OUT/part2.vdb -o OUT/merged.vdb --json
 ```

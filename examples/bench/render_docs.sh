@@ -11,7 +11,7 @@ for set in bluntfin comb; do
     $egk fit "$data/${set}xyz.bin" --q "$data/${set}q.bin" ${modes[$mode]} -o "/tmp/egk_${set}_${mode}.csv" >/dev/null
     refine=""  # the kernel CSV carries the amplitudes and terms of the fit
     $egk render "$data/${set}xyz.bin" --q "$data/${set}q.bin" --kernels "/tmp/egk_${set}_${mode}.csv" $refine \
-      --mode xray --channel normalised --size 512x512 -o "docs/renders/${set}_${mode}_xray.png" --json
+      --mode xray --channel normalised --size 512x512 --colorbar -o "docs/renders/${set}_${mode}_xray.png" --json
     $egk render "$data/${set}xyz.bin" --q "$data/${set}q.bin" --kernels "/tmp/egk_${set}_${mode}.csv" $refine \
       --mode composite --size 512x512 -o "docs/renders/${set}_${mode}_composite.png" --json
   done

@@ -442,8 +442,8 @@ int command_eval(cli_args* args) {
           args->input, fit.points, fit.unique_points, fit.tetrahedra, topology_name(fit.topology),
           method_name(fit.method), fit.energy == EGK_ENERGY_PAPER ? "paper" : "default", fit.ghosts,
           fit.refined, s->dims[0], s->dims[1], s->dims[2], args->eval.cutoff, s->inside_points, s->S,
-          s->max_weight, s->min_weight, s->mean_weight, s->leakage,
-          args->values_missing && !args->field ? "false" : "true", fit.seconds_total, s->seconds);
+          s->max_weight, s->min_weight, s->mean_weight, s->leakage, args->values_missing ? "false" : "true",
+          fit.seconds_total, s->seconds);
       if (main_eval.refine.samples > 0)
         printf(
             ", \"refine\": {\"samples\": %zu, \"iterations\": %d, \"rms_before\": %.6g, \"rms_after\": %.6g, "

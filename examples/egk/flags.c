@@ -723,12 +723,17 @@ static void output_format(const cli_args* args, int k, char* format, size_t size
   format[n] = '\0';
 }
 
-/* Whether some output (-o; egk merge's output is a vdb) has one of the space-separated formats. */
+/* Whether some output (-o; egk merge's output is a vdb) has one of the space-separated formats. An output
+ * of another exporter (a plugin's own, which may take any field) or of no format (refused later with its
+ * own message) counts as taking every flag. */
 static int some_output_in(const cli_args* args, const char* formats) {
+  static const char* const built_in = " csv ply vtk vtu glb vdb ";
   if (args->command_bit == CMD_MERGE) return strstr(formats, "vdb") != NULL;
   for (int k = 0; k < args->output_count; ++k) {
-    char format[32];
+    char format[32], padded[40];
     output_format(args, k, format, sizeof format);
+    snprintf(padded, sizeof padded, " %s ", format);
+    if (!format[0] || !strstr(built_in, padded)) return 1;
     const size_t length = strlen(format);
     for (const char* p = formats; length > 0 && (p = strstr(p, format)) != NULL; p += length)
       if ((p == formats || p[-1] == ' ') && (p[length] == ' ' || p[length] == '\0')) return 1;

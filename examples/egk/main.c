@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
@@ -167,6 +168,17 @@ static int fit_and_export(egk_context context, cli_args* args, const char* input
   return 0;
 }
 
+/* Whether the input is read as PLOT3D: --input-format plot3d, or one of its reader's extensions. */
+static int plot3d_input(const cli_args* args) {
+  if (args->input_format) return strcmp(args->input_format, "plot3d") == 0;
+  const char* slash = strrchr(args->input, '/');
+  const char* dot = strrchr(slash ? slash : args->input, '.');
+  static const char* const extensions[] = {".bin", ".xyz", ".x", ".q", ".p3d"};
+  for (size_t k = 0; dot && k < sizeof extensions / sizeof *extensions; ++k)
+    if (strcasecmp(dot, extensions[k]) == 0) return 1;
+  return 0;
+}
+
 int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   egk_context context = NULL;
   egk_status status = egk_context_create(&context);
@@ -185,10 +197,11 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   *seconds = now_seconds() - start;
   int has_values = 1;
   egk_context_get_info(context, NULL, &has_values, NULL);
-  args->values_missing = !has_values;
-  if (!has_values)
+  /* Values matter unless --kernels brings its own or eval --field replaces them. */
+  args->values_missing = !has_values && !args->kernels_path && !args->field;
+  if (args->values_missing)
     fprintf(stderr, "egk: warning: %s gives no values%s: every value is 0\n", args->input,
-            args->q_path ? "" : " (a PLOT3D grid needs its q file: --q QFILE)");
+            !args->q_path && plot3d_input(args) ? " (a PLOT3D grid needs its q file: --q QFILE)" : "");
   *out_context = context;
   return 0;
 }

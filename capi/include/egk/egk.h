@@ -576,8 +576,8 @@ typedef struct egk_export_options {
 /* Fills *options with the defaults above (and struct_size = sizeof(egk_export_options)). */
 EGK_API egk_status egk_export_options_default_v2(egk_export_options* options);
 /* The 0.2 function, kept for programs built against 0.2 (and the Fortran module's 0.2 layout): fills only
- * the fields a 0.2 struct has (up to iso_level) and sets struct_size to that struct's size (no progress).
- * New code calls egk_export_options_default_v2. */
+ * the fields a 0.2 struct has (up to iso_level), with 0.2's defaults (inside_only 0), and sets struct_size
+ * to that struct's size (no progress). New code calls egk_export_options_default_v2. */
 EGK_API egk_status egk_export_options_default(egk_export_options* options);
 
 EGK_API egk_status egk_export_file(egk_ensemble ensemble, const char* path,
