@@ -20,6 +20,12 @@ ls "$libdir"/libegk.so.0 "$libdir"/libegk_fortran.so.0 "$libdir"/egk/plugins/egk
 egk="$prefix/bin/egk"
 "$egk" plugins | grep -q "$prefix/.*/egk/plugins/egk_plugin_csv_kernels.so" ||
   { echo "the installed egk does not load the installed plugins"; exit 1; }
+# the vdb exporter's OpenVDB half is installed beside its plugin (if OpenVDB was built)
+if "$prefix/bin/egk" plugins | grep -q "^exporter  vdb "; then
+  (cd / && "$prefix/bin/egk" demo -o "$work/installed.vdb" > /dev/null) ||
+    { echo "the installed egk cannot write a vdb"; exit 1; }
+  [ -s "$work/installed.vdb" ] || { echo "the installed egk wrote no vdb"; exit 1; }
+fi
 
 # The docs: the manual the usage names ("installed: share/doc/egk/cli.md"), and every image a document shows
 manual=$("$egk" help | sed -n 's/.*(installed: \([^)]*\)).*/\1/p')
