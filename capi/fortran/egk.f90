@@ -2,7 +2,8 @@
 !
 ! bind(C) interfaces over the C functions (names as in C) and bind(C) derived types laid out exactly as
 ! the C structs (egk_fit_options_t, egk_kernel_t, egk_fit_stats_t, egk_export_options_t); fill them with
-! the *_default functions, which also set struct_size. Handles are type(c_ptr). Strings: the egk_f_*
+! the *_default functions, which also set struct_size (egk_fit_options_default and
+! egk_export_options_default bind the C _default_v2 functions, for today's structs). Handles are type(c_ptr). Strings: the egk_f_*
 ! module procedures take Fortran character(len=*) arguments (trailing blanks trimmed) and return
 ! allocatable strings. Arrays are passed by reference: with EGK_ARRAY_BORROW they must stay allocated and
 ! unchanged until the context is released (declare them target); EGK_ARRAY_COPY copies them.
@@ -84,6 +85,8 @@ module egk
     real(c_double) :: value_min, value_max, region_min(3), region_max(3)
     integer(c_int) :: gltf_instancing, sphere_rings, sphere_segments
     real(c_double) :: iso_level
+    type(c_funptr) :: progress ! egk_progress_callback: a bind(C) function, c_funloc(f); default null
+    type(c_ptr) :: progress_user_data
   end type
 
   type, bind(C) :: egk_read_options_t
@@ -198,7 +201,7 @@ module egk
       integer(c_size_t), value :: count, stride_bytes
       integer(c_int) :: status
     end function
-    function egk_export_options_default(options) bind(C, name="egk_export_options_default") result(status)
+    function egk_export_options_default(options) bind(C, name="egk_export_options_default_v2") result(status)
       import :: c_int, egk_export_options_t
       type(egk_export_options_t), intent(out) :: options
       integer(c_int) :: status
