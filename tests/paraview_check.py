@@ -157,6 +157,15 @@ def check_glyphs(ext, glyphs):
     return got_lo, got_hi
 
 
+
+def render_matches(view, name, what, want, bounds):
+    """Renders to name and checks that the lit pixels' box is within 2 px of want (the expected box)."""
+    fraction, box = screenshot(view, name)
+    log("%s: %.1f %% lit, pixel box %s, expected %s" % (what, 100 * fraction, box, tuple(round(e, 1) for e in want)))
+    if drawn(fraction, what):
+        error = max(abs(g - e) for g, e in zip(box, want))
+        check(error <= 2, "%s: the lit pixels are %.1f px off %s" % (what, error, bounds))
+
 def check_file(path, ns):
     ext = os.path.splitext(path)[1][1:]
     exec(glyph_recipe.replace('"kernels.vtu"', repr(path)), ns)
@@ -177,13 +186,8 @@ def check_file(path, ns):
 
     got_lo, got_hi = check_glyphs(ext, glyphs)
     to_pixel = frame(view, got_lo, got_hi)
-    fraction, box = screenshot(view, "paraview_glyphs_%s.png" % ext)
-    want = pixel_box(to_pixel, got_lo, got_hi)
-    log("%s glyph render: %.1f %% lit, pixel box %s, expected %s"
-        % (ext, 100 * fraction, box, tuple(round(e, 1) for e in want)))
-    if drawn(fraction, "%s glyph render" % ext):
-        error = max(abs(g - e) for g, e in zip(box, want))
-        check(error <= 2, "%s glyph render: the lit pixels are %.1f px off the glyphs' bounds" % (ext, error))
+    render_matches(view, "paraview_glyphs_%s.png" % ext, "%s glyph render" % ext,
+                   pixel_box(to_pixel, got_lo, got_hi), "the glyphs' bounds")
     Hide(glyphs, view)
 
     exec(splat_recipe, ns)
@@ -210,13 +214,8 @@ def check_file(path, ns):
     splats.ShaderPreset = "Plain circle"
     splats.GaussianRadius = 1.0
     to_pixel = frame(view, disc_lo, disc_hi)
-    fraction, box = screenshot(view, "paraview_discs_%s.png" % ext)
-    want = pixel_box(to_pixel, disc_lo, disc_hi)
-    log("%s disc render (Plain circle, radius size): %.1f %% lit, pixel box %s, expected %s"
-        % (ext, 100 * fraction, box, tuple(round(e, 1) for e in want)))
-    if drawn(fraction, "%s disc render" % ext):
-        error = max(abs(g - e) for g, e in zip(box, want))
-        check(error <= 2, "%s disc render: the lit pixels are %.1f px off the centres +- size" % (ext, error))
+    render_matches(view, "paraview_discs_%s.png" % ext, "%s disc render (Plain circle, radius size)" % ext,
+                   pixel_box(to_pixel, disc_lo, disc_hi), "the centres +- size")
 
 
 for path in files:

@@ -391,14 +391,7 @@ static void test_slice_png(void** state) {
   char csv[1024], png_path[1024], command[4096], out[8192];
   snprintf(csv, sizeof csv, "%s/eval_points.csv", tmp);
   snprintf(png_path, sizeof png_path, "%s/eval_weight.png", tmp);
-  FILE* f = fopen(csv, "w");
-  fprintf(f, "x,y,z,value\n");
-  unsigned long long seed = 4;
-  for (int i = 0; i < 400; ++i) {
-    const double x = test_random(&seed), y = test_random(&seed), z = test_random(&seed);
-    fprintf(f, "%.17g,%.17g,%.17g,%.17g\n", x, y, z, x + y);
-  }
-  fclose(f);
+  test_write_random_csv(csv, 400, 4);
   snprintf(command, sizeof command, "'%s' eval '%s' --grid 32 --slice z=0.5 --png-weight '%s' --json", cli,
            csv, png_path);
   FILE* pipe = popen(command, "r");

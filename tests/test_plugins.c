@@ -776,15 +776,7 @@ static int mapped(const char* name) {
 static void test_openvdb_loaded_only_for_vdb(void** state) {
   (void)state;
   const char* points = temp_path("lazy.csv");
-  FILE* f = fopen(points, "w");
-  assert_non_null(f);
-  fprintf(f, "x,y,z,value\n");
-  unsigned long long seed = 7;
-  for (int i = 0; i < 200; ++i) {
-    const double x = test_random(&seed), y = test_random(&seed), z = test_random(&seed);
-    fprintf(f, "%.17g,%.17g,%.17g,%.17g\n", x, y, z, x + y);
-  }
-  fclose(f);
+  test_write_random_csv(points, 200, 7);
   egk_context context = NULL;
   CHECK_OK(egk_context_create(&context));
   CHECK_OK(egk_read_file(context, points, NULL));

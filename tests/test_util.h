@@ -22,6 +22,18 @@ static inline double test_random(unsigned long long* state) {
   return (double)((*state * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
 }
 
+/* A CSV "x,y,z,value" of count uniform points in the unit cube (test_random from seed), value = x + y. */
+static inline void test_write_random_csv(const char* path, int count, unsigned long long seed) {
+  FILE* f = fopen(path, "w");
+  if (!f) return;
+  fprintf(f, "x,y,z,value\n");
+  for (int i = 0; i < count; ++i) {
+    const double x = test_random(&seed), y = test_random(&seed), z = test_random(&seed);
+    fprintf(f, "%.17g,%.17g,%.17g,%.17g\n", x, y, z, x + y);
+  }
+  fclose(f);
+}
+
 /* Rotation matrix (row-major) from a unit quaternion. */
 static inline void test_rotation(double w, double x, double y, double z, double r[9]) {
   const double n = sqrt(w * w + x * x + y * y + z * z);

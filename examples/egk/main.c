@@ -168,14 +168,26 @@ static int fit_and_export(egk_context context, cli_args* args, const char* input
   return 0;
 }
 
-/* Whether the input is read as PLOT3D: --input-format plot3d, or one of its reader's extensions. */
+/* Whether the input is read as PLOT3D: --input-format plot3d, or an extension the plot3d reader lists
+ * (egk plugins). */
 static int plot3d_input(const cli_args* args) {
   if (args->input_format) return strcmp(args->input_format, "plot3d") == 0;
   const char* slash = strrchr(args->input, '/');
   const char* dot = strrchr(slash ? slash : args->input, '.');
-  static const char* const extensions[] = {".bin", ".xyz", ".x", ".q", ".p3d"};
-  for (size_t k = 0; dot && k < sizeof extensions / sizeof *extensions; ++k)
-    if (strcasecmp(dot, extensions[k]) == 0) return 1;
+  size_t count = 0;
+  if (!dot || egk_plugin_count(&count) != EGK_OK) return 0;
+  for (size_t i = 0; i < count; ++i) {
+    egk_plugin_info info;
+    info.struct_size = sizeof info;
+    if (egk_plugin_get_info(i, &info) != EGK_OK || info.kind != EGK_PLUGIN_READER ||
+        strcmp(info.name, "plot3d") != 0)
+      continue;
+    for (const char* e = info.extensions; *e;) { /* "bin;xyz;..." */
+      const size_t length = strcspn(e, ";");
+      if (length == strlen(dot + 1) && strncasecmp(e, dot + 1, length) == 0) return 1;
+      e += length + (e[length] == ';');
+    }
+  }
   return 0;
 }
 
