@@ -95,6 +95,10 @@ egk_add_plugin(ply_3dgs exporters/write_ply.cpp)
 egk_add_plugin(vtk_kernels exporters/write_vtk.cpp)
 egk_add_plugin(vtk_reader plugins/read_vtk.cpp)
 egk_add_plugin(csv_kernels_reader plugins/read_kernels_csv.cpp)
+# Readers that need a library of their own: each in its room, with its CMake file beside it.
+foreach(room vtk_xml cgns exodus)
+  include(plugins/${room}.cmake OPTIONAL)
+endforeach()
 
 # The OpenVDB exporter: the only room that includes OpenVDB (Debian: libopenvdb-dev, libboost-iostreams-dev).
 option(EGK_WITH_OPENVDB "Build the OpenVDB exporter" ON)

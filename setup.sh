@@ -10,6 +10,8 @@ packages=(build-essential cmake pkg-config libcgal-dev libtbb-dev libgmp-dev lib
           gfortran libopenmpi-dev openmpi-bin
           paraview python3-paraview xvfb xauth  # tests/paraview_check.sh (pvbatch needs python3-paraview)
           groff-base  # tests/install_check.sh renders the man page
+          libexpat1-dev zlib1g-dev liblz4-dev liblzma-dev libcgns-dev libexodusii-dev  # reader plugins
+          python3-vtk9 python3-pytest  # tests: VTK XML files written by VTK itself; the Python package
           valgrind clang libclang-rt-14-dev)  # check.sh: memcheck, and libFuzzer/sanitizer runtimes
 missing=()
 for package in "${packages[@]}"; do

@@ -111,6 +111,8 @@ template <>
 constexpr std::size_t kOlderSize<egk_render_options> = offsetof(egk_render_options, clip);
 template <>
 constexpr std::size_t kOlderSize<egk_export_options> = offsetof(egk_export_options, progress);
+template <>
+constexpr std::size_t kOlderSize<egk_read_options> = offsetof(egk_read_options, step);
 
 template <class Struct>
 egk_status check_struct(const Struct* given, const char* name) {
@@ -153,7 +155,7 @@ egk_status make_defaults(egk_render_options* o) {
   return egk_render_options_default_v2(o);
 }
 egk_status make_defaults(egk_read_options* o) {
-  return egk_read_options_default(o);
+  return egk_read_options_default_v2(o);
 }
 egk_status make_defaults(egk_load_options* o) {
   return egk_load_options_default(o);
@@ -352,6 +354,18 @@ egk_status render_settings_of(const egk_render_options& o, egk::RenderSettings& 
   settings.fov = o.fov;
   if (o.clip != 0 && o.clip != 1) return fail(EGK_ERROR_INVALID_ARGUMENT, "options.clip must be 0 or 1");
   settings.clip = o.clip == 1;
+  return EGK_OK;
+}
+
+egk_status read_settings_of(const egk_read_options& o, egk::ReadSettings& settings) {
+  const int cell_data = enum_bits(o.cell_data);
+  if (cell_data != EGK_CELL_DATA_AVERAGE && cell_data != EGK_CELL_DATA_CENTERS)
+    return fail(EGK_ERROR_INVALID_ARGUMENT,
+                "options.cell_data must be EGK_CELL_DATA_AVERAGE or "
+                "EGK_CELL_DATA_CENTERS, not " +
+                    std::to_string(cell_data));
+  settings.step = o.step;
+  settings.cell_centers = cell_data == EGK_CELL_DATA_CENTERS;
   return EGK_OK;
 }
 
@@ -1170,8 +1184,15 @@ egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out) {
   });
 }
 
+egk_status egk_read_options_default_v2(egk_read_options* options) {
+  EGK_TRY(cleared(options));
+  options->step = 0;
+  options->cell_data = EGK_CELL_DATA_AVERAGE;
+  return EGK_OK;
+}
+
 egk_status egk_read_options_default(egk_read_options* options) {
-  return cleared(options);
+  return older_defaults(options, egk_read_options_default_v2);
 }
 
 egk_status egk_export_options_default_v2(egk_export_options* options) {
@@ -1198,6 +1219,9 @@ egk_status egk_read_file(egk_context context, const char* path, const egk_read_o
     if (!path) return fail(EGK_ERROR_NULL_POINTER, "path is NULL");
     egk_read_options defaults;
     EGK_TRY(options_or_defaults(options, defaults));
+    egk::ReadSettings settings;
+    EGK_TRY(read_settings_of(*options, settings));
+    egk::check(settings);
     const egk::loader::Entry* entry = nullptr;
     EGK_TRY(find_file_plugin(EGK_PLUGIN_READER, options->format, path, entry));
     // Read into a scratch context so that a failing reader leaves the caller's context unchanged.

@@ -65,6 +65,10 @@ void check(const RenderSettings& s) {
   check_threads(s.threads);
 }
 
+void check(const ReadSettings& s) {
+  if (s.step < -1) invalid("step must be a time step index >= 0, or -1 for the last");
+}
+
 void check(const ExportSettings& s) {
   if (!finite_at_least(s.voxel_size, 0.0)) invalid("voxel_size must be 0 (automatic) or a positive number");
   if (!finite_at_least(s.threshold, 0.0)) invalid("threshold must be a number >= 0");

@@ -58,6 +58,13 @@ constexpr int kMaxImageSide = 16384;
 constexpr int kMaxSheets = 100000;
 void check(const RenderSettings& settings);
 
+// egk_read_file: checked here, once, so that reader plugins can rely on them.
+struct ReadSettings {
+  int step = 0;               // time step of a file that holds several: 0-based, -1 = the last
+  bool cell_centers = false;  // a cell field: one point per cell (true) or averaged to the points
+};
+void check(const ReadSettings& settings);
+
 // egk_export_file and egk_merge_files: checked here, once, so that exporter plugins can rely on them.
 struct ExportSettings {
   double voxel_size = 0.0;  // vdb: 0 = automatic

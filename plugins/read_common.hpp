@@ -116,6 +116,24 @@ inline egk_status fill_context(egk_context context, const double* x, const doubl
   return status;
 }
 
+// For a reader whose files hold one time step and a field at the points only: options->step other than
+// 0 (or -1, the last = the only one) and cell_data = centers are refused, naming the format, so that
+// --step and --cell-data never pass silently. (egk_read_file has checked both fields' ranges.)
+inline egk_status refuse_steps_and_cell_data(const char* path, const egk_read_options* options,
+                                             const char* format) {
+  if (!options) return EGK_OK;
+  if (options->step != 0 && options->step != -1)
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
+                            "%s: a %s file holds one time step: step %d does not exist (use 0)", path, format,
+                            options->step);
+  if (options->cell_data == EGK_CELL_DATA_CENTERS)
+    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
+                            "%s: a %s file gives its field at the points, not on cells: cell_data "
+                            "centers does not apply",
+                            path, format);
+  return EGK_OK;
+}
+
 // Runs a reader's read(context, path, options), turning what it throws into a status with a message: no
 // exception leaves a plugin.
 template <class Read>

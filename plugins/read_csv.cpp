@@ -182,6 +182,7 @@ egk_status parse(const char* path, std::string_view text, const char* variable, 
 }
 
 egk_status read_csv_file(egk_context context, const char* path, const egk_read_options* options) {
+  if (const egk_status refused = egk_read::refuse_steps_and_cell_data(path, options, "CSV")) return refused;
   Columns columns;
   std::vector<double> rows;
   {

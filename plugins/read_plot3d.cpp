@@ -142,6 +142,8 @@ egk_status read_solution(const char* path, const char* aux_path, int variable, c
 // the files' size, and peak memory (the doubles plus the context's copy of them, or plus a file's bytes
 // while it is converted) stays under 4x the size of the files.
 egk_status read_plot3d_files(egk_context context, const char* path, const egk_read_options* options) {
+  if (const egk_status refused = egk_read::refuse_steps_and_cell_data(path, options, "PLOT3D"))
+    return refused;
   const char* aux_path = options ? options->aux_path : nullptr;
   const char* variable_name = options ? options->variable : nullptr;
   const int variable = q_variable(variable_name);

@@ -514,6 +514,8 @@ Dataset parse(Parser& p, const char* wanted) {
 // once at their exact size and held twice while the context copies them: under 18x the file (measured:
 // 17.6x for a million ASCII hexahedra, 9x for BINARY ones).
 egk_status read_vtk_file(egk_context context, const char* path, const egk_read_options* options) {
+  if (const egk_status refused = egk_read::refuse_steps_and_cell_data(path, options, "legacy VTK"))
+    return refused;
   Dataset data;
   {
     std::vector<unsigned char> bytes;

@@ -266,3 +266,8 @@ if(TARGET egk_plugin_vtk_kernels)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/paraview_check.sh $<TARGET_FILE:egk_cli> ${EGK_TEST_DATA_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/paraview ${CMAKE_SOURCE_DIR}/docs/plugins.md)
 endif()
+
+# Tests of the reader plugins with their own dependencies, and of the Python package: one file each.
+foreach(part readers_vtk_xml readers_cgns readers_exodus readers_plot3d python)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/${part}.cmake OPTIONAL)
+endforeach()

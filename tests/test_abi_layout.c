@@ -9,6 +9,8 @@
 #define PIN(expr) _Static_assert(expr, #expr)
 
 PIN(EGK_OK == 0);
+PIN(EGK_CELL_DATA_AVERAGE == 0);
+PIN(EGK_CELL_DATA_CENTERS == 1);
 PIN(EGK_ERROR_INVALID_ARGUMENT == 1);
 PIN(EGK_ERROR_NULL_POINTER == 2);
 PIN(EGK_ERROR_STRUCT_SIZE == 3);
@@ -86,7 +88,9 @@ PIN(offsetof(egk_plugin_desc, kernel_readers) == 64);
 PIN(sizeof(egk_kernel_reader_desc) == 32);
 PIN(sizeof(egk_load_options) == 16);
 PIN(sizeof(egk_plugin_info) == 48);
-PIN(sizeof(egk_read_options) == 32);
+PIN(sizeof(egk_read_options) == 40);
+PIN(offsetof(egk_read_options, step) == 32); /* 0.2 ends here */
+PIN(sizeof(egk_cell_data) == 4);
 PIN(sizeof(egk_reader_desc) == 32);
 PIN(sizeof(egk_refine_options) == 32);
 PIN(sizeof(egk_refine_stats) == 56);
@@ -118,13 +122,13 @@ int main(void) {
   DEFAULT_SIZE(egk_eval_options, egk_eval_options_default);
   DEFAULT_SIZE(egk_refine_options, egk_refine_options_default);
   DEFAULT_SIZE(egk_render_options, egk_render_options_default_v2);
-  DEFAULT_SIZE(egk_read_options, egk_read_options_default);
+  DEFAULT_SIZE(egk_read_options, egk_read_options_default_v2);
   DEFAULT_SIZE(egk_export_options, egk_export_options_default_v2);
   DEFAULT_SIZE(egk_load_options, egk_load_options_default);
   if (egk_version() != EGK_VERSION_NUMBER)
     printf("egk_version() %u, header %d\n", egk_version(), EGK_VERSION_NUMBER), ++failures;
   printf(
       "ABI layout: %d enum values and flags, %d struct sizes pinned at compile time; %d run-time failures\n",
-      49, 28, failures);
+      51, 30, failures);
   return failures ? 1 : 0;
 }

@@ -16,6 +16,8 @@ typedef struct cli_args {
   const char* q_path;
   const char* input_format; /* --input-format: the reader */
   const char* variable;
+  int step;                /* --step: time step (0-based, -1 = the last) */
+  egk_cell_data cell_data; /* --cell-data */
   const char* outputs[MAX_OUTPUTS];
   const char* output_formats[MAX_OUTPUTS]; /* the --format just before each -o (NULL: by extension) */
   const char* format;                      /* a --format waiting for its -o */

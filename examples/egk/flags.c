@@ -140,6 +140,18 @@ static int set_variable(cli_args* a, const char* flag, const char* value) {
   a->variable = value;
   return 0;
 }
+static int set_step(cli_args* a, const char* flag, const char* value) {
+  if (strcmp(value, "last") == 0) return a->step = -1, 0;
+  if (!parse_int(value, &a->step)) return bad_value(flag, "a time step index (0, 1, ...) or last", value);
+  return 0;
+}
+static int set_cell_data(cli_args* a, const char* flag, const char* value) {
+  static const char* const names[] = {"average", "centers"};
+  int choice = 0;
+  if (!parse_choice(value, names, 2, &choice)) return bad_value(flag, "average or centers", value);
+  a->cell_data = (egk_cell_data)choice;
+  return 0;
+}
 static int set_method(cli_args* a, const char* flag, const char* value) {
   static const char* const names[] = {"lm", "praxis", "pca", "isotropic"};
   int choice = 0;
@@ -375,6 +387,14 @@ static const flag_spec kFlags[] = {
      "which scalar: PLOT3D density, momentum_x, momentum_y, momentum_z, energy or 0-4; CSV a column name or "
      "index",
      "PLOT3D density; CSV column value", set_variable},
+    {"--step", "N", FIT | EVAL | RENDER, "input",
+     "time step of a file that holds several (Exodus II): 0-based, or last; other files hold one and refuse "
+     "any step but 0",
+     "0: the first", set_step},
+    {"--cell-data", "HOW", FIT | EVAL | RENDER, "input",
+     "a field the file gives on its cells: average (each point gets the volume-weighted mean of its cells) "
+     "or centers (one kernel per cell, at its centre; refused for a file whose field is at its points)",
+     "average", set_cell_data},
     {"--kernels", "K.csv", EVAL | RENDER, "input",
      "use these kernels (a kernel CSV of egk fit) instead of fitting; INPUT still gives the points and the "
      "mesh",

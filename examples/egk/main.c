@@ -196,10 +196,12 @@ int open_input(cli_args* args, egk_context* out_context, double* seconds) {
   egk_status status = egk_context_create(&context);
   if (status != EGK_OK) return report_failure("context", status);
   egk_read_options read;
-  egk_read_options_default(&read);
+  egk_read_options_default_v2(&read);
   read.format = args->input_format;
   read.aux_path = args->q_path;
   read.variable = args->variable;
+  read.step = args->step;
+  read.cell_data = args->cell_data;
   const double start = now_seconds();
   status = egk_read_file(context, args->input, &read);
   if (status != EGK_OK) {

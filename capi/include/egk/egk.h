@@ -510,12 +510,29 @@ typedef struct egk_plugin_info {
 EGK_API egk_status egk_plugin_count(size_t* out_count);
 EGK_API egk_status egk_plugin_get_info(size_t index, egk_plugin_info* out);
 
+/* A field a file gives on its cells (FEM/FV output) rather than at its points. */
+typedef enum egk_cell_data {
+  EGK_CELL_DATA_AVERAGE = 0, /* default: each point gets the volume-weighted mean of the values of the
+                                cells it is a corner of (cells without volume count with weight 1 where
+                                a point has no cell with volume); points and cells are the file's */
+  EGK_CELL_DATA_CENTERS = 1  /* one point per cell, at the mean of its corners, with the cell's value; the
+                                file's points and cells are dropped (the fit triangulates the centres) */
+} egk_cell_data;
+
 typedef struct egk_read_options {
   size_t struct_size;   /* = sizeof(egk_read_options) */
   const char* format;   /* reader name; NULL = by file extension */
   const char* aux_path; /* a second file (PLOT3D q file); may be NULL */
   const char* variable; /* which scalar: a name or 0-based index as text; NULL = reader default */
+  /* Since 0.3 (an older, shorter struct gets the defaults for these): */
+  int step; /* time step of a file that holds several (Exodus II): 0-based, -1 = the last; default 0 */
+  egk_cell_data cell_data; /* a field given on cells (not points): how it becomes point values */
 } egk_read_options;
+/* Fills *options with the defaults (and struct_size = sizeof(egk_read_options)). Since 0.3. */
+EGK_API egk_status egk_read_options_default_v2(egk_read_options* options);
+/* The 0.2 function, kept for programs built against 0.2: fills only the fields a 0.2 struct has (up to
+ * variable) and sets struct_size to that struct's size (step 0, averaged cell data). New code calls
+ * egk_read_options_default_v2. */
 EGK_API egk_status egk_read_options_default(egk_read_options* options);
 
 /* Reads path into context (replacing its points, values and cells). On failure the context is
