@@ -226,6 +226,7 @@ endif()
 # The documents, with the images they show; cli.md is the manual the program's usage names
 # (share/doc/egk/cli.md: CMAKE_INSTALL_DOCDIR is share/doc/egk unless set otherwise).
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md" PATTERN "*.png")
+include(python/python.cmake) # the Python package egk (docs/python.md)
 
 if(EGK_BUILD_EXAMPLES)
   add_subdirectory(examples)
