@@ -44,3 +44,38 @@ target_link_libraries(egk_reconstruct_probe PRIVATE egk egk_impl)
 # The X-ray fidelity reference (docs/rendering.md): kernel X-ray vs exact X-rays through the tetrahedra.
 add_executable(egk_xray_reference bench/xray_reference.cpp)
 target_link_libraries(egk_xray_reference PRIVATE egk egk_impl)
+
+# The Blender add-on (docs/blender.md): a zip that Blender's Preferences > Add-ons > Install takes,
+# built from examples/blender/egk_importer and installed to share/egk/blender.
+set(egk_blender_zip ${CMAKE_BINARY_DIR}/share/egk/blender/egk_importer.zip)
+add_custom_command(OUTPUT ${egk_blender_zip}
+                   COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/share/egk/blender
+                   COMMAND ${CMAKE_COMMAND} -E tar cf ${egk_blender_zip} --format=zip egk_importer/__init__.py
+                   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/blender
+                   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/blender/egk_importer/__init__.py
+                   COMMENT "Zipping the Blender add-on")
+add_custom_target(egk_blender_addon ALL DEPENDS ${egk_blender_zip})
+install(FILES ${egk_blender_zip} DESTINATION ${CMAKE_INSTALL_DATADIR}/egk/blender)
+
+# The ParaView plugin (docs/paraview.md): egk_paraview_plugin.xml, the script egk_paraview_filter.py
+# embedded (XML-escaped) in its two filters; made at configure time, installed to share/egk/paraview.
+function(egk_xml_escape text out)
+  string(REPLACE "&" "&amp;" text "${text}")
+  string(REPLACE "<" "&lt;" text "${text}")
+  string(REPLACE ">" "&gt;" text "${text}")
+  string(REPLACE "\"" "&quot;" text "${text}")
+  string(REPLACE "\n" "&#xa;" text "${text}")
+  set(${out} "${text}" PARENT_SCOPE)
+endfunction()
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS paraview/egk_paraview_filter.py
+                                                              paraview/common_properties.xml)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/paraview/egk_paraview_filter.py egk_pv_script)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/paraview/common_properties.xml EGK_PV_COMMON)
+egk_xml_escape("${egk_pv_script}\nrequest_data(self, False, ScalarArray, Method, Ghosts, 0, PackageFolder)\n"
+               EGK_PV_KERNELS_SCRIPT)
+egk_xml_escape("${egk_pv_script}\nrequest_data(self, True, ScalarArray, Method, Ghosts, Resolution, PackageFolder)\n"
+               EGK_PV_RESAMPLED_SCRIPT)
+egk_xml_escape("${egk_pv_script}\nwhole_extent(self, Resolution)\n" EGK_PV_INFORMATION_SCRIPT)
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/paraview/egk_paraview_plugin.xml.in
+               ${CMAKE_BINARY_DIR}/share/egk/paraview/egk_paraview_plugin.xml @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/share/egk/paraview/egk_paraview_plugin.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/egk/paraview)

@@ -141,6 +141,15 @@ if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb)
                    ${CMAKE_CURRENT_BINARY_DIR})
 endif()
 
+# Real client: the Blender add-on, through the Python package of the build tree (build/python).
+if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb AND TARGET egk_blender_addon)
+  add_test(NAME test_blender_addon
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender_addon_check.sh $<TARGET_FILE:egk_cli>
+                   ${CMAKE_BINARY_DIR}/share/egk/blender/egk_importer.zip ${CMAKE_BINARY_DIR}/python
+                   ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/blender_addon)
+  set_tests_properties(test_blender_addon PROPERTIES LABELS "python;blender")
+endif()
+
 # Embedding: value updates, warm starts, ghost (halo) points.
 egk_add_test(test_embedding test_embedding.c)
 target_link_libraries(test_embedding PRIVATE egk m)
@@ -265,6 +274,15 @@ if(TARGET egk_plugin_vtk_kernels)
   add_test(NAME test_paraview
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/paraview_check.sh $<TARGET_FILE:egk_cli> ${EGK_TEST_DATA_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/paraview ${CMAKE_SOURCE_DIR}/docs/plugins.md)
+endif()
+
+# Real client: the ParaView plugin in pvbatch, through the Python package of the build tree.
+if(TARGET egk_plugin_vtk_kernels)
+  add_test(NAME test_paraview_plugin
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/paraview_plugin_check.sh $<TARGET_FILE:egk_cli>
+                   ${CMAKE_BINARY_DIR}/share/egk/paraview/egk_paraview_plugin.xml ${CMAKE_BINARY_DIR}/python
+                   ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/paraview_plugin)
+  set_tests_properties(test_paraview_plugin PROPERTIES LABELS "python;paraview")
 endif()
 
 # Tests of the reader plugins with their own dependencies, and of the Python package: one file each.
