@@ -25,16 +25,20 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-# The Khronos glTF validator for the glTF test (npm registry; only if not there yet).
+# The Khronos glTF validator and three.js (its GLTFLoader) for the glTF tests (npm registry; only if
+# not there yet).
 if ! command -v npm > /dev/null; then
   sudo=""
   [ "$(id -u)" -eq 0 ] || sudo="sudo"
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends nodejs npm
 fi
-if [ ! -d build/node/node_modules/gltf-validator ]; then
-  mkdir -p build/node
-  npm install --prefix build/node --silent --no-audit --no-fund gltf-validator@2.0.0-dev.3.10 > /dev/null
-fi
+node_packages=(gltf-validator@2.0.0-dev.3.10 three@0.187.0)
+for package in "${node_packages[@]}"; do
+  if [ ! -d "build/node/node_modules/${package%@*}" ]; then
+    mkdir -p build/node
+    npm install --prefix build/node --silent --no-audit --no-fund --save-exact "$package" > /dev/null
+  fi
+done
 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build.log 2>&1 || { cat build.log; exit 1; }
 cmake --build build -j"$(nproc)" >> build.log 2>&1 || { tail -50 build.log; exit 1; }

@@ -113,12 +113,17 @@ template <>
 constexpr std::size_t kOlderSize<egk_export_options> = offsetof(egk_export_options, progress);
 template <>
 constexpr std::size_t kOlderSize<egk_read_options> = offsetof(egk_read_options, step);
+// A struct that grew twice within 0.3 also takes the size it had between the two (the 0.3 previews').
+template <class Struct>
+constexpr std::size_t kInterimSize = kOlderSize<Struct>;
+template <>
+constexpr std::size_t kInterimSize<egk_export_options> = offsetof(egk_export_options, gltf_splats);
 
 template <class Struct>
 egk_status check_struct(const Struct* given, const char* name) {
   if (!given) return fail(EGK_ERROR_NULL_POINTER, std::string(name) + " is NULL");
   const std::size_t size = given->struct_size;
-  if (size != sizeof(Struct) && size != kOlderSize<Struct>)
+  if (size != sizeof(Struct) && size != kOlderSize<Struct> && size != kInterimSize<Struct>)
     return fail(EGK_ERROR_STRUCT_SIZE, std::string(name) + ".struct_size is " + std::to_string(size) +
                                            ", this library expects " + std::to_string(sizeof(Struct)) +
                                            " (use the _default() function)");
@@ -374,11 +379,14 @@ egk_status export_settings_of(const egk_export_options& o, egk::ExportSettings& 
     return fail(EGK_ERROR_INVALID_ARGUMENT, "options.inside_only must be 0 or 1");
   if (o.gltf_instancing != 0 && o.gltf_instancing != 1)
     return fail(EGK_ERROR_INVALID_ARGUMENT, "options.gltf_instancing must be 0 or 1");
+  if (o.gltf_splats != 0 && o.gltf_splats != 1)
+    return fail(EGK_ERROR_INVALID_ARGUMENT, "options.gltf_splats must be 0 or 1");
   settings.voxel_size = o.voxel_size;
   settings.threshold = o.threshold;
   settings.cutoff = o.cutoff;
   settings.inside_only = o.inside_only == 1;
   settings.gltf_instancing = o.gltf_instancing == 1;
+  settings.gltf_splats = o.gltf_splats == 1;
   settings.value_min = o.value_min;
   settings.value_max = o.value_max;
   for (int a = 0; a < 3; ++a)
@@ -1203,6 +1211,7 @@ egk_status egk_export_options_default_v2(egk_export_options* options) {
   options->cutoff = defaults.cutoff;
   options->inside_only = defaults.inside_only ? 1 : 0;
   options->gltf_instancing = defaults.gltf_instancing ? 1 : 0;
+  options->gltf_splats = defaults.gltf_splats ? 1 : 0;
   options->value_min = defaults.value_min;
   options->value_max = defaults.value_max;
   for (int a = 0; a < 3; ++a)

@@ -6,6 +6,12 @@
 // - instancing (options->gltf_instancing): one unit UV sphere drawn once per kernel through
 //   EXT_mesh_gpu_instancing (TRANSLATION, ROTATION, SCALE per instance; listed as required). glTF has no
 //   per-instance colour, so the kernels are binned into 16 value classes, one node + material each.
+// - splats (options->gltf_splats): one POINTS primitive of 3D Gaussian splats through KHR_gaussian_splatting
+//   (the Release Candidate revision): per kernel POSITION (centre), KHR_gaussian_splatting:ROTATION (unit
+//   quaternion x y z w of R), :SCALE (linear sigma_j = a_j / sqrt(2 ln 4), as the PLY exporter's), :OPACITY
+//   (linear alpha, the PLY exporter's before its logit), :SH_DEGREE_0_COEF_0 ((rgb - 0.5) / C0, rgb the
+//   viridis sRGB colour; colorSpace srgb_rec709_display) and COLOR_0 (the fallback point colour: rgb decoded
+//   to linear, alpha = opacity). Listed as used, not required: a loader without it draws a point cloud.
 // Each ellipsoid is the kernel's iso-surface at options->iso_level (default 0.25: the fitted ellipsoid),
 // c + R diag(s a, s b, s c) u for unit-sphere points u with s = sqrt(ln level / ln 0.25). egk's (x, y, z) is
 // written as glTF's (x, z, -y) (glTF is +Y up; importers map it back, so the mesh lines up with the vdb).
@@ -21,7 +27,6 @@
 #include <string>
 #include <vector>
 
-#include <cstring>
 #include <fstream>
 
 #include "write_atomic.hpp"
@@ -121,6 +126,19 @@ class Document {
     return int(model_.meshes.size() - 1);
   }
 
+  int points(const std::string& name, const std::map<std::string, int>& attributes,
+             const tinygltf::Value& extension) {
+    tinygltf::Primitive primitive;
+    primitive.attributes = attributes;
+    primitive.mode = TINYGLTF_MODE_POINTS;
+    primitive.extensions["KHR_gaussian_splatting"] = extension;
+    tinygltf::Mesh m;
+    m.name = name;
+    m.primitives.push_back(primitive);
+    model_.meshes.push_back(m);
+    return int(model_.meshes.size() - 1);
+  }
+
   int node(const std::string& name, int mesh) {
     tinygltf::Node n;
     n.name = name, n.mesh = mesh;
@@ -158,6 +176,21 @@ class Document {
 void linear_colour(double t, double rgb[3]) {
   egk_write::viridis(t, rgb);
   for (int c = 0; c < 3; ++c) rgb[c] = std::pow(rgb[c], 2.2);
+}
+
+// The sRGB transfer function undone (IEC 61966-2-1), for COLOR_0, which glTF defines as linear.
+double srgb_to_linear(double c) {
+  return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+}
+
+// The rotation M R in glTF's frame, M the axis change of to_gltf: glTF vector = M R (egk's local vector).
+void rotation_in_gltf(const egk_kernel& k, double mr[9]) {
+  for (int col = 0; col < 3; ++col) {
+    const double column[3] = {k.rotation[col], k.rotation[3 + col], k.rotation[6 + col]};
+    double mapped[3];
+    to_gltf(column, mapped);
+    for (int r = 0; r < 3; ++r) mr[3 * r + col] = mapped[r];
+  }
 }
 
 // The merged layout: every ellipsoid's vertices transformed into one mesh.
@@ -236,12 +269,7 @@ egk_status write_instanced(const std::vector<egk_kernel>& kernels, double lo, do
       // Instance transform: glTF point = M c + (M R) diag(s a) u, with M the axis change of to_gltf.
       double g[3], mr[9];
       to_gltf(k->center, g);
-      for (int col = 0; col < 3; ++col) {
-        const double column[3] = {k->rotation[col], k->rotation[3 + col], k->rotation[6 + col]};
-        double mapped[3];
-        to_gltf(column, mapped);
-        for (int r = 0; r < 3; ++r) mr[3 * r + col] = mapped[r];
-      }
+      rotation_in_gltf(*k, mr);
       double q[4];  // w, x, y, z
       egk_write::kernel_quaternion(mr, q);
       translation.insert(translation.end(), {float(g[0]), float(g[1]), float(g[2])});
@@ -274,13 +302,64 @@ egk_status write_instanced(const std::vector<egk_kernel>& kernels, double lo, do
   return doc.write(path);
 }
 
+// The splat layout: one POINTS primitive with KHR_gaussian_splatting's attributes, a splat per kernel.
+// Our kernel 0.25^((x-c)^T Q (x-c)) is exp(-1/2 (x-c)^T Sigma^-1 (x-c)) with Sigma^-1 = 2 ln 4 Q, so
+// Sigma = R diag(sigma^2) R^T with sigma_j = a_j / sqrt(2 ln 4); in glTF's frame (M R) diag(sigma^2) (M R)^T.
+egk_status write_splats(const std::vector<egk_kernel>& kernels, double lo, double span, const char* path) {
+  const double sigma_factor = 1.0 / std::sqrt(2.0 * std::log(4.0));
+  const double sh0 = 0.28209479177387814;  // the degree-0 real spherical harmonic, 1 / (2 sqrt(pi))
+  std::vector<float> positions, rotations, scales, opacities, dc;
+  std::vector<std::uint8_t> colours;
+  positions.reserve(3 * kernels.size()), rotations.reserve(4 * kernels.size());
+  scales.reserve(3 * kernels.size()), opacities.reserve(kernels.size()), dc.reserve(3 * kernels.size());
+  colours.reserve(4 * kernels.size());
+  for (const egk_kernel& k : kernels) {
+    double g[3], mr[9], q[4];  // q: w, x, y, z
+    to_gltf(k.center, g);
+    rotation_in_gltf(k, mr);
+    egk_write::kernel_quaternion(mr, q);
+    const double t = (k.value - lo) / span;
+    const double alpha = std::clamp(k.amplitude * (0.05 + 0.9 * t), 1e-4, 0.9999);
+    double rgb[3];
+    egk_write::viridis(t, rgb);
+    positions.insert(positions.end(), {float(g[0]), float(g[1]), float(g[2])});
+    rotations.insert(rotations.end(), {float(q[1]), float(q[2]), float(q[3]), float(q[0])});  // x y z w
+    for (int a = 0; a < 3; ++a) scales.push_back(float(k.axes[a] * sigma_factor));
+    opacities.push_back(float(alpha));
+    for (int c = 0; c < 3; ++c) dc.push_back(float((rgb[c] - 0.5) / sh0));
+    for (int c = 0; c < 3; ++c) colours.push_back(std::uint8_t(std::lround(255.0 * srgb_to_linear(rgb[c]))));
+    colours.push_back(std::uint8_t(std::lround(255.0 * alpha)));
+  }
+  Document doc;
+  const std::size_t n = kernels.size();
+  const int float_type = TINYGLTF_COMPONENT_TYPE_FLOAT, vertices = TINYGLTF_TARGET_ARRAY_BUFFER;
+  const std::map<std::string, int> attributes = {
+      {"POSITION", doc.positions(positions)},
+      {"KHR_gaussian_splatting:ROTATION",
+       doc.accessor(rotations, float_type, TINYGLTF_TYPE_VEC4, n, vertices)},
+      {"KHR_gaussian_splatting:SCALE", doc.accessor(scales, float_type, TINYGLTF_TYPE_VEC3, n, vertices)},
+      {"KHR_gaussian_splatting:OPACITY",
+       doc.accessor(opacities, float_type, TINYGLTF_TYPE_SCALAR, n, vertices)},
+      {"KHR_gaussian_splatting:SH_DEGREE_0_COEF_0",
+       doc.accessor(dc, float_type, TINYGLTF_TYPE_VEC3, n, vertices)},
+      {"COLOR_0",
+       doc.accessor(colours, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_VEC4, n, vertices, true)}};
+  tinygltf::Value::Object extension;
+  extension["kernel"] = tinygltf::Value(std::string("ellipse"));
+  extension["colorSpace"] = tinygltf::Value(std::string("srgb_rec709_display"));
+  doc.node("egk kernels", doc.points("kernels as Gaussian splats", attributes, tinygltf::Value(extension)));
+  doc.model().extensionsUsed.push_back("KHR_gaussian_splatting");
+  return doc.write(path);
+}
+
 egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_options* options) {
   std::vector<egk_kernel> kernels;
   double lo = 0.0, hi = 0.0;
   const egk_status status = egk_write::selected_kernels(ensemble, options, kernels, &lo, &hi);
   if (status != EGK_OK) return status;
-  const Sphere sphere = uv_sphere(options->sphere_rings, options->sphere_segments);
   const double span = hi > lo ? hi - lo : 1.0;
+  if (options->gltf_splats) return write_splats(kernels, lo, span, path);
+  const Sphere sphere = uv_sphere(options->sphere_rings, options->sphere_segments);
   const double scale = std::sqrt(std::log(options->iso_level) / std::log(0.25));
   return options->gltf_instancing ? write_instanced(kernels, lo, span, scale, sphere, path)
                                   : write_merged(kernels, lo, span, scale, sphere, path);
@@ -288,7 +367,8 @@ egk_status write_glb(egk_ensemble ensemble, const char* path, const egk_export_o
 
 const egk_exporter_desc kExporters[] = {
     {"glb", "glb",
-     "glTF 2.0 binary: kernel ellipsoids coloured by value (one merged mesh, or EXT_mesh_gpu_instancing)",
+     "glTF 2.0 binary: kernel ellipsoids coloured by value (one merged mesh, or EXT_mesh_gpu_instancing), "
+     "or KHR_gaussian_splatting splats",
      write_glb, nullptr}};
 
 }  // namespace

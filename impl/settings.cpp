@@ -81,6 +81,8 @@ void check(const ExportSettings& s) {
   if (s.sphere_rings < 2 || s.sphere_rings > 64) invalid("sphere_rings must lie in 2..64");
   if (s.sphere_segments < 3 || s.sphere_segments > 128) invalid("sphere_segments must lie in 3..128");
   if (!in_open_unit_interval(s.iso_level)) invalid("iso_level must lie in (0, 1)");
+  if (s.gltf_splats && s.gltf_instancing)
+    invalid("gltf_splats and gltf_instancing exclude each other (splats are points, not instanced spheres)");
 }
 
 }  // namespace egk

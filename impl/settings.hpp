@@ -72,6 +72,7 @@ struct ExportSettings {
   double cutoff = 1e-3;
   bool inside_only = true;  // vdb: only voxels inside the mesh are active
   bool gltf_instancing = false;
+  bool gltf_splats = false;  // glb: KHR_gaussian_splatting points instead of ellipsoid meshes
   double value_min = -HUGE_VAL, value_max = HUGE_VAL;
   Vec3 region_min = Vec3::Constant(-HUGE_VAL), region_max = Vec3::Constant(HUGE_VAL);
   int sphere_rings = 6, sphere_segments = 8;

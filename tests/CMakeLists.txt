@@ -132,6 +132,11 @@ if(TARGET egk_plugin_gltf)
   add_test(NAME test_gltf_validator
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/gltf_validator.sh $<TARGET_FILE:egk_cli>
                    ${CMAKE_BINARY_DIR}/node/node_modules ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+  # three.js's GLTFLoader parses the KHR_gaussian_splatting glb (setup.sh installs three into build/node).
+  add_test(NAME test_gltf_threejs
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/gltf_threejs.sh $<TARGET_FILE:egk_cli>
+                   ${CMAKE_BINARY_DIR}/node/node_modules ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(test_gltf_threejs PROPERTIES LABELS gltf)
 endif()
 
 # Real client: Debian's Blender imports the glb and the vdb and renders them (setup.sh installs it).

@@ -64,7 +64,7 @@ PIN(sizeof(egk_array_mode) == 4);
 PIN(sizeof(egk_energy) == 4);
 PIN(sizeof(egk_eval_options) == 104);
 PIN(sizeof(egk_eval_stats) == 136);
-PIN(sizeof(egk_export_options) == 168);
+PIN(sizeof(egk_export_options) == 176);
 PIN(sizeof(egk_exporter_desc) == 40);
 PIN(sizeof(egk_fit_options) == 112);
 PIN(offsetof(egk_fit_options, compact) == 104);
@@ -105,6 +105,7 @@ PIN(offsetof(egk_fit_options, warm_start) == 88);
 PIN(offsetof(egk_export_options, iso_level) == 144);
 PIN(offsetof(egk_export_options, progress) == 152);
 PIN(offsetof(egk_export_options, progress_user_data) == 160);
+PIN(offsetof(egk_export_options, gltf_splats) == 168);
 PIN(offsetof(egk_plugin_desc, abi_version) == 0);
 
 int main(void) {

@@ -187,6 +187,7 @@ static void test_export_flags(void** state) {
                        "--value-range 2:1 -o a.ply",
                        "--region 0,0:1,1 -o a.ply",
                        "--iso 0 -o a.glb",
+                       "--gltf-splats --gltf-instancing -o a.glb",
                        "--every 0 -o a.ply"};
   for (size_t k = 0; k < sizeof bad / sizeof *bad; ++k) {
     snprintf(command, sizeof command, "cd '%s' && '%s' fit '%s' %s 2>/dev/null", tmp, cli, input, bad[k]);
@@ -243,6 +244,8 @@ static void test_no_surprises(void** state) {
                            {"--voxel-size 0.5 -o s.ply", "--voxel-size"},
                            {"--no-inside-only -o s.glb", "--no-inside-only"},
                            {"--sphere 6x8 -o s.vtu", "--sphere"},
+                           {"--gltf-splats -o s.ply", "--gltf-splats"},
+                           {"--gltf-splats --iso 0.5 -o s.glb", "--iso acts only with ellipsoid meshes"},
                            {"--inside-only -o s.vdb", "--no-inside-only turns it off"},
                            {"--refine -o s.csv", "--no-refine turns it off"},
                            {"--ghosts -o s.csv", "--no-ghosts turns them off"}};

@@ -7,10 +7,16 @@
 // in egk's frame (M = the +Y-up axis change), translation = centre, each kernel drawn once, in the node of
 // its value class. Thinning (every, value range, region) selects exactly the kernels a brute-force filter
 // selects. Bad options are refused and leave no file.
+// Splat layout (gltf_splats): one POINTS primitive with KHR_gaussian_splatting's attributes and types, the
+// extension used but not required; per kernel, in order: POSITION = centre, a unit ROTATION quaternion and
+// SCALE sigma_j = a_j / sqrt(2 ln 4) whose covariance C C^T (the extension's C = R(q) diag(s)) inverts the
+// kernel's 2 ln 4 Q, OPACITY = the PLY exporter's alpha, SH_DEGREE_0_COEF_0 and COLOR_0 from the viridis
+// colour; thinning applies. A struct of the size before gltf_splats (0.3 previews) writes meshes.
 #include <tiny_gltf.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -308,6 +314,172 @@ void test_instancing(void** state) {
   assert_true(worst_shape < 1e-5);
 }
 
+// KHR_gaussian_splatting's attribute semantics.
+const char* const kRotation = "KHR_gaussian_splatting:ROTATION";
+const char* const kScale = "KHR_gaussian_splatting:SCALE";
+const char* const kOpacity = "KHR_gaussian_splatting:OPACITY";
+const char* const kDc = "KHR_gaussian_splatting:SH_DEGREE_0_COEF_0";
+
+bool listed(const std::vector<std::string>& names, const char* name) {
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+// The accessor of a splat attribute, with the count, type and component type it must have.
+const tinygltf::Accessor& splat_accessor(const tinygltf::Model& model, const tinygltf::Primitive& primitive,
+                                         const char* semantic, std::size_t count, int type, int component,
+                                         bool normalized) {
+  assert_true(primitive.attributes.count(semantic) == 1);
+  const tinygltf::Accessor& a = model.accessors[primitive.attributes.at(semantic)];
+  assert_int_equal(a.count, count);
+  assert_int_equal(a.type, type);
+  assert_int_equal(a.componentType, component);
+  assert_int_equal(a.normalized, normalized);
+  return a;
+}
+
+double relative_error(double got, double expected) {
+  return std::abs(got - expected) / std::max(std::abs(expected), 1e-300);
+}
+
+// The splat file holds exactly `expected`, in order, each kernel's Gaussian; lo..hi the colour range.
+void check_splats(const std::string& path, const std::vector<egk_kernel>& expected, double lo, double hi) {
+  const tinygltf::Model model = load(path);
+  assert_true(listed(model.extensionsUsed, "KHR_gaussian_splatting"));
+  assert_false(listed(model.extensionsRequired, "KHR_gaussian_splatting"));  // the point cloud fallback
+  assert_int_equal(model.meshes.size(), 1);
+  assert_int_equal(model.meshes[0].primitives.size(), 1);
+  const tinygltf::Primitive& primitive = model.meshes[0].primitives[0];
+  assert_int_equal(primitive.mode, TINYGLTF_MODE_POINTS);
+  assert_int_equal(primitive.indices, -1);
+  const auto extension = primitive.extensions.find("KHR_gaussian_splatting");
+  assert_true(extension != primitive.extensions.end());
+  assert_string_equal(extension->second.Get("kernel").Get<std::string>().c_str(), "ellipse");
+  assert_string_equal(extension->second.Get("colorSpace").Get<std::string>().c_str(), "srgb_rec709_display");
+  assert_int_equal(primitive.attributes.size(), 6);
+  const std::size_t n = expected.size();
+  const int f = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  const tinygltf::Accessor& position =
+      splat_accessor(model, primitive, "POSITION", n, TINYGLTF_TYPE_VEC3, f, false);
+  assert_int_equal(position.minValues.size(), 3);
+  assert_int_equal(position.maxValues.size(), 3);
+  splat_accessor(model, primitive, kRotation, n, TINYGLTF_TYPE_VEC4, f, false);
+  splat_accessor(model, primitive, kScale, n, TINYGLTF_TYPE_VEC3, f, false);
+  splat_accessor(model, primitive, kOpacity, n, TINYGLTF_TYPE_SCALAR, f, false);
+  splat_accessor(model, primitive, kDc, n, TINYGLTF_TYPE_VEC3, f, false);
+  splat_accessor(model, primitive, "COLOR_0", n, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE,
+                 true);
+  const float* p = accessor_data<float>(model, primitive.attributes.at("POSITION"));
+  const float* q = accessor_data<float>(model, primitive.attributes.at(kRotation));
+  const float* s = accessor_data<float>(model, primitive.attributes.at(kScale));
+  const float* opacity = accessor_data<float>(model, primitive.attributes.at(kOpacity));
+  const float* dc = accessor_data<float>(model, primitive.attributes.at(kDc));
+  const auto* rgba = accessor_data<unsigned char>(model, primitive.attributes.at("COLOR_0"));
+  const double ln4 = std::log(4.0), c0 = 0.5 / std::sqrt(M_PI);
+  double worst_centre = 0, worst_unit = 0, worst_scale = 0, worst_covariance = 0, worst_opacity = 0,
+         worst_dc = 0, worst_colour = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const egk_kernel& k = expected[i];
+    // POSITION: glTF (x, z, -y) back to egk's (x, y, z).
+    const double centre[3] = {p[3 * i], -p[3 * i + 2], p[3 * i + 1]};
+    for (int a = 0; a < 3; ++a) worst_centre = std::max(worst_centre, std::abs(centre[a] - k.center[a]));
+    const float* qi = q + 4 * i;
+    worst_unit = std::max(
+        worst_unit, std::abs(std::sqrt(qi[0] * qi[0] + qi[1] * qi[1] + qi[2] * qi[2] + qi[3] * qi[3]) - 1.0));
+    for (int a = 0; a < 3; ++a)
+      worst_scale = std::max(worst_scale, relative_error(s[3 * i + a], k.axes[a] / std::sqrt(2.0 * ln4)));
+    // The extension's covariance C C^T, C = R(q) diag(s), mapped to egk's frame (M^T C), times the
+    // kernel's inverse covariance 2 ln 4 Q: the identity.
+    double rq[9], c_egk[9];
+    rotation_of(qi, rq);
+    for (int col = 0; col < 3; ++col) {
+      const double g[3] = {rq[col] * s[3 * i + col], rq[3 + col] * s[3 * i + col],
+                           rq[6 + col] * s[3 * i + col]};
+      c_egk[col] = g[0], c_egk[3 + col] = -g[2], c_egk[6 + col] = g[1];
+    }
+    double sigma[9];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        sigma[3 * r + c] = 0.0;
+        for (int j = 0; j < 3; ++j) sigma[3 * r + c] += c_egk[3 * r + j] * c_egk[3 * c + j];
+      }
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        double product = 0.0;
+        for (int j = 0; j < 3; ++j) product += sigma[3 * r + j] * 2.0 * ln4 * k.quadric[3 * j + c];
+        worst_covariance = std::max(worst_covariance, std::abs(product - (r == c ? 1.0 : 0.0)));
+      }
+    const double t = (k.value - lo) / (hi - lo);
+    const double alpha = std::clamp(k.amplitude * (0.05 + 0.9 * t), 1e-4, 0.9999);
+    worst_opacity = std::max(worst_opacity, std::abs(opacity[i] - alpha));
+    double rgb[3];
+    egk_viridis(t, rgb);
+    for (int c = 0; c < 3; ++c) {
+      worst_dc = std::max(worst_dc, std::abs(dc[3 * i + c] * c0 + 0.5 - rgb[c]));
+      const double srgb = dc[3 * i + c] * c0 + 0.5;  // the fallback colour the extension defines
+      const double linear = srgb <= 0.04045 ? srgb / 12.92 : std::pow((srgb + 0.055) / 1.055, 2.4);
+      worst_colour = std::max(worst_colour, std::abs(rgba[4 * i + c] - 255.0 * linear));
+    }
+    worst_colour = std::max(worst_colour, std::abs(rgba[4 * i + 3] - 255.0 * opacity[i]));
+  }
+  print_message(
+      "%s: %zu splats; centre %.3g, |q| - 1 %.3g, scale %.3g (relative), C C^T 2 ln4 Q - I %.3g, opacity "
+      "%.3g, "
+      "SH0 colour %.3g, COLOR_0 %.3g (of 255)\n",
+      path.c_str(), n, worst_centre, worst_unit, worst_scale, worst_covariance, worst_opacity, worst_dc,
+      worst_colour);
+  assert_true(worst_centre < 1e-6);
+  assert_true(worst_unit < 1e-6);
+  assert_true(worst_scale < 1e-6);
+  assert_true(worst_covariance < 1e-4);
+  assert_true(worst_opacity < 1e-6);
+  assert_true(worst_dc < 1e-6);
+  assert_true(worst_colour <= 0.51);
+}
+
+void value_range(const std::vector<egk_kernel>& kernels, double& lo, double& hi) {
+  lo = HUGE_VAL, hi = -HUGE_VAL;
+  for (const egk_kernel& k : kernels) lo = std::min(lo, k.value), hi = std::max(hi, k.value);
+}
+
+void test_splats(void** state) {
+  auto* f = static_cast<Fixture*>(*state);
+  egk_export_options options;
+  egk_export_options_default_v2(&options);
+  assert_int_equal(options.gltf_splats, 0);  // meshes by default
+  options.gltf_splats = 1;
+  options.iso_level = 0.5, options.sphere_rings = 3;  // ignored by splats
+  const std::string path = temp_path("kernels_splats.glb");
+  export_or_fail(f->ensemble, path, options);
+  double lo, hi;
+  value_range(f->kernels, lo, hi);
+  check_splats(path, f->kernels, lo, hi);
+
+  // Thinning selects the splats as it selects the ellipsoids; colours keep the whole range.
+  options.every = 2, options.value_max = 0.9;
+  std::vector<egk_kernel> thinned;
+  for (std::size_t n = 0; n < f->kernels.size(); n += 2)
+    if (f->kernels[n].value <= 0.9) thinned.push_back(f->kernels[n]);
+  assert_true(thinned.size() > 5 && thinned.size() < f->kernels.size() / 2);
+  const std::string thin_path = temp_path("kernels_splats_thin.glb");
+  export_or_fail(f->ensemble, thin_path, options);
+  check_splats(thin_path, thinned, lo, hi);
+}
+
+// A caller built before gltf_splats was appended passes the shorter struct: the bytes after it are not
+// read (here they ask for splats and would be refused as 7), and the glb holds meshes.
+void test_struct_before_splats(void** state) {
+  auto* f = static_cast<Fixture*>(*state);
+  egk_export_options options;
+  egk_export_options_default_v2(&options);
+  options.struct_size = offsetof(egk_export_options, gltf_splats);
+  options.gltf_splats = 7;
+  const std::string path = temp_path("kernels_interim_struct.glb");
+  export_or_fail(f->ensemble, path, options);
+  check_merged(path, f->kernels, 6, 8, 0.25);
+  options.struct_size = offsetof(egk_export_options, gltf_splats) + 4;  // no release had this size
+  assert_int_equal(egk_export_file(f->ensemble, path.c_str(), &options), EGK_ERROR_STRUCT_SIZE);
+}
+
 void test_bad_options_leave_no_file(void** state) {
   auto* f = static_cast<Fixture*>(*state);
   const std::string path = temp_path("never_written.glb");
@@ -332,9 +504,13 @@ void test_bad_options_leave_no_file(void** state) {
   refused(bad, EGK_ERROR_INVALID_ARGUMENT);
   bad = o, bad.gltf_instancing = 2;
   refused(bad, EGK_ERROR_INVALID_ARGUMENT);
+  bad = o, bad.gltf_splats = 2;
+  refused(bad, EGK_ERROR_INVALID_ARGUMENT);
+  bad = o, bad.gltf_splats = 1, bad.gltf_instancing = 1;
+  refused(bad, EGK_ERROR_INVALID_ARGUMENT);
   bad = o, bad.value_min = 100.0, bad.value_max = 200.0;  // valid, but selects nothing
   refused(bad, EGK_ERROR_INVALID_ARGUMENT);
-  bad = o, bad.struct_size = sizeof(egk_export_options) - 8;
+  bad = o, bad.struct_size = sizeof(egk_export_options) + 8;  // (- 8 is the size before gltf_splats)
   refused(bad, EGK_ERROR_STRUCT_SIZE);
 }
 
@@ -343,7 +519,10 @@ void test_bad_options_leave_no_file(void** state) {
 int main() {
   const struct CMUnitTest tests[] = {cmocka_unit_test(test_merged_default),
                                      cmocka_unit_test(test_sphere_resolution_and_iso_level),
-                                     cmocka_unit_test(test_thinning), cmocka_unit_test(test_instancing),
+                                     cmocka_unit_test(test_thinning),
+                                     cmocka_unit_test(test_instancing),
+                                     cmocka_unit_test(test_splats),
+                                     cmocka_unit_test(test_struct_before_splats),
                                      cmocka_unit_test(test_bad_options_leave_no_file)};
   return cmocka_run_group_tests(tests, setup, teardown);
 }

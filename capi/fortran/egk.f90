@@ -87,6 +87,7 @@ module egk
     real(c_double) :: iso_level
     type(c_funptr) :: progress ! egk_progress_callback: a bind(C) function, c_funloc(f); default null
     type(c_ptr) :: progress_user_data
+    integer(c_int) :: gltf_splats ! glb: 1 = KHR_gaussian_splatting points, 0 = ellipsoid meshes (default)
   end type
 
   type, bind(C) :: egk_read_options_t

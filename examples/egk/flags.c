@@ -243,6 +243,12 @@ static int set_gltf_instancing(cli_args* a, const char* flag, const char* value)
   a->export_options.gltf_instancing = 1;
   return 0;
 }
+static int set_gltf_splats(cli_args* a, const char* flag, const char* value) {
+  (void)value;
+  GLB_FLAG;
+  a->export_options.gltf_splats = 1;
+  return 0;
+}
 static int set_sphere(cli_args* a, const char* flag, const char* value) {
   GLB_FLAG;
   unsigned rings = 0, segments = 0;
@@ -450,7 +456,7 @@ static const flag_spec kFlags[] = {
     {"-o", "OUT", EXPORTING | MERGE, "output",
      "output file, repeatable; format by extension: .csv kernels, .ply 3D Gaussian splats, .vtk/.vtu "
      "ParaView, "
-     ".vdb OpenVDB, .glb glTF ellipsoids",
+     ".vdb OpenVDB, .glb glTF ellipsoids (or splats: --gltf-splats)",
      "none", set_output},
     {"--output", "OUT", EXPORTING | MERGE, "output", "the same as -o", "none", set_output},
     {"--format", "NAME", EXPORTING | MERGE, "output", "exporter of the next -o only (see egk plugins)",
@@ -470,6 +476,10 @@ static const flag_spec kFlags[] = {
     {"--gltf-instancing", NULL, EXPORTING, "export",
      "glb: one unit sphere per kernel through EXT_mesh_gpu_instancing, 16 value classes", "merged mesh",
      set_gltf_instancing},
+    {"--gltf-splats", NULL, EXPORTING, "export",
+     "glb: the kernels as 3D Gaussian splats, one POINTS primitive through KHR_gaussian_splatting (a loader "
+     "without it draws coloured points)",
+     "ellipsoid meshes", set_gltf_splats},
     {"--sphere", "RxS", EXPORTING, "export", "glb: UV-sphere resolution, R rings (2-64) x S segments (3-128)",
      NULL, set_sphere},
     {"--iso", "L", EXPORTING, "export", "glb: draw the iso-surface g = L, L in (0, 1)", NULL, set_iso},
@@ -782,6 +792,9 @@ static int check_combinations(const cli_args* args) {
   for (int k = 0; !idle && k < args->export_flag_count; ++k)
     if (!some_output_in(args, args->export_flag_formats[k]))
       idle = args->export_flags[k], needs = export_needs(args->export_flag_formats[k]);
+  for (int k = 0; !idle && args->export_options.gltf_splats && k < args->export_flag_count; ++k)
+    if (strcmp(args->export_flags[k], "--sphere") == 0 || strcmp(args->export_flags[k], "--iso") == 0)
+      idle = args->export_flags[k], needs = "ellipsoid meshes (not --gltf-splats)";
   if (!idle) return 0;
   fprintf(stderr, "egk %s: %s acts only with %s\n", args->command, idle, needs);
   return 2;

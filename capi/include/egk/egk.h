@@ -589,6 +589,12 @@ typedef struct egk_export_options {
    * EGK_ERROR_CANCELLED and the file is left as it was. NULL (default): no calls. */
   egk_progress_callback progress;
   void* progress_user_data;
+  /* Since 0.3, after progress (a struct that ends at progress_user_data, as 0.3 previews had, is taken
+   * with this field 0). glTF (glb): */
+  int gltf_splats; /* 0: ellipsoid meshes (default); 1: one POINTS primitive of Gaussian splats through
+                    * KHR_gaussian_splatting (listed as used, not required: a loader without it shows a
+                    * point cloud); excludes gltf_instancing, ignores sphere_rings, sphere_segments and
+                    * iso_level */
 } egk_export_options;
 /* Fills *options with the defaults above (and struct_size = sizeof(egk_export_options)). */
 EGK_API egk_status egk_export_options_default_v2(egk_export_options* options);
