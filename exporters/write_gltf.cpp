@@ -8,10 +8,11 @@
 //   per-instance colour, so the kernels are binned into 16 value classes, one node + material each.
 // - splats (options->gltf_splats): one POINTS primitive of 3D Gaussian splats through KHR_gaussian_splatting
 //   (the Release Candidate revision): per kernel POSITION (centre), KHR_gaussian_splatting:ROTATION (unit
-//   quaternion x y z w of R), :SCALE (linear sigma_j = a_j / sqrt(2 ln 4), as the PLY exporter's), :OPACITY
-//   (linear alpha, the PLY exporter's before its logit), :SH_DEGREE_0_COEF_0 ((rgb - 0.5) / C0, rgb the
-//   viridis sRGB colour; colorSpace srgb_rec709_display) and COLOR_0 (the fallback point colour: rgb decoded
-//   to linear, alpha = opacity). Listed as used, not required: a loader without it draws a point cloud.
+//   quaternion x y z w of M R, M the axis change below), :SCALE (linear sigma_j = a_j / sqrt(2 ln 4), as the
+//   PLY exporter's), :OPACITY (linear alpha, the PLY exporter's before its logit), :SH_DEGREE_0_COEF_0 ((rgb
+//   - 0.5) / C0, rgb the viridis sRGB colour; colorSpace srgb_rec709_display) and COLOR_0 (the fallback point
+//   colour: rgb decoded to linear, alpha = opacity). Listed as used, not required: a loader without it draws
+//   a point cloud.
 // Each ellipsoid is the kernel's iso-surface at options->iso_level (default 0.25: the fitted ellipsoid),
 // c + R diag(s a, s b, s c) u for unit-sphere points u with s = sqrt(ln level / ln 0.25). egk's (x, y, z) is
 // written as glTF's (x, z, -y) (glTF is +Y up; importers map it back, so the mesh lines up with the vdb).
