@@ -11,7 +11,8 @@ packages=(build-essential cmake pkg-config libcgal-dev libtbb-dev libgmp-dev lib
           paraview python3-paraview xvfb xauth  # tests/paraview_check.sh (pvbatch needs python3-paraview)
           groff-base  # tests/install_check.sh renders the man page
           libexpat1-dev zlib1g-dev liblz4-dev liblzma-dev libcgns-dev libexodusii-dev  # reader plugins
-          python3-vtk9 python3-pytest  # tests: VTK XML files written by VTK itself; the Python package
+          python3-pytest  # tests: the Python package (VTK's own writers come with python3-paraview,
+                          # whose vtkmodules Debian's python3 imports; python3-vtk9 conflicts with it)
           valgrind clang libclang-rt-14-dev)  # check.sh: memcheck, and libFuzzer/sanitizer runtimes
 missing=()
 for package in "${packages[@]}"; do
