@@ -3,7 +3,7 @@
 resampled to the same N^3 grid over the points' box, timed and scored side by side.
 
 Run by examples/bench/peers.sh after `egk_bench --mode peers` wrote OUT/points.bin, OUT/egk_density.bin,
-OUT/inside.bin and its JSON line (OUT/egk.json). Uses Debian's python3-vtk9 and python3-scipy, which belong
+OUT/inside.bin and its JSON line (OUT/egk.json). Uses VTK for Debian's python3 (python3-paraview) and python3-scipy, which belong
 to /usr/bin/python3. Error: RMS and max of (interpolated - exact) over the grid points inside the mesh
 (egk's inside test: the curvilinear grid's tetrahedra), the same points for every method.
 """
