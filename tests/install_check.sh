@@ -4,7 +4,8 @@
 # and a Fortran consumer built with pkg-config (egk-fortran.pc) build and run against the installed files
 # only, without LD_LIBRARY_PATH; the installed egk program finds the installed plugins; the egk(1) man page
 # renders without a warning and lists every command and flag of the installed program; the manual the
-# program's usage names is installed, with the images the documents show. A second install, staged with
+# program's usage names is installed, with the images the documents show; the Python package imports and
+# fits with PYTHONPATH at its installed folder (docs/python.md). A second install, staged with
 # DESTDIR under prefix /usr, checks that egk.pc carries no rpath there.
 set -euo pipefail
 build=$1 source=$2 work=$3
@@ -105,6 +106,26 @@ flags=$(pkg-config --cflags --libs egk-fortran)
 echo "pkg-config --cflags --libs egk-fortran: $flags"
 gfortran "$source/tests/consumer/consumer.f90" $flags -o "$work/fconsumer"
 "$work/fconsumer"
+
+# The Python package: installed beside the library, it loads the installed libegk.so.0 and its plugins
+# (no LD_LIBRARY_PATH) and runs the three-line session of docs/python.md on the Blunt Fin from outside
+# the tree; the folder it is installed in is one Debian's python3 reads for the prefixes /usr/local and /usr.
+python_init=$(find "$prefix" -path '*/dist-packages/egk/__init__.py')
+[ -n "$python_init" ] || { echo "the Python package egk is not installed"; exit 1; }
+python_dir=$(dirname "$(dirname "$python_init")")
+data="$source/../shared/data"
+(cd "$work" && PYTHONPATH="$python_dir" /usr/bin/python3 -c "import egk; e = egk.fit(egk.read('$data/bluntfinxyz.bin', q='$data/bluntfinq.bin'))
+print(len(e)); e.export('installed_bf.csv')
+import os; assert os.path.samefile(egk.library_path, '$libdir/libegk.so.0'), egk.library_path" > "$work/python.txt") ||
+  { echo "the installed Python package does not fit"; exit 1; }
+[ "$(cat "$work/python.txt")" = 40960 ] || { echo "the installed Python package printed $(cat "$work/python.txt")"; exit 1; }
+[ "$(wc -l < "$work/installed_bf.csv")" -eq 40961 ] || { echo "the installed Python package's csv is incomplete"; exit 1; }
+python_rel=${python_dir#"$prefix"/}
+on_path() { /usr/bin/python3 -c "import sys; sys.exit('$1' not in sys.path)"; }
+on_path "/usr/$python_rel" || { echo "/usr/$python_rel is not on Debian's python3 path"; exit 1; }
+[ "$python_rel" = lib/python3/dist-packages ] || on_path "/usr/local/$python_rel" ||
+  { echo "/usr/local/$python_rel is not on Debian's python3 path"; exit 1; }
+echo "python: installed in $python_rel, fits from there; /usr/$python_rel is on python3's path"
 
 # Staged under prefix /usr (a distribution's package): the loader searches libdir itself, so no rpath
 DESTDIR="$work/stage" cmake --install "$build" --prefix /usr > "$work/stage.log"

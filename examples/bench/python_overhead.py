@@ -4,10 +4,10 @@
     PYTHONPATH=build/python /usr/bin/python3 examples/bench/python_overhead.py \
         [--data ../shared/data] [--repeats 7] [--program build/bin/egk_python_overhead] [--markdown]
 
-Fits the Blunt Fin with the default options through the C API (egk_python_overhead: egk_read_file, then
-egk_fit timed) and through Python (egk.read, then egk.fit timed; and egk.fit plus reading every kernel
-into numpy arrays, Ensemble.kernels), in rounds that alternate the two so that the machine's load drifts
-over both alike. Prints each median and the ratios Python / C (reading the files is excluded on both
+Fits the Blunt Fin with the default options through the C API (egk_python_overhead: egk_read_file once,
+then egk_fit timed, in its own long-lived process) and through Python (egk.read once, then egk.fit timed;
+and egk.fit plus reading every kernel into numpy arrays, Ensemble.kernels), in rounds that alternate the
+sides so that the machine's load drifts over both alike; each side fits once untimed first. Prints each median and the ratios Python / C (reading the files is excluded on both
 sides). --markdown prints the docs/benchmarks.md row.
 """
 
@@ -22,9 +22,12 @@ import time
 import egk
 
 
-def c_fit_seconds(program, xyz, q):
-    out = subprocess.run([program, xyz, q, "1"], check=True, capture_output=True, text=True).stdout.split()
-    return float(out[0]), int(out[1])
+def c_fit_seconds(process):
+    """One fit in the C process: a line to its standard input, its time and count back."""
+    process.stdin.write("fit\n")
+    process.stdin.flush()
+    seconds, count = process.stdout.readline().split()
+    return float(seconds), int(count)
 
 
 def main():
@@ -37,24 +40,38 @@ def main():
     args = parser.parse_args()
     xyz, q = os.path.join(args.data, "bluntfinxyz.bin"), os.path.join(args.data, "bluntfinq.bin")
 
+    # Both sides read the files once and fit once untimed (the library's pages, the allocator's arenas).
+    process = subprocess.Popen([args.program, xyz, q], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     dataset = egk.read(xyz, q=q)
-    egk.fit(dataset)  # warm-up: the library's pages, the allocator's arenas
+    egk.fit(dataset)
     c_times, py_times, py_array_times = [], [], []
-    for _ in range(args.repeats):
-        seconds, count = c_fit_seconds(args.program, xyz, q)
-        c_times.append(seconds)
+    def python_fit():
         start = time.perf_counter()
         ensemble = egk.fit(dataset)
         py_times.append(time.perf_counter() - start)
-        assert len(ensemble) == count
-        del ensemble
-        start = time.perf_counter()
-        ensemble = egk.fit(dataset)
-        kernels = ensemble.kernels
-        py_array_times.append(time.perf_counter() - start)
-        assert len(kernels) == count
-        del ensemble, kernels
+        return len(ensemble)
 
+    def python_fit_and_arrays():
+        start = time.perf_counter()
+        kernels = egk.fit(dataset).kernels
+        py_array_times.append(time.perf_counter() - start)
+        return len(kernels)
+
+    def c_fit():
+        seconds, count = c_fit_seconds(process)
+        c_times.append(seconds)
+        return count
+
+    for round_index in range(args.repeats):
+        sides = [c_fit, python_fit, python_fit_and_arrays]
+        if round_index % 2:  # every other round in the reverse order: no side always runs first
+            sides.reverse()
+        counts = {side() for side in sides}
+        assert len(counts) == 1, counts
+
+    process.stdin.close()
+    if process.wait() != 0:
+        raise SystemExit("%s failed" % args.program)
     c, py, arrays = (statistics.median(t) for t in (c_times, py_times, py_array_times))
     load = os.getloadavg()
     if args.markdown:
