@@ -220,6 +220,15 @@ rm -rf "$tmp/merge" "$tmp/export"
 section "in situ"; log "in situ"
 "$bench" --mode insitu --data "$data" --repeats "$repeats" > "$tmp/insitu.md"
 
+# --- the Python binding ---------------------------------------------------------------------------
+section python; log "python binding"
+python_cmd="PYTHONPATH=build/python /usr/bin/python3 examples/bench/python_overhead.py --data $data_arg --repeats $((3 * repeats)) --markdown"
+{
+  echo "| input | C egk_fit median s | Python egk.fit median s (/ C) | egk.fit + kernel arrays median s (/ C) | egk.fit outside egk_fit's clock (/ C median) | reading the kernels | load 1, 5, 15 min |"
+  echo "|---|---|---|---|---|---|---|"
+  PYTHONPATH=build/python "$py" examples/bench/python_overhead.py --data "$data" --repeats $((3 * repeats)) --markdown
+} > "$tmp/python.md"
+
 # --- scattered points -----------------------------------------------------------------------------
 section scattered
 # The default pipeline and the shapes alone (no refinement, no terms) at every size.
@@ -271,7 +280,7 @@ invocation="examples/bench/benchmarks.sh $data_arg$quick_flag"
 # text: a quoted here-document with @NAME@ placeholders filled in
 text() {
   sed -e "s|@DATA@|$data_arg|g" -e "s|@RUNS@|$runs|g" -e "s|@FITS@|$fits|g" -e "s|@R@|$repeats|g" \
-      -e "s|@FITCMD@|$fit_cmd|g" -e "s|@PEERSCMD@|$peers_cmd|g"
+      -e "s|@FITCMD@|$fit_cmd|g" -e "s|@PEERSCMD@|$peers_cmd|g" -e "s|@PYTHONCMD@|$python_cmd|g"
 }
 doc=$tmp/benchmarks.md
 {
@@ -440,6 +449,25 @@ The warm refit's iteration count does not depend on the machine (`tests/test_emb
 half the cold refit's, and the same mean energy within 1 %). Its wall-time saving is smaller than the
 iteration ratio, because the guide points, the first trial of every point and the check of each warm kernel
 against the PCA guess cost the same warm or cold (docs/embedding.md).
+
+## Python binding
+
+The same Blunt Fin fit (default options, cells, all cores) through the C API and through the Python
+package (docs/python.md), alternating within one run: the C side is `build/bin/egk_python_overhead`
+(`egk_read_file` once, then one `egk_fit` per request, in its own process), the Python side `egk.fit` on
+an `egk.read` Dataset, and `egk.fit` followed by reading every kernel into numpy (`Ensemble.kernels`: one
+ctypes call per kernel); each side fits once untimed first, and every other round runs the sides in the
+reverse order. Reading the files is excluded. The two end-to-end ratios are within the machine's noise;
+the binding's own cost is better seen in the last two columns: egk.fit's wall time less the fit's own
+clock (`stats["seconds_total"]`), and the time of `Ensemble.kernels` alone.
+
+```sh
+@PYTHONCMD@
+```
+
+EOF
+  cat "$tmp/python.md"
+  text <<'EOF'
 
 ## Scattered points
 

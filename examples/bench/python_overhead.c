@@ -18,7 +18,8 @@ static double now(void) {
 }
 
 static int fail(const char* what, egk_status status) {
-  fprintf(stderr, "egk_python_overhead: %s: %s (%s)\n", what, egk_last_error_message(), egk_status_string(status));
+  fprintf(stderr, "egk_python_overhead: %s: %s (%s)\n", what, egk_last_error_message(),
+          egk_status_string(status));
   return 1;
 }
 

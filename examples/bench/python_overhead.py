@@ -45,16 +45,22 @@ def main():
     dataset = egk.read(xyz, q=q)
     egk.fit(dataset)
     c_times, py_times, py_array_times = [], [], []
+    outside_c, array_seconds = [], []  # what the binding adds around egk_fit's own clock; the arrays
+
     def python_fit():
         start = time.perf_counter()
         ensemble = egk.fit(dataset)
         py_times.append(time.perf_counter() - start)
+        outside_c.append(py_times[-1] - ensemble.stats["seconds_total"])
         return len(ensemble)
 
     def python_fit_and_arrays():
         start = time.perf_counter()
-        kernels = egk.fit(dataset).kernels
+        ensemble = egk.fit(dataset)
+        fitted = time.perf_counter()
+        kernels = ensemble.kernels
         py_array_times.append(time.perf_counter() - start)
+        array_seconds.append(py_array_times[-1] - (fitted - start))
         return len(kernels)
 
     def c_fit():
@@ -74,10 +80,12 @@ def main():
         raise SystemExit("%s failed" % args.program)
     c, py, arrays = (statistics.median(t) for t in (c_times, py_times, py_array_times))
     load = os.getloadavg()
+    outside, reading = statistics.median(outside_c), statistics.median(array_seconds)
     if args.markdown:
-        print("| Blunt Fin, default fit, %d rounds | %.3f | %.3f (%.3fx) | %.3f (%.3fx) | %.2f %.2f %.2f |" %
-              (args.repeats, c, py, py / c, arrays, arrays / c, *load))
-        return
+        print("| Blunt Fin, default fit, %d rounds | %.3f | %.3f (%.3fx) | %.3f (%.3fx) | %.1f ms (%.2f %%) | "
+              "%.0f ms | %.2f %.2f %.2f |" % (args.repeats, c, py, py / c, arrays, arrays / c, 1e3 * outside,
+                                             100 * outside / c, 1e3 * reading, *load))
+        return 0
     print("egk %s (%s), Python %s, numpy %s, nproc %d, load %.2f %.2f %.2f" %
           (egk.version, egk.library_path, platform.python_version(), egk._core.np.__version__, os.cpu_count(),
            *load))
@@ -86,6 +94,10 @@ def main():
           (py, min(py_times), max(py_times), py / c))
     print("  + kernel arrays   median %.3f s (min %.3f, max %.3f)  ratio %.3f" %
           (arrays, min(py_array_times), max(py_array_times), arrays / c))
+    print("egk.fit's wall time outside egk_fit's own clock (stats seconds_total): median %.1f ms = %.2f %% "
+          "of the C median" % (1e3 * outside, 100 * outside / c))
+    print("reading the %d kernels into numpy (Ensemble.kernels): median %.0f ms = %.1f %% of the C median" %
+          (len(dataset), 1e3 * reading, 100 * reading / c))
     return 0
 
 
