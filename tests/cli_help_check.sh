@@ -43,7 +43,8 @@ retired="--ghosts --refine --inside-only"
 others="--help --version --markdown --write --png-* --cflags --libs --define-variable --prefix --install
   --build --target --test-dir --python --python-exit-code --factory-startup --no-mpi --dr --oversubscribe
   --allow-run-as-root --defined-only --porcelain --untracked-files --no-optional-locks --short
-  --repeats --pipeline --kind --data --methods --table --quick --study --sizes --timing --out --egk --n"
+  --repeats --pipeline --kind --data --methods --table --quick --study --sizes --timing --out --egk --n
+  --program --python-expr"
 mentioned=$(cd "$root" && grep -ohE -- '(^|[^a-z0-9-])--[a-z][a-z0-9-]*\*?' README.md docs/*.md tests/*.sh \
   tests/*.py examples/*/*.sh examples/*/*.py 2>/dev/null | sed 's/^[^-]*//' | sort -u)
 for flag in $mentioned; do
