@@ -147,7 +147,7 @@ if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb)
 endif()
 
 # Real client: the Blender add-on, through the Python package of the build tree (build/python).
-if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb AND TARGET egk_blender_addon)
+if(TARGET egk_plugin_gltf AND TARGET egk_plugin_vdb AND TARGET egk_blender_addon AND NOT EGK_SANITIZE)
   add_test(NAME test_blender_addon
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/blender_addon_check.sh $<TARGET_FILE:egk_cli>
                    ${CMAKE_BINARY_DIR}/share/egk/blender/egk_importer.zip ${CMAKE_BINARY_DIR}/python
@@ -282,12 +282,23 @@ if(TARGET egk_plugin_vtk_kernels)
 endif()
 
 # Real client: the ParaView plugin in pvbatch, through the Python package of the build tree.
-if(TARGET egk_plugin_vtk_kernels)
+if(TARGET egk_plugin_vtk_kernels AND NOT EGK_SANITIZE)
   add_test(NAME test_paraview_plugin
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/paraview_plugin_check.sh $<TARGET_FILE:egk_cli>
                    ${CMAKE_BINARY_DIR}/share/egk/paraview/egk_paraview_plugin.xml ${CMAKE_BINARY_DIR}/python
                    ${EGK_TEST_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/paraview_plugin)
   set_tests_properties(test_paraview_plugin PROPERTIES LABELS "python;paraview")
+endif()
+
+# Interpreters (python3, Blender, pvbatch) are not instrumented. In an ASan build the Python package's
+# test preloads the ASan runtime, which the instrumented libegk needs loaded first (no leak check there:
+# the interpreter keeps its own memory at exit); the Blender and ParaView client tests above run in the
+# plain build only.
+set(EGK_INTERPRETER_ENVIRONMENT "")
+if(EGK_SANITIZE MATCHES "address")
+  execute_process(COMMAND ${CMAKE_C_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE egk_asan_runtime
+                  OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(EGK_INTERPRETER_ENVIRONMENT "LD_PRELOAD=${egk_asan_runtime};ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0")
 endif()
 
 # Tests of the reader plugins with their own dependencies, and of the Python package: one file each.

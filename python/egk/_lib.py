@@ -237,6 +237,7 @@ class ExportOptions(Structure):
         ("iso_level", c_double),
         ("progress", PROGRESS_CALLBACK),
         ("progress_user_data", c_void_p),
+        ("gltf_splats", c_int),
     ]
 
 

@@ -140,7 +140,7 @@ FAITHFUL = {"method": "praxis", "energy": "paper", "ghosts": False, "refine": Fa
             "compact": False}
 
 EXPORT_KEYWORDS = ("format", "voxel_size", "vdb_threshold", "inside_only", "cutoff", "threads", "every",
-                   "value_range", "region", "gltf_instancing", "sphere", "iso", "progress")
+                   "value_range", "region", "gltf_instancing", "gltf_splats", "sphere", "iso", "progress")
 
 
 def set_export(options, keyword, value):
@@ -167,6 +167,8 @@ def set_export(options, keyword, value):
         options.region_max[:] = vector(keyword, value[1])
     elif keyword == "gltf_instancing":
         options.gltf_instancing = flag(keyword, value)
+    elif keyword == "gltf_splats":
+        options.gltf_splats = flag(keyword, value)
     elif keyword == "sphere":
         options.sphere_rings, options.sphere_segments = pair(keyword, value, "x")
     elif keyword == "iso":
