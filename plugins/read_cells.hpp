@@ -64,9 +64,10 @@ inline void append_tetrahedra(Shape shape, const int64_t* corners, std::vector<i
 
 // The tetrahedra of an nx × ny × nz structured block whose point (i, j, k) is index first + i + nx (j + ny
 // k): the same split as egk_context_set_structured (even cells (i + j + k even) one central tetrahedron, odd
-// cells the complementary one), so that a block read this way meshes exactly as a structured grid.
+// cells the complementary one), so that a block read this way meshes exactly as a structured grid. parity 1
+// swaps the two (a block whose first point is odd in the whole grid, so that blocks' faces match).
 inline void append_structured_block(std::size_t nx, std::size_t ny, std::size_t nz, int64_t first,
-                                    std::vector<int64_t>& tets) {
+                                    std::vector<int64_t>& tets, int parity = 0) {
   static const int even[5][4] = {{0, 3, 5, 6}, {1, 0, 3, 5}, {2, 0, 3, 6}, {4, 0, 5, 6}, {7, 3, 5, 6}};
   static const int odd[5][4] = {{1, 2, 4, 7}, {0, 1, 2, 4}, {3, 1, 2, 7}, {5, 1, 4, 7}, {6, 2, 4, 7}};
   if (nx < 2 || ny < 2 || nz < 2) return;
@@ -77,7 +78,7 @@ inline void append_structured_block(std::size_t nx, std::size_t ny, std::size_t 
         for (int c = 0; c < 8; ++c)
           corner[c] =
               first + int64_t((i + (c & 1)) + nx * ((j + ((c >> 1) & 1)) + ny * (k + ((c >> 2) & 1))));
-        const auto& split = ((i + j + k) % 2 == 0) ? even : odd;
+        const auto& split = ((i + j + k + std::size_t(parity)) % 2 == 0) ? even : odd;
         for (const auto& t : split)
           for (int v : t) tets.push_back(corner[v]);
       }

@@ -1,6 +1,6 @@
 # libFuzzer targets (cmake -DEGK_FUZZ=ON with clang): one per reader plugin and one for the fit entry.
 # Run: tests/fuzz/run.sh BUILD_DIR TARGET SECONDS (docs/reliability.md).
-foreach(format plot3d csv vtk)
+foreach(format plot3d csv vtk vtu)
   add_executable(fuzz_${format} fuzz_reader.c)
   target_compile_definitions(fuzz_${format} PRIVATE EGK_FUZZ_FORMAT="${format}")
   target_link_libraries(fuzz_${format} PRIVATE egk)
@@ -8,6 +8,10 @@ foreach(format plot3d csv vtk)
   set_target_properties(fuzz_${format} PROPERTIES LINKER_LANGUAGE CXX)  # UBSan's C++ runtime for libegk
   add_dependencies(fuzz_${format} egk_plugin_plot3d egk_plugin_csv_reader egk_plugin_vtk_reader)
 endforeach()
+# vtu: the vtk_xml reader; compressed data and extents describe up to 8 x 16384 points per byte (the
+# LZMA bound of plugins/vtk_xml_data.hpp, 8 points per cell of a field on cells).
+target_compile_definitions(fuzz_vtu PRIVATE EGK_FUZZ_READER="vtk_xml" EGK_FUZZ_POINTS_PER_BYTE=131073)
+add_dependencies(fuzz_vtu egk_plugin_vtk_xml_reader)
 add_executable(fuzz_fit fuzz_fit.c)
 target_link_libraries(fuzz_fit PRIVATE egk m)
 target_link_options(fuzz_fit PRIVATE -fsanitize=fuzzer)

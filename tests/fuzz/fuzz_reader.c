@@ -1,9 +1,11 @@
-/* libFuzzer target for one reader plugin (EGK_FUZZ_FORMAT: "plot3d", "csv" or "vtk"), through the
- * public egk_read_file: the input is written to a file on tmpfs and read into a fresh context.
+/* libFuzzer target for one reader plugin (EGK_FUZZ_FORMAT: "plot3d", "csv", "vtk" or "vtu"), through the
+ * public egk_read_file: the input is written to a file on tmpfs (named .in, whatever the format) and read
+ * into a fresh context by the reader EGK_FUZZ_READER (default: the format's name; vtu: vtk_xml).
  * For plot3d the input holds two files: a 2-byte little-endian length L, then L bytes of xyz file, then
  * the q file (if any bytes are left). Whatever the reader returns, the process must not crash, leak or
  * allocate more than the fuzzer's limit; on success the context must hold finite points and at most
- * as many bytes' worth of points as the input could describe. Build: cmake -DEGK_FUZZ=ON
+ * as many bytes' worth of points as the input could describe (EGK_FUZZ_POINTS_PER_BYTE, default 1: VTK
+ * XML's compressed data and extents describe more). Build: cmake -DEGK_FUZZ=ON
  * (docs/reliability.md). */
 #define _POSIX_C_SOURCE 200809L
 #include <egk/egk.h>
@@ -15,6 +17,12 @@
 
 #ifndef EGK_FUZZ_FORMAT
 #error "define EGK_FUZZ_FORMAT"
+#endif
+#ifndef EGK_FUZZ_READER
+#define EGK_FUZZ_READER EGK_FUZZ_FORMAT
+#endif
+#ifndef EGK_FUZZ_POINTS_PER_BYTE
+#define EGK_FUZZ_POINTS_PER_BYTE 1
 #endif
 
 static char main_path[256], aux_path[256];
@@ -58,7 +66,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (egk_context_create(&context) != EGK_OK) abort();
   egk_read_options options;
   egk_read_options_default(&options);
-  options.format = EGK_FUZZ_FORMAT;
+  options.format = EGK_FUZZ_READER;
   options.aux_path = aux_size > 0 ? aux_path : NULL;
   const egk_status status = egk_read_file(context, main_path, &options);
   const char* message = egk_last_error_message(); /* before the next call replaces it */
@@ -70,8 +78,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     /* A refused file leaves the context as it was (empty) and says why. */
     if (points != 0 || has_values || has_cells) abort();
     if (!has_message) abort();
-  } else if (points > size) {
-    abort(); /* every format needs at least one byte per point */
+  } else if (points / EGK_FUZZ_POINTS_PER_BYTE > size) {
+    abort(); /* every format needs at least one byte per point (or per EGK_FUZZ_POINTS_PER_BYTE points) */
   }
   egk_context_release(context);
   return 0;

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target: tests/fuzz/run.sh BUILD_DIR TARGET SECONDS [MAX_RUNS]
-#   TARGET is plot3d, csv, vtk, fit, merge or kernels (the binary BUILD_DIR/bin/fuzz_TARGET, cmake
+#   TARGET is plot3d, csv, vtk, vtu (the vtk_xml reader), fit, merge or kernels (the binary BUILD_DIR/bin/fuzz_TARGET, cmake
 #   -DEGK_FUZZ=ON). Inputs are at most 4096 bytes, but merge's (two VDB files of ~30 KB and up: OpenVDB
 #   writes each grid's top node masks raw, 8 KiB) and kernels' (lines past the reader's 8 KiB buffer).
 # The committed seeds (tests/fuzz/corpus/TARGET) are copied to BUILD_DIR/fuzz/TARGET/corpus, which grows;
