@@ -1,7 +1,8 @@
-/* Reader bad inputs E70-E89 (docs/errors.md), included by tests/test_errors.c after its helpers: inputs
- * that are not regular files (each must be refused at once: an alarm ends the test if a read blocks),
- * counts a file declares but does not hold (refused without allocating for them: measured), strict
- * integer counts, cell indices named with their cell, and file bytes quoted printable and cut short. */
+/* Reader bad inputs E70-E89 and VTK XML's E200-E214 (docs/errors.md), included by tests/test_errors.c after
+ * its helpers: inputs that are not regular files (each must be refused at once: an alarm ends the test if a
+ * read blocks), counts a file declares but does not hold (refused without allocating for them: measured),
+ * strict integer counts, cell indices named with their cell, and file bytes quoted printable and cut short.
+ */
 #include <errno.h>
 #include <fcntl.h>
 #include <malloc.h>
@@ -94,6 +95,143 @@ static void write_vtk_cells(const char* name, const char* header, const char* ce
   char text[1024];
   snprintf(text, sizeof text, "%s%s", header, cells);
   write_text(tmp_path(name), text);
+}
+
+/* ---- VTK XML (the vtk_xml reader): E200-E214 ---------------------------------------------------------- */
+
+/* A .vtu of one tetrahedron: VTKFile attributes `file`, NumberOfPoints `count` (4 if NULL), the Points
+ * DataArray's attributes `points` and its text, cells given as ASCII connectivity / offsets / types, then
+ * `tail` (e.g. an AppendedData element). */
+static void write_vtu(const char* name, const char* file, const char* count, const char* points,
+                      const char* points_text, const char* connectivity, const char* offsets,
+                      const char* types, const char* tail) {
+  char text[4096];
+  snprintf(
+      text, sizeof text,
+      "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
+      "byte_order=\"LittleEndian\" %s>\n<UnstructuredGrid><Piece NumberOfPoints=\"%s\" NumberOfCells=\"1\">\n"
+      "<Points><DataArray type=\"Float32\" NumberOfComponents=\"3\" %s>%s</DataArray></Points>\n<Cells>\n"
+      "<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">%s</DataArray>\n"
+      "<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">%s</DataArray>\n"
+      "<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">%s</DataArray>\n"
+      "</Cells></Piece></UnstructuredGrid>\n%s</VTKFile>\n",
+      file, count ? count : "4", points, points_text, connectivity, offsets, types, tail);
+  write_text(tmp_path(name), text);
+}
+
+static const char* const kTetraPoints = "0 0 0 1 0 0 0 1 0 0 0 1";
+
+/* A .vtu whose Points are appended raw: `appended` bytes (header words and data) after the `_`. */
+static void write_vtu_appended(const char* name, const char* file, const unsigned char* appended,
+                               size_t size) {
+  char head[4096];
+  snprintf(
+      head, sizeof head,
+      "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" %s>\n<UnstructuredGrid>"
+      "<Piece NumberOfPoints=\"4\" NumberOfCells=\"0\">\n<Points><DataArray type=\"Float32\" "
+      "NumberOfComponents=\"3\" format=\"appended\" offset=\"0\"/></Points>\n</Piece></UnstructuredGrid>\n"
+      "<AppendedData encoding=\"raw\">\n_",
+      file);
+  static const char tail[] = "\n</AppendedData>\n</VTKFile>\n";
+  const size_t total = strlen(head) + size + strlen(tail);
+  unsigned char* bytes = malloc(total);
+  assert_non_null(bytes);
+  memcpy(bytes, head, strlen(head));
+  memcpy(bytes + strlen(head), appended, size);
+  memcpy(bytes + strlen(head) + size, tail, strlen(tail));
+  write_bytes(tmp_path(name), bytes, total);
+  free(bytes);
+}
+
+static void put_u32(unsigned char* p, uint32_t word) {
+  for (int k = 0; k < 4; ++k) p[k] = (unsigned char)(word >> (8 * k));
+}
+
+static void vtk_xml_bad_inputs(void) {
+  /* Declared sizes beyond the file: an 8 MiB file whose appended header declares 4 GiB of points is refused
+   * without allocating for them. */
+  const size_t size = (size_t)8 << 20;
+  unsigned char* appended = calloc(size, 1);
+  assert_non_null(appended);
+  put_u32(appended, 0xFFFFFFF0u);
+  write_vtu_appended("declares.vtu", "header_type=\"UInt32\"", appended, size);
+  free(appended);
+  expect_read_refused("E200", tmp_path("declares.vtu"), "vtk_xml", NULL);
+  if (!test_under_valgrind()) {
+    const long growth = reader_memory_growth_kib(tmp_path("declares.vtu"), "vtk_xml");
+    print_message("E200: reading an 8 MiB .vtu grew the peak memory by %ld KiB\n", growth);
+    assert_true(growth >= 0);
+    assert_true((size_t)growth * 1024 < 2 * size);
+  }
+  write_vtu("declares_ascii.vtu", "", "1000000000000", "format=\"ascii\"", kTetraPoints, "0 1 2 3", "4", "10",
+            "");
+  expect_read_refused("E201", tmp_path("declares_ascii.vtu"), "vtk_xml", NULL);
+
+  /* Bad base64. */
+  write_vtu("base64.vtu", "", NULL, "format=\"binary\"", "MAAAAA*AAAAAAAAA", "0 1 2 3", "4", "10", "");
+  expect_read_refused("E202", tmp_path("base64.vtu"), "vtk_xml", NULL);
+
+  /* zlib block sizes that lie: beyond deflate's ratio, and smaller than the data. */
+  unsigned char lie[16 + 10] = {0};
+  put_u32(lie, 1), put_u32(lie + 4, 1000000), put_u32(lie + 8, 0), put_u32(lie + 12, 10);
+  write_vtu_appended("zlib_ratio.vtu", "compressor=\"vtkZLibDataCompressor\"", lie, sizeof lie);
+  expect_read_refused("E203", tmp_path("zlib_ratio.vtu"), "vtk_xml", NULL);
+  static const unsigned char zeros48[] = {0x78, 0x9c, 0x63, 0x60, 0x20, 0x0d,
+                                          0x00, 0x00, 0x00, 0x30, 0x00, 0x01}; /* zlib of 48 zero bytes */
+  unsigned char short_block[16 + sizeof zeros48];
+  put_u32(short_block, 1), put_u32(short_block + 4, 16), put_u32(short_block + 8, 0);
+  put_u32(short_block + 12, sizeof zeros48);
+  memcpy(short_block + 16, zeros48, sizeof zeros48);
+  write_vtu_appended("zlib_short.vtu", "compressor=\"vtkZLibDataCompressor\"", short_block,
+                     sizeof short_block);
+  expect_read_refused("E204", tmp_path("zlib_short.vtu"), "vtk_xml", NULL);
+
+  /* A piece file missing. */
+  write_text(tmp_path("missing_piece.pvtu"),
+             "<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\"><PUnstructuredGrid GhostLevel=\"0\">"
+             "<PPoints><PDataArray type=\"Float32\" NumberOfComponents=\"3\"/></PPoints>"
+             "<Piece Source=\"no_such_piece.vtu\"/></PUnstructuredGrid></VTKFile>\n");
+  expect_read_refused("E205", tmp_path("missing_piece.pvtu"), "vtk_xml", NULL);
+
+  /* An offset past the appended data. */
+  write_vtu("offset.vtu", "", NULL, "format=\"appended\" offset=\"5000\"", "", "0 1 2 3", "4", "10",
+            "<AppendedData encoding=\"raw\">\n_0123456789\n</AppendedData>\n");
+  expect_read_refused("E206", tmp_path("offset.vtu"), "vtk_xml", NULL);
+
+  /* Cells: a point index outside the points, a tetrahedron of 3 points. */
+  write_vtu("cell_index.vtu", "", NULL, "format=\"ascii\"", kTetraPoints, "0 1 2 9", "4", "10", "");
+  expect_read_refused("E207", tmp_path("cell_index.vtu"), "vtk_xml", NULL);
+  write_vtu("cell_size.vtu", "", NULL, "format=\"ascii\"", kTetraPoints, "0 1 2", "3", "10", "");
+  expect_read_refused("E208", tmp_path("cell_size.vtu"), "vtk_xml", NULL);
+
+  /* XML: not well-formed; a DOCTYPE with entities (never expanded); an unknown compressor and VTKFile type.
+   */
+  write_text(tmp_path("mismatched.vtu"),
+             "<VTKFile type=\"UnstructuredGrid\">\n<UnstructuredGrid>\n</VTKFile>\n");
+  expect_read_refused("E209", tmp_path("mismatched.vtu"), "vtk_xml", NULL);
+  write_text(
+      tmp_path("entities.vtu"),
+      "<?xml version=\"1.0\"?>\n<!DOCTYPE VTKFile [<!ENTITY a \"aaaaaaaaaa\"><!ENTITY b \"&a;&a;&a;&a;\">]>\n"
+      "<VTKFile type=\"UnstructuredGrid\">&b;</VTKFile>\n");
+  expect_read_refused("E210", tmp_path("entities.vtu"), "vtk_xml", NULL);
+  write_vtu("compressor.vtu", "compressor=\"vtkZstdDataCompressor\"", NULL, "format=\"ascii\"", kTetraPoints,
+            "0 1 2 3", "4", "10", "");
+  expect_read_refused("E211", tmp_path("compressor.vtu"), "vtk_xml", NULL);
+  write_text(tmp_path("polydata.vtp"), "<VTKFile type=\"PolyData\"><PolyData/></VTKFile>\n");
+  expect_read_refused("E212", tmp_path("polydata.vtp"), "vtk_xml", NULL);
+
+  /* A corrupt LZ4 block. */
+  unsigned char lz4[16 + 8];
+  put_u32(lz4, 1), put_u32(lz4 + 4, 48), put_u32(lz4 + 8, 0), put_u32(lz4 + 12, 8);
+  memset(lz4 + 16, 0xFF, 8);
+  write_vtu_appended("lz4.vtu", "compressor=\"vtkLZ4DataCompressor\"", lz4, sizeof lz4);
+  expect_read_refused("E213", tmp_path("lz4.vtu"), "vtk_xml", NULL);
+
+  /* An image whose extent makes far more points than the file describes. */
+  write_text(tmp_path("extent.vti"),
+             "<VTKFile type=\"ImageData\"><ImageData WholeExtent=\"0 999 0 999 0 999\" Origin=\"0 0 0\" "
+             "Spacing=\"1 1 1\"><Piece Extent=\"0 999 0 999 0 999\"/></ImageData></VTKFile>\n");
+  expect_read_refused("E214", tmp_path("extent.vti"), "vtk_xml", NULL);
 }
 
 static void test_reader_bad_inputs(void** state) {
@@ -208,5 +346,6 @@ static void test_reader_bad_inputs(void** state) {
              "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nPOINT_DATA 1\n"
              "FIELD f 1\na 90 90 float\n1\n");
   expect_read_refused("E89", tmp_path("field_product.vtk"), "vtk", NULL);
+  vtk_xml_bad_inputs();
   alarm(0);
 }
