@@ -743,13 +743,12 @@ std::string piece_path(const std::string& parallel_path, const std::string& sour
   return slash == std::string::npos ? source : parallel_path.substr(0, slash + 1) + source;
 }
 
-void read_parallel(const File& file, const char* variable, bool keep_cells_wanted, FieldChoice& choice,
-                   Mesh& mesh) {
+void read_parallel(const File& file, const char* variable, FieldChoice& choice, Mesh& mesh) {
   const std::string serial = file.type.substr(1);
   choice =
       choose_field(file, arrays_of(file.tree, file.tree.child(*file.dataset, "PPointData"), "PDataArray"),
                    arrays_of(file.tree, file.tree.child(*file.dataset, "PCellData"), "PDataArray"), variable);
-  const bool keep_cells = keep_cells_wanted && choice.any && choice.on_cells;
+  const bool keep_cells = choice.any && choice.on_cells;
   long long whole_low[3] = {0, 0, 0};
   if (file.type == "PStructuredGrid" && file.dataset->attribute("WholeExtent")) {
     const Extent whole = extent_of(file, *file.dataset, "WholeExtent", file.type);
@@ -814,7 +813,7 @@ egk_status read_vtk_xml_file(egk_context context, const char* path, const egk_re
     File file;
     load(file, path);
     if (file.type == "PUnstructuredGrid" || file.type == "PStructuredGrid") {
-      read_parallel(file, variable, true, choice, mesh);
+      read_parallel(file, variable, choice, mesh);
     } else if (file.type == "UnstructuredGrid" || structured_type(file.type)) {
       choice = serial_choice(file, variable);
       long long whole_low[3] = {0, 0, 0};
@@ -847,16 +846,21 @@ egk_status read_vtk_xml_file(egk_context context, const char* path, const egk_re
         file.fail(quoted(choice.name) + " is a cell field: " + error.what());
       }
     }
+    if (centers) {
+      for (std::size_t c = 0; c < mesh.cells.size(); ++c)
+        if (mesh.cells.offsets[c + 1] == mesh.cells.offsets[c])
+          file.fail("cell " + std::to_string(c) + " has no points, so cell_data centers gives it no point");
+      std::vector<double> points;
+      egk_cells::cell_centers(mesh.points.data(), mesh.cells, points);
+      mesh.points = std::move(points);
+      mesh.point_values = std::move(mesh.cell_values);
+      mesh.tets_for_context = false;
+      mesh.dims[0] = mesh.dims[1] = mesh.dims[2] = 0;
+      if (point_count(mesh) == 0) file.fail("no cells, so cell_data centers gives no points");
+    }
   } catch (const Failure& failure) {
     if (failure.message.empty()) return failure.status;
     return egk_plugin_error(failure.status, "%s", failure.message.c_str());
-  }
-  if (choice.any && choice.on_cells && centers) {
-    std::vector<double> points;
-    egk_cells::cell_centers(mesh.points.data(), mesh.cells, points);
-    const std::size_t none[3] = {0, 0, 0};
-    return egk_read::fill_context(context, points.data(), points.data() + 1, points.data() + 2,
-                                  points.size() / 3, 3 * sizeof(double), mesh.cell_values, none, {});
   }
   static const std::vector<std::int64_t> no_tets;
   return egk_read::fill_context(context, mesh.points.data(), mesh.points.data() + 1, mesh.points.data() + 2,

@@ -54,12 +54,10 @@ inline bool scalar_of(const std::string& name, Scalar& scalar) {
   static const struct {
     const char* name;
     Scalar scalar;
-  } kNames[] = {{"Int8", Scalar::kInt8},       {"UInt8", Scalar::kUInt8},   {"Int16", Scalar::kInt16},
-                {"UInt16", Scalar::kUInt16},   {"Int32", Scalar::kInt32},   {"UInt32", Scalar::kUInt32},
-                {"Int64", Scalar::kInt64},     {"UInt64", Scalar::kUInt64}, {"Float32", Scalar::kFloat32},
-                {"Float64", Scalar::kFloat64}, {"Char", Scalar::kInt8},     {"UChar", Scalar::kUInt8},
-                {"Short", Scalar::kInt16},     {"UShort", Scalar::kUInt16}, {"Int", Scalar::kInt32},
-                {"UInt", Scalar::kUInt32},     {"Float", Scalar::kFloat32}, {"Double", Scalar::kFloat64}};
+  } kNames[] = {{"Int8", Scalar::kInt8},      {"UInt8", Scalar::kUInt8},   {"Int16", Scalar::kInt16},
+                {"UInt16", Scalar::kUInt16},  {"Int32", Scalar::kInt32},   {"UInt32", Scalar::kUInt32},
+                {"Int64", Scalar::kInt64},    {"UInt64", Scalar::kUInt64}, {"Float32", Scalar::kFloat32},
+                {"Float64", Scalar::kFloat64}};
   for (const auto& entry : kNames)
     if (name == entry.name) return scalar = entry.scalar, true;
   return false;
