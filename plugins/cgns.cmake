@@ -1,0 +1,10 @@
+# The CGNS reader plugin: the only room that includes cgnslib.h (Debian: libcgns-dev, HDF5 underneath).
+find_path(EGK_CGNS_INCLUDE_DIR cgnslib.h)
+find_library(EGK_CGNS_LIBRARY cgns)
+if(EGK_CGNS_INCLUDE_DIR AND EGK_CGNS_LIBRARY)
+  egk_add_plugin(cgns_reader plugins/read_cgns.cpp)
+  target_include_directories(egk_plugin_cgns_reader SYSTEM PRIVATE ${EGK_CGNS_INCLUDE_DIR})
+  target_link_libraries(egk_plugin_cgns_reader PRIVATE ${EGK_CGNS_LIBRARY})
+else()
+  message(WARNING "libcgns not found: the CGNS reader is not built (run ./setup.sh)")
+endif()
