@@ -55,9 +55,9 @@ fi
 if [[ " $steps " == *" 5 "* ]]; then
   step "5/5 fuzz targets (clang, libFuzzer): regressions, then ${CHECK_FUZZ_SECONDS:-30} s each"
   mkdir -p build-fuzz
-  CC=clang CXX=clang++ TARGETS="fuzz_plot3d fuzz_csv fuzz_vtk fuzz_fit fuzz_merge fuzz_kernels" \
+  CC=clang CXX=clang++ TARGETS="fuzz_plot3d fuzz_csv fuzz_vtk fuzz_cgns fuzz_exodus fuzz_fit fuzz_merge fuzz_kernels" \
     configure_and_build build-fuzz -DEGK_FUZZ=ON -DEGK_BUILD_TESTS=OFF -DEGK_BUILD_EXAMPLES=OFF
-  for target in plot3d csv vtk fit merge kernels; do
+  for target in plot3d csv vtk cgns exodus fit merge kernels; do
     tests/fuzz/run.sh build-fuzz "$target" "${CHECK_FUZZ_SECONDS:-30}"
   done
 fi

@@ -25,7 +25,7 @@ using egk_isolated::Mesh;
 
 // A library call that failed: its own message (cg_get_error) goes into ours.
 void check(int code, const std::string& what) {
-  if (code != CG_OK) fail(what + ": " + egk_read::printable(std::string(cg_get_error())));
+  if (code != CG_OK) fail(what + ": " + egk_isolated::library_message(cg_get_error()));
 }
 
 struct File {

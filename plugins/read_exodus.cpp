@@ -32,7 +32,7 @@ void check(int code, const std::string& what) {
   const char* function = nullptr;
   int error = 0;
   ex_get_err(&message, &function, &error);
-  fail(what + ": " + egk_read::printable(std::string(message ? message : "no message")));
+  fail(what + ": " + egk_isolated::library_message(message));
 }
 
 struct File {

@@ -17,6 +17,7 @@
 #include <cerrno>
 #include <cstdint>
 #include <cstdlib>
+#include <algorithm>
 #include <cstring>
 #include <functional>
 #include <string>
@@ -90,6 +91,20 @@ inline bool has_hdf5_signature(const std::vector<unsigned char>& head) {
   return head.size() >= 8 && std::memcmp(head.data(), kSignature, 8) == 0;
 }
 
+// A library's own error message for ours: non-printable bytes as \xNN, cut to 240 characters.
+inline std::string library_message(const char* text) {
+  if (!text) return "no message";
+  std::string out;
+  for (const char* c = text; *c && out.size() < 240; ++c) {
+    if (*c == '\n') {
+      out += ' ';
+    } else {
+      out += egk_read::printable(c, 1);
+    }
+  }
+  return out;
+}
+
 namespace detail {
 
 constexpr std::uint32_t kMagic = 0x45474b4d;  // "EGKM"
@@ -140,15 +155,39 @@ inline egk_status run_read(const std::function<void(Mesh&)>& read, Mesh& mesh, s
   }
 }
 
-// The child: quiet (the libraries print their error stacks on stderr), bounded in CPU time, never returns.
-[[noreturn]] inline void child_main(int channel, const std::function<void(Mesh&)>& read) {
+// Whether this build runs under AddressSanitizer (its shadow memory needs far more address space).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+
+// The child: quiet (the libraries print their error stacks on stderr), bounded in CPU time (30 s + 1 s
+// per MiB of file) and, but under AddressSanitizer, in address space (2 GiB + 64x the file), so that a
+// library that loops or allocates without end on a hostile file is stopped (SIGXCPU, or its allocation
+// fails). Never returns.
+[[noreturn]] inline void child_main(int channel, std::uint64_t file_size,
+                                    const std::function<void(Mesh&)>& read) {
   const int null = ::open("/dev/null", O_RDWR);
   if (null >= 0) {
     ::dup2(null, 0), ::dup2(null, 1), ::dup2(null, 2);
     if (null > 2) ::close(null);
   }
-  const rlimit cpu = {600, 600};  // a library looping on a hostile file gets SIGXCPU
+  const rlim_t seconds = rlim_t(30 + (file_size >> 20));
+  const rlimit cpu = {seconds, seconds + 1};
   ::setrlimit(RLIMIT_CPU, &cpu);
+  if (!kAddressSanitizer) {
+    const rlim_t bytes =
+        rlim_t((std::uint64_t(2) << 30) + 64 * std::min<std::uint64_t>(file_size, std::uint64_t(1) << 36));
+    const rlimit space = {bytes, bytes};
+    ::setrlimit(RLIMIT_AS, &space);
+  }
   Mesh mesh;
   std::string message;
   const egk_status status = run_read(read, mesh, message);
@@ -216,7 +255,7 @@ inline egk_status read_in_child(const char* path, const char* library, std::uint
   }
   if (child == 0) {
     ::close(channel[0]);
-    child_main(channel[1], read);
+    child_main(channel[1], file_size, read);
   }
   ::close(channel[1]);
   egk_status status = EGK_OK;

@@ -222,7 +222,10 @@ target_link_libraries(test_threads PRIVATE egk Threads::Threads m)
 # The fuzz targets' seed corpora and the inputs of past findings (tests/fuzz/regressions), replayed
 # without libFuzzer in every build (cmake -DEGK_FUZZ=ON builds the fuzzers themselves: tests/fuzz/).
 set(fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
-foreach(format plot3d csv vtk)
+foreach(format plot3d csv vtk cgns exodus)
+  if(format STREQUAL "cgns" AND NOT TARGET egk_plugin_cgns_reader OR format STREQUAL "exodus" AND NOT TARGET egk_plugin_exodus_reader)
+    continue()
+  endif()
   add_executable(replay_${format} ${fuzz_dir}/fuzz_reader.c ${fuzz_dir}/replay_main.c)
   target_compile_definitions(replay_${format} PRIVATE EGK_FUZZ_FORMAT="${format}")
   target_link_libraries(replay_${format} PRIVATE egk)

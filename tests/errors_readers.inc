@@ -96,6 +96,57 @@ static void write_vtk_cells(const char* name, const char* header, const char* ce
   write_text(tmp_path(name), text);
 }
 
+/* The seed file tests/fuzz/corpus/NAME (written by the library's own writer), its first `keep` bytes (all
+ * if 0) written to tmp_path(out). */
+static void write_corpus_prefix(const char* name, size_t keep, const char* out) {
+  char relative[256];
+  snprintf(relative, sizeof relative, "tests/fuzz/corpus/%s", name);
+  FILE* file = fopen(source_path(relative), "rb");
+  assert_non_null(file);
+  static unsigned char bytes[1 << 16];
+  const size_t size = fread(bytes, 1, sizeof bytes, file);
+  fclose(file);
+  assert_true(size > 0 && size < sizeof bytes);
+  write_bytes(tmp_path(out), bytes, keep && keep < size ? keep : size);
+}
+
+/* E220-E229: the CGNS and Exodus II readers (the library runs in a child process). */
+static void library_reader_bad_inputs(void) {
+  write_text(tmp_path("text.cgns"), "CGNS? no: plain text\n");
+  expect_read_refused("E220", tmp_path("text.cgns"), "cgns", NULL);
+  write_corpus_prefix("cgns/two_zones.cgns", 9000, "half.cgns");
+  expect_read_refused("E221", tmp_path("half.cgns"), "cgns", NULL);
+  write_corpus_prefix("cgns/two_zones.cgns", 0, "zones.cgns");
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  egk_read_options options;
+  CHECK_OK(egk_read_options_default_v2(&options));
+  options.format = "cgns";
+  options.step = 3;
+  record("E222", egk_read_file(context, tmp_path("zones.cgns"), &options));
+  options.step = 0;
+  options.variable = "Velocity";
+  record("E223", egk_read_file(context, tmp_path("zones.cgns"), &options));
+  write_text(tmp_path("text.exo"), "not netCDF\n");
+  expect_read_refused("E224", tmp_path("text.exo"), "exodus", NULL);
+  write_corpus_prefix("exodus/hex_two_steps.exo", 2000, "half.exo");
+  expect_read_refused("E225", tmp_path("half.exo"), "exodus", NULL);
+  write_corpus_prefix("exodus/hex_two_steps.exo", 0, "hex.exo");
+  options.format = "exodus";
+  options.variable = NULL;
+  options.step = 5;
+  record("E226", egk_read_file(context, tmp_path("hex.exo"), &options));
+  options.step = 0;
+  options.variable = "temp";
+  options.cell_data = EGK_CELL_DATA_CENTERS;
+  record("E227", egk_read_file(context, tmp_path("hex.exo"), &options));
+  size_t points = 9;
+  int values = 9, cells = 9;
+  CHECK_OK(egk_context_get_info(context, &points, &values, &cells));
+  assert_int_equal(points, 0);
+  egk_context_release(context);
+}
+
 static void test_reader_bad_inputs(void** state) {
   (void)state;
   alarm(120); /* a read that blocks (a FIFO, a device) ends the test here instead of hanging it */
@@ -208,5 +259,6 @@ static void test_reader_bad_inputs(void** state) {
              "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nPOINT_DATA 1\n"
              "FIELD f 1\na 90 90 float\n1\n");
   expect_read_refused("E89", tmp_path("field_product.vtk"), "vtk", NULL);
+  library_reader_bad_inputs();
   alarm(0);
 }

@@ -1,5 +1,5 @@
-/* libFuzzer target for one reader plugin (EGK_FUZZ_FORMAT: "plot3d", "csv" or "vtk"), through the
- * public egk_read_file: the input is written to a file on tmpfs and read into a fresh context.
+/* libFuzzer target for one reader plugin (EGK_FUZZ_FORMAT: "plot3d", "csv", "vtk", "cgns" or "exodus"),
+ * through the public egk_read_file: the input is written to a file on tmpfs and read into a fresh context.
  * For plot3d the input holds two files: a 2-byte little-endian length L, then L bytes of xyz file, then
  * the q file (if any bytes are left). Whatever the reader returns, the process must not crash, leak or
  * allocate more than the fuzzer's limit; on success the context must hold finite points and at most

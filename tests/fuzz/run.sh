@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target: tests/fuzz/run.sh BUILD_DIR TARGET SECONDS [MAX_RUNS]
-#   TARGET is plot3d, csv, vtk, fit, merge or kernels (the binary BUILD_DIR/bin/fuzz_TARGET, cmake
-#   -DEGK_FUZZ=ON). Inputs are at most 4096 bytes, but merge's (two VDB files of ~30 KB and up: OpenVDB
-#   writes each grid's top node masks raw, 8 KiB) and kernels' (lines past the reader's 8 KiB buffer).
+#   TARGET is plot3d, csv, vtk, cgns, exodus, fit, merge or kernels (the binary BUILD_DIR/bin/fuzz_TARGET,
+#   cmake -DEGK_FUZZ=ON). Inputs are at most 4096 bytes, but merge's (two VDB files of ~30 KB and up: OpenVDB
+#   writes each grid's top node masks raw, 8 KiB), kernels' (lines past the reader's 8 KiB buffer) and
+#   cgns's and exodus's (HDF5 and netCDF files of the seed corpus, up to ~40 KB; each input is read by the
+#   library in a child process, so runs are slower).
 # The committed seeds (tests/fuzz/corpus/TARGET) are copied to BUILD_DIR/fuzz/TARGET/corpus, which grows;
 # crashes go to BUILD_DIR/fuzz/TARGET/ (crash-*, leak-*, oom-*, timeout-*). The regression inputs in
 # tests/fuzz/regressions/TARGET are replayed first. Exit status non-zero on any finding.
@@ -16,6 +18,7 @@ binary=$build/bin/fuzz_$target
 case $target in
   merge) max_len=131072 ;;
   kernels) max_len=20000 ;;
+  cgns | exodus) max_len=65536 ;;
   *) max_len=4096 ;;
 esac
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
