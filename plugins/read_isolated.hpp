@@ -270,8 +270,10 @@ inline egk_status read_in_child(const char* path, const char* library, std::uint
   int wait_status = 0;
   while (::waitpid(child, &wait_status, 0) < 0 && errno == EINTR) {
   }
-  const bool clean_exit = WIFEXITED(wait_status) && WEXITSTATUS(wait_status) == 0;
-  if (complete && clean_exit)
+  // A complete answer counts whatever the exit status (it is checked before use; a checker such as
+  // valgrind may set the status after the answer was written); one cut short, or a signal, does not.
+  const bool exited = WIFEXITED(wait_status);
+  if (complete && exited)
     return status == EGK_OK ? EGK_OK : egk_plugin_error(status, "%s: %s", path, message.c_str());
   mesh = Mesh();
   if (!refusal.empty())

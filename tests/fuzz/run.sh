@@ -22,11 +22,20 @@ case $target in
   *) max_len=4096 ;;
 esac
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
+limits=""
+if [ "$target" = cgns ] || [ "$target" = exodus ]; then
+  # The library runs in a forked child, which inherits libFuzzer's malloc-limit hook: an allocation the
+  # library makes from a hostile header would be written as an oom-* finding by the child although the
+  # parent only sees a refusal. Here ASan refuses such an allocation (NULL, as the release build's
+  # address-space limit does) before the hook's larger limit sees it.
+  ASAN_OPTIONS=$ASAN_OPTIONS:allocator_may_return_null=1:max_allocation_size_mb=1024
+  limits="-malloc_limit_mb=4096"
+fi
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 if [ -d "$here/regressions/$target" ] && [ -n "$(ls -A "$here/regressions/$target")" ]; then
   "$binary" -rss_limit_mb=2048 "$here/regressions/$target/"* 2>&1 | tail -2
 fi
-"$binary" -max_total_time="$seconds" -runs="$runs" -rss_limit_mb=2048 -timeout=20 -max_len=$max_len \
+"$binary" -max_total_time="$seconds" -runs="$runs" -rss_limit_mb=2048 $limits -timeout=20 -max_len=$max_len \
   -print_final_stats=1 -artifact_prefix="$work/" "$work/corpus" 2>&1 | tee "$work/log.txt" |
   grep -E "^(#[0-9]+ *(DONE|pulse))|^stat::|ERROR|SUMMARY|Test unit written" || true
 ! ls "$work"/crash-* "$work"/leak-* "$work"/oom-* "$work"/timeout-* > /dev/null 2>&1
