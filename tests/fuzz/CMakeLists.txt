@@ -1,12 +1,15 @@
 # libFuzzer targets (cmake -DEGK_FUZZ=ON with clang): one per reader plugin and one for the fit entry.
 # Run: tests/fuzz/run.sh BUILD_DIR TARGET SECONDS (docs/reliability.md).
-foreach(format plot3d csv vtk vtu)
+foreach(format plot3d csv vtk vtu cgns exodus)
   add_executable(fuzz_${format} fuzz_reader.c)
   target_compile_definitions(fuzz_${format} PRIVATE EGK_FUZZ_FORMAT="${format}")
   target_link_libraries(fuzz_${format} PRIVATE egk)
   target_link_options(fuzz_${format} PRIVATE -fsanitize=fuzzer)
   set_target_properties(fuzz_${format} PROPERTIES LINKER_LANGUAGE CXX)  # UBSan's C++ runtime for libegk
   add_dependencies(fuzz_${format} egk_plugin_plot3d egk_plugin_csv_reader egk_plugin_vtk_reader)
+  if(format STREQUAL "cgns" OR format STREQUAL "exodus")
+    add_dependencies(fuzz_${format} egk_plugin_${format}_reader)
+  endif()
 endforeach()
 # vtu: the vtk_xml reader; compressed data and extents describe up to 8 x 16384 points per byte (the
 # LZMA bound of plugins/vtk_xml_data.hpp, 8 points per cell of a field on cells).

@@ -1,6 +1,7 @@
-/* libFuzzer target for one reader plugin (EGK_FUZZ_FORMAT: "plot3d", "csv", "vtk" or "vtu"), through the
- * public egk_read_file: the input is written to a file on tmpfs (named .in, whatever the format) and read
- * into a fresh context by the reader EGK_FUZZ_READER (default: the format's name; vtu: vtk_xml).
+/* libFuzzer target for one reader plugin (EGK_FUZZ_FORMAT: "plot3d", "csv", "vtk", "vtu", "cgns" or
+ * "exodus"), through the public egk_read_file: the input is written to a file on tmpfs (named .in, whatever
+ * the format) and read into a fresh context by the reader EGK_FUZZ_READER (default: the format's name; vtu:
+ * vtk_xml).
  * For plot3d the input holds two files: a 2-byte little-endian length L, then L bytes of xyz file, then
  * the q file (if any bytes are left). Whatever the reader returns, the process must not crash, leak or
  * allocate more than the fuzzer's limit; on success the context must hold finite points and at most
