@@ -143,6 +143,27 @@ inline std::vector<double> average_to_points(std::size_t point_count, const doub
   return values;
 }
 
+// Points that no cell lists dropped, for a field on cells (average_to_points could give them no value):
+// points (xyz interleaved) compacted in order, the cells' corners and the tetrahedra (which use cell
+// corners only) renumbered. Returns how many points were dropped.
+inline std::size_t drop_points_in_no_cell(std::vector<double>& points, CellList& cells,
+                                          std::vector<int64_t>& tets) {
+  const std::size_t count = points.size() / 3;
+  std::vector<int64_t> remap(count, -1);
+  for (int64_t corner : cells.corners) remap[std::size_t(corner)] = 0;
+  std::size_t kept = 0;
+  for (std::size_t p = 0; p < count; ++p) {
+    if (remap[p] < 0) continue;
+    for (int a = 0; a < 3; ++a) points[3 * kept + a] = points[3 * p + a];
+    remap[p] = int64_t(kept++);
+  }
+  if (kept == count) return 0;
+  points.resize(3 * kept);
+  for (int64_t& corner : cells.corners) corner = remap[std::size_t(corner)];
+  for (int64_t& v : tets) v = remap[std::size_t(v)];
+  return count - kept;
+}
+
 // One point per cell at the mean of its corners (xyz interleaved, appended to centers).
 inline void cell_centers(const double* points, const CellList& cells, std::vector<double>& centers) {
   centers.reserve(3 * cells.size());
@@ -188,6 +209,67 @@ inline void merge_coincident_points(std::vector<double>& points, std::vector<int
       for (int a = 0; a < 3; ++a) points[3 * kept + a] = points[3 * p + a];
       ++kept;
     }
+  }
+  points.resize(3 * kept);
+}
+
+}  // namespace egk_cells
+
+namespace egk_cells {
+
+namespace detail {
+
+// A point's coordinates as bits, -0 folded into +0: equal keys are the same point bit for bit.
+struct PointKey {
+  std::uint64_t bits[3];
+  bool operator==(const PointKey& o) const {
+    return bits[0] == o.bits[0] && bits[1] == o.bits[1] && bits[2] == o.bits[2];
+  }
+};
+struct PointKeyHash {
+  std::size_t operator()(const PointKey& k) const {
+    std::uint64_t h = 1469598103934665603ull;
+    for (std::uint64_t b : k.bits) h = (h ^ b) * 1099511628211ull, h ^= h >> 29;
+    return std::size_t(h);
+  }
+};
+inline PointKey point_key(const double* xyz) {
+  PointKey key;
+  for (int a = 0; a < 3; ++a) {
+    const double v = xyz[a] == 0.0 ? 0.0 : xyz[a];
+    std::memcpy(&key.bits[a], &v, sizeof v);
+  }
+  return key;
+}
+
+}  // namespace detail
+
+// Points that a later piece (block, zone) shares with an earlier one, the same coordinates bit for bit,
+// kept once as the earlier piece's point (the first such if the earlier pieces hold several). Points of
+// one piece are never merged with each other: a piece may have coincident points of its own (a grid's
+// collapsed edge), which its cells tell apart. piece_first[b] = the index of piece b's first point
+// (ascending, piece_first[0] = 0). points (xyz interleaved) is compacted in order; remap[old] = new index.
+inline void merge_points_shared_between_pieces(std::vector<double>& points,
+                                               const std::vector<std::size_t>& piece_first,
+                                               std::vector<int64_t>& remap) {
+  const std::size_t count = points.size() / 3;
+  std::unordered_map<detail::PointKey, int64_t, detail::PointKeyHash> earlier;
+  earlier.reserve(count);
+  remap.assign(count, 0);
+  std::size_t kept = 0;
+  for (std::size_t b = 0; b < piece_first.size(); ++b) {
+    const std::size_t begin = piece_first[b], end = b + 1 < piece_first.size() ? piece_first[b + 1] : count;
+    for (std::size_t p = begin; p < end; ++p) {  // looked up among the earlier pieces only
+      const auto found = b == 0 ? earlier.end() : earlier.find(detail::point_key(points.data() + 3 * p));
+      if (found != earlier.end()) {
+        remap[p] = found->second;
+        continue;
+      }
+      for (int a = 0; a < 3; ++a) points[3 * kept + a] = points[3 * p + a];
+      remap[p] = int64_t(kept++);
+    }
+    for (std::size_t p = begin; p < end; ++p)  // then this piece's points join them (the first one wins)
+      earlier.emplace(detail::point_key(points.data() + 3 * std::size_t(remap[p])), remap[p]);
   }
   points.resize(3 * kept);
 }

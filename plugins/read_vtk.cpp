@@ -1,8 +1,10 @@
 // Reader plugin: legacy VTK files (ASCII or BINARY big-endian, file versions up to 5.1):
-// STRUCTURED_GRID (dimensions -> the cells topology), UNSTRUCTURED_GRID (tetrahedra used as given; voxels
-// and hexahedra split into 5 tetrahedra, wedges into 3, pyramids into 2; other cells contribute their
-// points only), POLYDATA (points). POINT_DATA SCALARS give the
-// values: options->variable names one, else the first. Anything else is a clear FORMAT error.
+// STRUCTURED_GRID (dimensions -> the cells topology), UNSTRUCTURED_GRID (volume cells split into
+// tetrahedra by their corners, read_cells.hpp: linear, quadratic and Lagrange tetrahedra, hexahedra,
+// wedges, pyramids; higher-order nodes and other cells contribute their points only), POLYDATA (points).
+// POINT_DATA SCALARS give the values: options->variable names one, else the first; a CELL_DATA field
+// (named, or the first cell SCALARS of a file without point scalars) becomes point values by
+// options->cell_data (average or centers). Anything else is a clear FORMAT error.
 #include <array>
 #include <cctype>
 #include <cerrno>
@@ -15,6 +17,7 @@
 #include <vector>
 
 #include "egk/egk_plugin.h"
+#include "read_cells.hpp"
 #include "read_common.hpp"
 
 namespace {
@@ -41,6 +44,7 @@ class Parser {
   bool binary = false;
   int version_major = 0, version_minor = 0;
 
+  const std::string& path() const { return path_; }
   [[noreturn]] void fail(const std::string& what) const {
     throw Failure{EGK_ERROR_FORMAT, path_ + ": line " + std::to_string(line_) + ": " + what};
   }
@@ -212,24 +216,15 @@ class Parser {
   std::size_t type_size_ = 1, numbers_left_ = 0, numbers_total_ = 0;
 };
 
-// Cells split into tetrahedra (VTK point order). Hexahedra and voxels: the 5-tetrahedron split of the
-// structured grids (one central tetrahedron), which conforms between neighbours of a structured grid but
-// not necessarily across the faces of an arbitrary unstructured mesh; wedges: 3; pyramids: 2.
-const std::vector<std::array<int, 4>> kTetra = {{0, 1, 2, 3}};
-// corner c = di + 2 dj + 4 dk of the structured split; VTK voxels use that order, hexahedra go round.
-const std::vector<std::array<int, 4>> kVoxel = {
-    {0, 3, 5, 6}, {1, 0, 3, 5}, {2, 0, 3, 6}, {4, 0, 5, 6}, {7, 3, 5, 6}};
-const std::vector<std::array<int, 4>> kHexahedron = {
-    {0, 2, 5, 7}, {1, 0, 2, 5}, {3, 0, 2, 7}, {4, 0, 5, 7}, {6, 2, 5, 7}};
-const std::vector<std::array<int, 4>> kWedge = {{0, 1, 2, 3}, {1, 2, 3, 4}, {2, 3, 4, 5}};
-const std::vector<std::array<int, 4>> kPyramid = {{0, 1, 2, 4}, {0, 2, 3, 4}};
-
 struct Dataset {
   std::vector<double> points;  // xyz interleaved
   std::size_t dims[3] = {0, 0, 0};
   std::vector<int64_t> tets;
-  std::vector<double> values;
+  std::vector<double> values;  // the point field chosen
   std::string value_name;
+  std::vector<double> cell_values;  // the cell field chosen
+  std::string cell_value_name;
+  std::size_t cell_count = 0;  // CELL_DATA's count
 };
 
 // Legacy cells: `size` ints, per cell its point count and then its points.
@@ -294,7 +289,7 @@ void read_cells(Parser& p, std::vector<long long>& offsets, std::vector<long lon
 
 // count tuples of `components` numbers: keeps the first component of each as the values if `take`.
 void read_tuples(Parser& p, std::size_t count, std::size_t components, const std::string& type, bool take,
-                 const std::string& name, Dataset& data) {
+                 bool point_data, const std::string& name, Dataset& data) {
   p.begin_numbers(p.times(count, components), type);
   if (!take || components == 0) return p.skip_rest();
   std::vector<double> values;
@@ -303,8 +298,8 @@ void read_tuples(Parser& p, std::size_t count, std::size_t components, const std
     values.push_back(p.next_number());
     for (std::size_t c = 1; c < components; ++c) p.next_number();
   }
-  data.values = std::move(values);
-  data.value_name = name;
+  (point_data ? data.values : data.cell_values) = std::move(values);
+  (point_data ? data.value_name : data.cell_value_name) = name;
 }
 
 void read_scalars(Parser& p, std::size_t count, bool point_data, const char* wanted, Dataset& data) {
@@ -319,8 +314,9 @@ void read_scalars(Parser& p, std::size_t count, bool point_data, const char* wan
   }
   if (next != "LOOKUP_TABLE") p.fail("expected LOOKUP_TABLE after SCALARS " + printable(name));
   p.token();  // table name
-  const bool take = point_data && data.value_name.empty() && (!wanted || name == wanted);
-  read_tuples(p, count, std::size_t(components), type, take, name, data);
+  const std::string& chosen = point_data ? data.value_name : data.cell_value_name;
+  const bool take = chosen.empty() && (!wanted || name == wanted);
+  read_tuples(p, count, std::size_t(components), type, take, point_data, name, data);
 }
 
 void read_field(Parser& p, std::size_t count, bool point_data, const char* wanted, Dataset& data) {
@@ -330,12 +326,13 @@ void read_field(Parser& p, std::size_t count, bool point_data, const char* wante
     const std::string name = p.token();
     const std::size_t components = p.count(), tuples = p.count();
     const std::string type = p.token();
-    const bool take = point_data && data.value_name.empty() && wanted && name == wanted && tuples == count;
-    read_tuples(p, tuples, components, type, take, name, data);
+    const std::string& chosen = point_data ? data.value_name : data.cell_value_name;
+    const bool take = chosen.empty() && wanted && name == wanted && tuples == count;
+    read_tuples(p, tuples, components, type, take, point_data, name, data);
   }
 }
 
-// One attribute of POINT_DATA / CELL_DATA with `count` tuples; keeps the chosen point scalars.
+// One attribute of POINT_DATA / CELL_DATA with `count` tuples; keeps the chosen point and cell scalars.
 void read_attribute(Parser& p, const std::string& key, std::size_t count, bool point_data, const char* wanted,
                     Dataset& data) {
   if (key == "SCALARS") {
@@ -383,21 +380,49 @@ void read_version(Parser& p, const std::string& header) {
            " is newer than 5.1");
 }
 
-// Tetrahedra of a cell type (nullptr: points only) and the point count the type needs.
-const std::vector<std::array<int, 4>>* cell_split(long long type, std::size_t& expected) {
+// A volume cell type: its shape, and the nodes it needs. Linear cells that list more nodes than their
+// corners are read as VTK reads them, by their corners (a FEM writer's 20-node hexahedron as type 12);
+// quadratic cells need exactly their nodes, Lagrange cells at least their corners (the count depends on
+// the order). Higher-order cells list their corners first: they are split by those, every node staying a
+// point. False: not a volume cell (its points only).
+struct VolumeCell {
+  egk_cells::Shape shape = egk_cells::Shape::kTetra;
+  std::size_t nodes = 0;  // 0: at least the corners
+};
+
+bool volume_cell(long long type, VolumeCell& cell) {
+  using egk_cells::Shape;
   switch (type) {
     case 10:
-      return expected = 4, &kTetra;
+      return cell = {Shape::kTetra, 0}, true;
     case 11:
-      return expected = 8, &kVoxel;
+      return cell = {Shape::kVoxel, 0}, true;
     case 12:
-      return expected = 8, &kHexahedron;
+      return cell = {Shape::kHexahedron, 0}, true;
     case 13:
-      return expected = 6, &kWedge;
+      return cell = {Shape::kWedge, 0}, true;
     case 14:
-      return expected = 5, &kPyramid;
+      return cell = {Shape::kPyramid, 0}, true;
+    case 24:
+      return cell = {Shape::kTetra, 10}, true;  // quadratic tetra
+    case 25:
+      return cell = {Shape::kHexahedron, 20}, true;  // quadratic hexahedron
+    case 26:
+      return cell = {Shape::kWedge, 15}, true;  // quadratic wedge
+    case 27:
+      return cell = {Shape::kPyramid, 13}, true;  // quadratic pyramid
+    case 29:
+      return cell = {Shape::kHexahedron, 27}, true;  // triquadratic hexahedron
+    case 71:
+      return cell = {Shape::kTetra, 0}, true;  // Lagrange tetrahedron
+    case 72:
+      return cell = {Shape::kHexahedron, 0}, true;  // Lagrange hexahedron
+    case 73:
+      return cell = {Shape::kWedge, 0}, true;  // Lagrange wedge
+    case 74:
+      return cell = {Shape::kPyramid, 0}, true;  // Lagrange pyramid
     default:
-      return nullptr;  // other cells: points only
+      return false;
   }
 }
 
@@ -419,29 +444,80 @@ std::size_t check_cells(Parser& p, const std::vector<long long>& offsets,
     if (types[c] < 0 || types[c] > 255)
       p.fail("cell " + std::to_string(c) + " has cell type " + std::to_string(types[c]) +
              " outside [0, 255]");
-    std::size_t expected = 0;
-    const std::vector<std::array<int, 4>>* split = cell_split(types[c], expected);
-    if (!split) continue;
-    if (std::size_t(size) != expected)
+    VolumeCell cell;
+    if (!volume_cell(types[c], cell)) continue;
+    const std::size_t corners = egk_cells::corner_count(cell.shape);
+    if (cell.nodes != 0 && std::size_t(size) != cell.nodes)
       p.fail("cell " + std::to_string(c) + " of type " + std::to_string(types[c]) + " has " +
-             std::to_string(size) + " points, not " + std::to_string(expected));
-    tets += split->size();
+             std::to_string(size) + " points, not " + std::to_string(cell.nodes));
+    if (std::size_t(size) < corners)
+      p.fail("cell " + std::to_string(c) + " of type " + std::to_string(types[c]) + " has " +
+             std::to_string(size) + " points, fewer than its " + std::to_string(corners) + " corners");
+    tets += egk_cells::split_of(cell.shape).size();
   }
   return tets;
 }
 
 // The unstructured grid's cells as tetrahedra, stored once at their exact size (checked cells only).
+// With `cells`, also every cell for a cell field: all the nodes it lists (each node belongs to the cells
+// that list it, as in VTK), or its corners only (`corners_only`, for cell centres).
 void split_cells(Parser& p, const std::vector<long long>& offsets, const std::vector<long long>& connectivity,
-                 const std::vector<long long>& types, std::size_t n, Dataset& data) {
+                 const std::vector<long long>& types, std::size_t n, Dataset& data,
+                 egk_cells::CellList* cells, bool corners_only) {
   data.tets.reserve(4 * check_cells(p, offsets, connectivity, types, n));
-  std::size_t expected = 0;
-  for (std::size_t c = 0; c < types.size(); ++c)
-    if (const auto* split = cell_split(types[c], expected))
-      for (const auto& tet : *split)
-        for (int v : tet) data.tets.push_back(connectivity[std::size_t(offsets[c]) + std::size_t(v)]);
+  std::vector<int64_t> nodes;
+  for (std::size_t c = 0; c < types.size(); ++c) {
+    nodes.assign(connectivity.begin() + offsets[c], connectivity.begin() + offsets[c + 1]);
+    VolumeCell cell;
+    const bool volume = volume_cell(types[c], cell);
+    if (volume) egk_cells::append_tetrahedra(cell.shape, nodes.data(), data.tets);
+    if (!cells) continue;
+    const std::size_t listed = volume && corners_only ? egk_cells::corner_count(cell.shape) : nodes.size();
+    cells->add(nodes.data(), listed, data.tets.size());
+  }
 }
 
-Dataset parse(Parser& p, const char* wanted) {
+// A cell field of a STRUCTURED_GRID's cells (VTK's cell order: i fastest), with the tetrahedra of the
+// structured split for the cells' volumes.
+void structured_cells(const std::size_t dims[3], egk_cells::CellList& cells, std::vector<int64_t>& tets) {
+  egk_cells::append_structured_block(dims[0], dims[1], dims[2], 0, tets);
+  const std::size_t nx = dims[0], ny = dims[1];
+  for (std::size_t k = 0; k + 1 < dims[2]; ++k)
+    for (std::size_t j = 0; j + 1 < ny; ++j)
+      for (std::size_t i = 0; i + 1 < nx; ++i) {
+        int64_t corners[8];
+        for (int c = 0; c < 8; ++c)
+          corners[c] = int64_t((i + (c & 1)) + nx * ((j + ((c >> 1) & 1)) + ny * (k + ((c >> 2) & 1))));
+        cells.add(corners, 8, 4 * 5 * (cells.size() + 1));
+      }
+}
+
+// The cell field as the dataset's field: averaged to the points (points in no cell dropped), or one point
+// per cell centre (no cells, no dims).
+void apply_cell_field(Parser& p, egk_cells::CellList& cells, std::vector<int64_t>& cell_tets, bool centers,
+                      Dataset& data) {
+  if (data.cell_count != cells.size())
+    p.fail("CELL_DATA declares " + std::to_string(data.cell_count) + " cells, the file has " +
+           std::to_string(cells.size()));
+  if (centers) {
+    for (std::size_t c = 0; c < cells.size(); ++c)
+      if (cells.offsets[c + 1] == cells.offsets[c])
+        p.fail("cell " + std::to_string(c) + " lists no points, so it has no centre");
+    std::vector<double> points;
+    egk_cells::cell_centers(data.points.data(), cells, points);
+    data.points = std::move(points);
+    data.values = std::move(data.cell_values);
+    data.tets.clear();
+    data.dims[0] = data.dims[1] = data.dims[2] = 0;
+    return;
+  }
+  egk_cells::drop_points_in_no_cell(data.points, cells, cell_tets);
+  if (data.points.empty()) p.fail("no point belongs to a cell, so the cell field gives no point a value");
+  data.values = egk_cells::average_to_points(data.points.size() / 3, data.points.data(), cells, cell_tets,
+                                             data.cell_values);
+}
+
+Dataset parse(Parser& p, const char* wanted, bool centers) {
   const std::string header = p.line();
   if (header.rfind("# vtk DataFile Version", 0) != 0)
     p.fail("not a legacy VTK file (no '# vtk DataFile Version')");
@@ -482,6 +558,7 @@ Dataset parse(Parser& p, const char* wanted) {
     } else if (key == "POINT_DATA" || key == "CELL_DATA") {
       point_data = key == "POINT_DATA";
       attribute_count = p.count();
+      if (!point_data) data.cell_count = attribute_count;
     } else if (key == "METADATA") {
       while (!p.at_end() && !p.line().empty()) {
       }
@@ -497,11 +574,31 @@ Dataset parse(Parser& p, const char* wanted) {
   if (kind == "STRUCTURED_GRID" && (unsigned __int128)data.dims[0] * data.dims[1] * data.dims[2] != n)
     p.fail("DIMENSIONS do not match the number of points");
   if (kind != "STRUCTURED_GRID") data.dims[0] = data.dims[1] = data.dims[2] = 0;
-  if (kind == "UNSTRUCTURED_GRID" && !offsets.empty()) split_cells(p, offsets, connectivity, types, n, data);
-  if (wanted && data.value_name.empty())
-    throw Failure{EGK_ERROR_INVALID_ARGUMENT, "no point scalars named '" + std::string(wanted) + "'"};
+  if (wanted && data.value_name.empty() && data.cell_value_name.empty())
+    throw Failure{EGK_ERROR_INVALID_ARGUMENT, "no point or cell scalars named '" + std::string(wanted) + "'"};
+  // A point field wins; a cell field is read if named, or if the file has no point scalars.
+  const bool cell_field = data.value_name.empty() && !data.cell_value_name.empty();
+  if (centers && !cell_field)
+    throw Failure{EGK_ERROR_INVALID_ARGUMENT,
+                  data.value_name.empty()
+                      ? p.path() + ": the file has no cell field: cell_data centers does not apply"
+                      : p.path() + ": its field '" + printable(data.value_name) +
+                            "' is given at the points, not on cells: cell_data centers does not apply"};
+  egk_cells::CellList cells;
+  if (kind == "UNSTRUCTURED_GRID" && !offsets.empty())
+    split_cells(p, offsets, connectivity, types, n, data, cell_field ? &cells : nullptr, centers);
   if (!data.values.empty() && data.values.size() != n)
     p.fail("POINT_DATA count differs from the point count");
+  if (!cell_field) return data;
+  std::vector<int64_t> structured_tets;
+  if (kind == "POLYDATA")
+    p.fail("a POLYDATA cell field is not read (only UNSTRUCTURED_GRID and STRUCTURED_GRID)");
+  if (kind == "STRUCTURED_GRID") {
+    if (data.dims[0] < 2 || data.dims[1] < 2 || data.dims[2] < 2)
+      p.fail("a cell field of a STRUCTURED_GRID with a dimension of 1 (cells without volume) is not read");
+    structured_cells(data.dims, cells, structured_tets);
+  }
+  apply_cell_field(p, cells, kind == "STRUCTURED_GRID" ? structured_tets : data.tets, centers, data);
   return data;
 }
 
@@ -514,8 +611,7 @@ Dataset parse(Parser& p, const char* wanted) {
 // once at their exact size and held twice while the context copies them: under 18x the file (measured:
 // 17.6x for a million ASCII hexahedra, 9x for BINARY ones).
 egk_status read_vtk_file(egk_context context, const char* path, const egk_read_options* options) {
-  if (const egk_status refused = egk_read::refuse_steps_and_cell_data(path, options, "legacy VTK"))
-    return refused;
+  if (const egk_status refused = egk_read::refuse_steps(path, options, "legacy VTK")) return refused;
   Dataset data;
   {
     std::vector<unsigned char> bytes;
@@ -523,7 +619,8 @@ egk_status read_vtk_file(egk_context context, const char* path, const egk_read_o
     if (status != EGK_OK) return status;
     try {
       Parser parser(bytes, path);
-      data = parse(parser, options ? options->variable : nullptr);
+      data = parse(parser, options ? options->variable : nullptr,
+                   options && options->cell_data == EGK_CELL_DATA_CENTERS);
     } catch (const Failure& failure) {
       return egk_plugin_error(failure.status, "%s", failure.message.c_str());
     }

@@ -210,3 +210,110 @@ static void test_reader_bad_inputs(void** state) {
   expect_read_refused("E89", tmp_path("field_product.vtk"), "vtk", NULL);
   alarm(0);
 }
+
+/* Multi-block and Fortran-record PLOT3D, VTK higher-order cells and cell data: E240-E259. */
+
+/* Little-endian PLOT3D pieces: ints, and float arrays of a 2x2x2 block (x, y, z of a unit cube). */
+static size_t put_le32(unsigned char* out, uint32_t value) {
+  for (int b = 0; b < 4; ++b) out[b] = (unsigned char)(value >> (8 * b));
+  return 4;
+}
+
+static size_t put_cube_xyz(unsigned char* out) {
+  for (int i = 0; i < 24; ++i) {
+    const float f = (float)((i % 8) >> (i / 8) & 1);
+    memcpy(out + 4 * i, &f, 4);
+  }
+  return 96;
+}
+
+/* A 2-block whole grid of two 2x2x2 cubes (count, dims, arrays). */
+static size_t two_block_grid(unsigned char* out) {
+  size_t at = put_le32(out, 2);
+  for (int d = 0; d < 6; ++d) at += put_le32(out + at, 2);
+  at += put_cube_xyz(out + at);
+  return at + put_cube_xyz(out + at);
+}
+
+static void test_reader_multiblock_and_cell_data(void** state) {
+  (void)state;
+  unsigned char bytes[1024] = {0};
+
+  /* a block count beyond the file */
+  size_t at = put_le32(bytes, 1000000);
+  for (int d = 0; d < 3; ++d) at += put_le32(bytes + at, 2);
+  at += put_cube_xyz(bytes + at);
+  write_bytes(tmp_path("count_beyond.xyz"), bytes, at);
+  expect_read_refused("E240", tmp_path("count_beyond.xyz"), "plot3d", NULL);
+
+  /* a Fortran record whose trailing marker lies: record 3 (the coordinates) */
+  at = put_le32(bytes, 4), at += put_le32(bytes + at, 1), at += put_le32(bytes + at, 4);
+  at += put_le32(bytes + at, 12);
+  for (int d = 0; d < 3; ++d) at += put_le32(bytes + at, 2);
+  at += put_le32(bytes + at, 12);
+  at += put_le32(bytes + at, 96);
+  at += put_cube_xyz(bytes + at);
+  at += put_le32(bytes + at, 100);
+  write_bytes(tmp_path("marker_lies.xyz"), bytes, at);
+  expect_read_refused("E241", tmp_path("marker_lies.xyz"), "plot3d", NULL);
+  write_bytes(tmp_path("record_cut.xyz"), bytes, at - 40); /* the file ends inside the coordinates */
+  expect_read_refused("E242", tmp_path("record_cut.xyz"), "plot3d", NULL);
+
+  /* q files that do not match a 2-block grid: 1 block; 2 blocks, the second 2x2x3 */
+  char grid[600];
+  snprintf(grid, sizeof grid, "%s", tmp_path("two_blocks.xyz"));
+  write_bytes(grid, bytes, two_block_grid(bytes));
+  unsigned char q[1024] = {0};
+  at = put_le32(q, 1);
+  for (int d = 0; d < 3; ++d) at += put_le32(q + at, 2);
+  at += 4 * (4 + 5 * 8);
+  write_bytes(tmp_path("one_block.q"), q, at);
+  expect_read_refused("E243", grid, "plot3d", tmp_path("one_block.q"));
+  at = put_le32(q, 2);
+  const uint32_t dims[6] = {2, 2, 2, 2, 2, 3};
+  for (int d = 0; d < 6; ++d) at += put_le32(q + at, dims[d]);
+  at += 4 * (4 + 5 * 8) + 4 * (4 + 5 * 12);
+  write_bytes(tmp_path("other_block.q"), q, at);
+  expect_read_refused("E244", grid, "plot3d", tmp_path("other_block.q"));
+
+  /* 28 bytes that two layouts read: ints 1 1 1 1 = one 1x1x1 block with IBLANK, or a count of 1 */
+  at = 0;
+  for (int d = 0; d < 7; ++d) at += put_le32(bytes + at, 1);
+  write_bytes(tmp_path("ambiguous.xyz"), bytes, at);
+  expect_read_refused("E245", tmp_path("ambiguous.xyz"), "plot3d", NULL);
+
+  /* VTK: higher-order cells with too few nodes */
+  write_vtk_cells("quadratic_short.vtk", kVtkTetraHeader, "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n24\n");
+  expect_read_refused("E246", tmp_path("quadratic_short.vtk"), "vtk", NULL);
+  write_vtk_cells("hexahedron_short.vtk", kVtkTetraHeader, "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n12\n");
+  expect_read_refused("E247", tmp_path("hexahedron_short.vtk"), "vtk", NULL);
+
+  /* VTK cell data */
+  write_vtk_cells("cell_count.vtk", kVtkTetraHeader,
+                  "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\nCELL_DATA 3\nSCALARS p float\nLOOKUP_TABLE default\n"
+                  "1 2 3\n");
+  expect_read_refused("E248", tmp_path("cell_count.vtk"), "vtk", NULL);
+  write_vtk_cells("point_field.vtk", kVtkTetraHeader,
+                  "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\nPOINT_DATA 4\nSCALARS t float\nLOOKUP_TABLE default\n"
+                  "1 2 3 4\n");
+  egk_context context = NULL;
+  CHECK_OK(egk_context_create(&context));
+  egk_read_options options;
+  CHECK_OK(egk_read_options_default_v2(&options));
+  options.cell_data = EGK_CELL_DATA_CENTERS;
+  record("E249", egk_read_file(context, tmp_path("point_field.vtk"), &options));
+  options.variable = "nonesuch";
+  options.cell_data = EGK_CELL_DATA_AVERAGE;
+  record("E250", egk_read_file(context, tmp_path("point_field.vtk"), &options));
+  size_t points = 99;
+  CHECK_OK(egk_context_get_info(context, &points, NULL, NULL));
+  assert_int_equal(points, 0);
+  egk_context_release(context);
+  write_text(tmp_path("polydata_cells.vtk"),
+             "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 0 1 0\n"
+             "POLYGONS 1 4\n3 0 1 2\nCELL_DATA 1\nSCALARS p float\nLOOKUP_TABLE default\n5\n");
+  expect_read_refused("E251", tmp_path("polydata_cells.vtk"), "vtk", NULL);
+  write_vtk_cells("no_cell_points.vtk", kVtkTetraHeader,
+                  "CELLS 1 1\n0\nCELL_TYPES 1\n1\nCELL_DATA 1\nSCALARS p float\nLOOKUP_TABLE default\n5\n");
+  expect_read_refused("E252", tmp_path("no_cell_points.vtk"), "vtk", NULL);
+}

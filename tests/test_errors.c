@@ -943,6 +943,7 @@ int main(void) {
       cmocka_unit_test(test_error_callback_reentry),
       cmocka_unit_test(test_render_work),
       cmocka_unit_test(test_reader_bad_inputs),
+      cmocka_unit_test(test_reader_multiblock_and_cell_data),
       cmocka_unit_test(test_vdb_limits),
       cmocka_unit_test(test_table_matches),
   };
