@@ -375,7 +375,8 @@ egk_status read_solution(const char* path, const char* aux_path, int variable, c
 // Several blocks, or blanked points: one point set with the blocks' tetrahedra. Cells with a blanked
 // corner are left out, blanked points dropped, and points that a later block shares with an earlier one
 // (bit for bit) kept once, with the earlier block's value.
-egk_status fill_unstructured(egk_context context, const Grid& grid, const std::vector<double>& values) {
+egk_status fill_unstructured(egk_context context, const char* path, const Grid& grid,
+                             const std::vector<double>& values) {
   const std::size_t n = grid.points;
   std::vector<int64_t> tets;
   std::vector<std::size_t> block_first;
@@ -414,7 +415,8 @@ egk_status fill_unstructured(egk_context context, const Grid& grid, const std::v
       remap[p] = int64_t(kept++);
     }
   }
-  if (kept == 0) return egk_plugin_error(EGK_ERROR_FORMAT, "every point of the grid is blanked (IBLANK 0)");
+  if (kept == 0)
+    return egk_plugin_error(EGK_ERROR_FORMAT, "%s: every point of the grid is blanked (IBLANK 0)", path);
   std::vector<int64_t> merged;
   egk_cells::merge_points_shared_between_pieces(points, piece_first, merged);
   std::vector<double> kept_values;
@@ -465,7 +467,7 @@ egk_status read_plot3d_files(egk_context context, const char* path, const egk_re
     return egk_read::fill_context(context, grid.coordinates.data(), grid.coordinates.data() + n,
                                   grid.coordinates.data() + 2 * n, n, sizeof(double), values, dims, {});
   }
-  return fill_unstructured(context, grid, values);
+  return fill_unstructured(context, path, grid, values);
 }
 
 egk_status read_plot3d(egk_context context, const char* path, const egk_read_options* options) {

@@ -224,7 +224,6 @@ struct Dataset {
   std::string value_name;
   std::vector<double> cell_values;  // the cell field chosen
   std::string cell_value_name;
-  std::size_t cell_count = 0;  // CELL_DATA's count
 };
 
 // Legacy cells: `size` ints, per cell its point count and then its points.
@@ -496,8 +495,8 @@ void structured_cells(const std::size_t dims[3], egk_cells::CellList& cells, std
 // per cell centre (no cells, no dims).
 void apply_cell_field(Parser& p, egk_cells::CellList& cells, std::vector<int64_t>& cell_tets, bool centers,
                       Dataset& data) {
-  if (data.cell_count != cells.size())
-    p.fail("CELL_DATA declares " + std::to_string(data.cell_count) + " cells, the file has " +
+  if (data.cell_values.size() != cells.size())  // the count of the CELL_DATA that gave the field
+    p.fail("CELL_DATA declares " + std::to_string(data.cell_values.size()) + " cells, the file has " +
            std::to_string(cells.size()));
   if (centers) {
     for (std::size_t c = 0; c < cells.size(); ++c)
@@ -558,7 +557,6 @@ Dataset parse(Parser& p, const char* wanted, bool centers) {
     } else if (key == "POINT_DATA" || key == "CELL_DATA") {
       point_data = key == "POINT_DATA";
       attribute_count = p.count();
-      if (!point_data) data.cell_count = attribute_count;
     } else if (key == "METADATA") {
       while (!p.at_end() && !p.line().empty()) {
       }
@@ -609,7 +607,9 @@ Dataset parse(Parser& p, const char* wanted, bool centers) {
 // them: peak under 3x the file size for ASCII, 4x for BINARY float (16x for BINARY char points). Cells are
 // the worst case: the 5 tetrahedra of a hexahedron take 160 bytes for its 21 or more ASCII bytes, stored
 // once at their exact size and held twice while the context copies them: under 18x the file (measured:
-// 17.6x for a million ASCII hexahedra, 9x for BINARY ones).
+// 17.6x for a million ASCII hexahedra, 9x for BINARY ones). A cell field adds a copy of its cells' node
+// lists (8 bytes a node and 16 a cell, each node taking at least 2 ASCII or 4 BINARY bytes) and a double
+// per cell and per point.
 egk_status read_vtk_file(egk_context context, const char* path, const egk_read_options* options) {
   if (const egk_status refused = egk_read::refuse_steps(path, options, "legacy VTK")) return refused;
   Dataset data;

@@ -282,6 +282,14 @@ static void test_reader_multiblock_and_cell_data(void** state) {
   write_bytes(tmp_path("ambiguous.xyz"), bytes, at);
   expect_read_refused("E245", tmp_path("ambiguous.xyz"), "plot3d", NULL);
 
+  /* IBLANK 0 everywhere */
+  at = 0;
+  for (int d = 0; d < 3; ++d) at += put_le32(bytes + at, 2);
+  at += put_cube_xyz(bytes + at);
+  for (int p = 0; p < 8; ++p) at += put_le32(bytes + at, 0);
+  write_bytes(tmp_path("all_blanked.xyz"), bytes, at);
+  expect_read_refused("E253", tmp_path("all_blanked.xyz"), "plot3d", NULL);
+
   /* VTK: higher-order cells with too few nodes */
   write_vtk_cells("quadratic_short.vtk", kVtkTetraHeader, "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n24\n");
   expect_read_refused("E246", tmp_path("quadratic_short.vtk"), "vtk", NULL);
