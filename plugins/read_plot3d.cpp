@@ -440,7 +440,8 @@ egk_status fill_unstructured(egk_context context, const char* path, const Grid& 
 // most twice the files' size, and peak memory (the doubles plus the context's copy of them, or plus a
 // file's bytes while it is converted) stays under 4x the size of the files. Several blocks: the 5
 // tetrahedra of a cell (160 bytes, held twice while the context copies them) and the interleaved points
-// and merge table (about 80 bytes a point) dominate: under 40x the xyz file.
+// and merge table (about 80 bytes a point) dominate: under 40x the xyz file (measured: 35x for Blunt Fin
+// as 2 float blocks, 17.5x as 2 double blocks).
 egk_status read_plot3d_files(egk_context context, const char* path, const egk_read_options* options) {
   if (const egk_status refused = egk_read::refuse_steps_and_cell_data(path, options, "PLOT3D"))
     return refused;
