@@ -370,10 +370,11 @@ void read_sections(int fn, int base, const Zone& zone, int64_t first, std::uint6
   }
 }
 
-// Points that several zones share kept once: tetrahedra and cells follow, values keep the first copy's.
-void merge_zones(Mesh& mesh, CellList& cells) {
+// Points that a zone shares with an earlier one kept once (never points within one zone): tetrahedra and
+// cells follow, values keep the first copy's. zone_first[z]: the index of zone z's first point.
+void merge_zones(Mesh& mesh, CellList& cells, const std::vector<std::size_t>& zone_first) {
   std::vector<int64_t> remap;
-  egk_cells::merge_coincident_points(mesh.points, remap);
+  egk_cells::merge_points_shared_between_pieces(mesh.points, zone_first, remap);
   for (auto& index : mesh.tets) index = remap[std::size_t(index)];
   for (auto& index : cells.corners) index = remap[std::size_t(index)];
   if (mesh.values.empty()) return;
@@ -402,8 +403,10 @@ void read_cgns_mesh(const char* path, const egk_read_options* options, std::uint
   CellList cells;
   std::vector<double> cell_values;
   std::vector<std::size_t> cell_numbers;  // per cell: its index in its zone's CellCenter field
+  std::vector<std::size_t> zone_first;
   for (const Zone& zone : zones) {
     const int64_t first = int64_t(mesh.points.size() / 3);
+    zone_first.push_back(std::size_t(first));
     read_points(file.fn, base, zone, mesh.points);
     std::vector<double> zone_values;
     if (field) read_field(file.fn, base, zone, *field, zone_values);
@@ -425,7 +428,7 @@ void read_cgns_mesh(const char* path, const egk_read_options* options, std::uint
       cell_values.push_back(zone_values[number]);
     }
   }
-  if (zones.size() > 1) merge_zones(mesh, cells);
+  if (zones.size() > 1) merge_zones(mesh, cells, zone_first);
   if (one_block)
     for (int a = 0; a < 3; ++a) mesh.dims[a] = zones[0].dims[a];
   if (on_cells)

@@ -8,6 +8,7 @@
 // EGK_READER_IN_PROCESS=1 runs the read in the calling process (for fuzzing and debugging only).
 #pragma once
 #include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -18,6 +19,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <algorithm>
+#include <chrono>
 #include <cstring>
 #include <functional>
 #include <string>
@@ -127,15 +129,46 @@ inline bool write_all(int fd, const void* data, std::size_t size) {
   return true;
 }
 
-inline bool read_all(int fd, void* data, std::size_t size) {
+using Clock = std::chrono::steady_clock;
+
+// Reads size bytes, waiting for them until deadline at the latest (timed_out is then set): a child that
+// blocks without using CPU time (a lock another thread of the caller held at the fork) cannot stall
+// the caller for ever.
+inline bool read_all(int fd, void* data, std::size_t size, Clock::time_point deadline, bool& timed_out) {
   char* bytes = static_cast<char*>(data);
   while (size > 0) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+    if (left <= 0) return timed_out = true, false;
+    pollfd ready = {fd, POLLIN, 0};
+    const int polled = ::poll(&ready, 1, int(std::min<long long>(left, 60000)));
+    if (polled < 0 && errno == EINTR) continue;
+    if (polled < 0) return false;
+    if (polled == 0) continue;  // the deadline is checked above
     const ssize_t got = ::read(fd, bytes, size);
     if (got < 0 && errno == EINTR) continue;
     if (got <= 0) return false;
     bytes += got, size -= std::size_t(got);
   }
   return true;
+}
+
+// The child's limits: CPU seconds, and the parent's wall-clock wait (four times as long, so that a busy
+// machine does not cut a legitimate read short).
+inline rlim_t cpu_seconds(std::uint64_t file_size) {
+  return rlim_t(30 + (file_size >> 20));
+}
+inline std::chrono::seconds wall_limit(std::uint64_t file_size) {
+  return std::chrono::seconds(4 * cpu_seconds(file_size));
+}
+
+// The process' address space now, in bytes (/proc/self/statm's first field; 0 if unknown).
+inline std::uint64_t address_space_in_use() {
+  FILE* statm = std::fopen("/proc/self/statm", "r");
+  if (!statm) return 0;
+  unsigned long long pages = 0;
+  const bool got = std::fscanf(statm, "%llu", &pages) == 1;
+  std::fclose(statm);
+  return got ? std::uint64_t(pages) * std::uint64_t(::sysconf(_SC_PAGESIZE)) : 0;
 }
 
 // Runs read into mesh; a Failure or an exception becomes status + message.
@@ -169,9 +202,9 @@ constexpr bool kAddressSanitizer = false;
 #endif
 
 // The child: quiet (the libraries print their error stacks on stderr), bounded in CPU time (30 s + 1 s
-// per MiB of file) and, but under AddressSanitizer, in address space (2 GiB + 64x the file), so that a
-// library that loops or allocates without end on a hostile file is stopped (SIGXCPU, or its allocation
-// fails). Never returns.
+// per MiB of file) and, but under AddressSanitizer, in address space (what the process had at the fork
+// + 2 GiB + 64x the file), so that a library that loops or allocates without end on a hostile file is
+// stopped (SIGXCPU, or its allocation fails). Never returns.
 [[noreturn]] inline void child_main(int channel, std::uint64_t file_size,
                                     const std::function<void(Mesh&)>& read) {
   const int null = ::open("/dev/null", O_RDWR);
@@ -179,12 +212,12 @@ constexpr bool kAddressSanitizer = false;
     ::dup2(null, 0), ::dup2(null, 1), ::dup2(null, 2);
     if (null > 2) ::close(null);
   }
-  const rlim_t seconds = rlim_t(30 + (file_size >> 20));
+  const rlim_t seconds = cpu_seconds(file_size);
   const rlimit cpu = {seconds, seconds + 1};
   ::setrlimit(RLIMIT_CPU, &cpu);
   if (!kAddressSanitizer) {
-    const rlim_t bytes =
-        rlim_t((std::uint64_t(2) << 30) + 64 * std::min<std::uint64_t>(file_size, std::uint64_t(1) << 36));
+    const rlim_t bytes = rlim_t(address_space_in_use() + (std::uint64_t(2) << 30) +
+                                64 * std::min<std::uint64_t>(file_size, std::uint64_t(1) << 36));
     const rlimit space = {bytes, bytes};
     ::setrlimit(RLIMIT_AS, &space);
   }
@@ -209,9 +242,10 @@ constexpr bool kAddressSanitizer = false;
 
 // Reads the child's answer; false when it is cut short or a length is beyond its bound.
 inline bool receive(int channel, std::uint64_t file_size, egk_status& status, std::string& message,
-                    Mesh& mesh, std::string& refusal) {
+                    Mesh& mesh, std::string& refusal, bool& timed_out) {
+  const Clock::time_point deadline = Clock::now() + wall_limit(file_size);
   Header header;
-  if (!read_all(channel, &header, sizeof header)) return false;
+  if (!read_all(channel, &header, sizeof header, deadline, timed_out)) return false;
   if (header.magic != kMagic || header.message_size > kMessageLimit) return refusal = "garbled answer", false;
   // Bounds (docs/plugins.md): 3 coordinates come from at least 12 bytes of the file, so the points take at
   // most 2x its size; the tetrahedra of a cell (at most 6 x 32 bytes for a hexahedron from >= 12 bytes of
@@ -227,10 +261,10 @@ inline bool receive(int channel, std::uint64_t file_size, egk_status& status, st
   mesh.values.resize(header.value_count);
   mesh.tets.resize(header.tet_indices);
   for (int a = 0; a < 3; ++a) mesh.dims[a] = header.dims[a];
-  return read_all(channel, &message[0], message.size()) &&
-         read_all(channel, mesh.points.data(), mesh.points.size() * sizeof(double)) &&
-         read_all(channel, mesh.values.data(), mesh.values.size() * sizeof(double)) &&
-         read_all(channel, mesh.tets.data(), mesh.tets.size() * sizeof(int64_t));
+  return read_all(channel, &message[0], message.size(), deadline, timed_out) &&
+         read_all(channel, mesh.points.data(), mesh.points.size() * sizeof(double), deadline, timed_out) &&
+         read_all(channel, mesh.values.data(), mesh.values.size() * sizeof(double), deadline, timed_out) &&
+         read_all(channel, mesh.tets.data(), mesh.tets.size() * sizeof(int64_t), deadline, timed_out);
 }
 
 inline std::string death_of(int wait_status) {
@@ -260,27 +294,37 @@ inline egk_status read_in_child(const char* path, const char* library, std::uint
   ::close(channel[1]);
   egk_status status = EGK_OK;
   std::string refusal;
-  bool complete = false;
+  bool complete = false, timed_out = false;
   try {
-    complete = receive(channel[0], file_size, status, message, mesh, refusal);
+    complete = receive(channel[0], file_size, status, message, mesh, refusal, timed_out);
   } catch (const std::bad_alloc&) {
     refusal = "out of memory for the library's answer";
   }
   ::close(channel[0]);  // a child still writing gets SIGPIPE
+  if (timed_out) {
+    ::kill(child, SIGKILL);
+    refusal = "no answer within " + std::to_string(wall_limit(file_size).count()) +
+              " s: a hostile file, or HDF5/netCDF locked by another thread of this process at the fork";
+  }
   int wait_status = 0;
-  while (::waitpid(child, &wait_status, 0) < 0 && errno == EINTR) {
+  bool reaped = true;
+  while (::waitpid(child, &wait_status, 0) < 0) {
+    if (errno == EINTR) continue;
+    reaped = false;  // ECHILD: the caller ignores SIGCHLD, so the child was reaped for it
+    break;
   }
   // A complete answer counts whatever the exit status (it is checked before use; a checker such as
   // valgrind may set the status after the answer was written); one cut short, or a signal, does not.
-  const bool exited = WIFEXITED(wait_status);
+  const bool exited = !reaped || WIFEXITED(wait_status);
   if (complete && exited)
     return status == EGK_OK ? EGK_OK : egk_plugin_error(status, "%s: %s", path, message.c_str());
   mesh = Mesh();
   if (!refusal.empty())
     return egk_plugin_error(EGK_ERROR_FORMAT, "%s: the %s library failed on this file (%s)", path, library,
                             refusal.c_str());
+  const std::string death = reaped ? death_of(wait_status) : "its exit status is unknown: SIGCHLD is ignored";
   return egk_plugin_error(EGK_ERROR_FORMAT, "%s: the %s library failed on this file (%s)", path, library,
-                          death_of(wait_status).c_str());
+                          death.c_str());
 }
 
 // The mesh must be one a reader can hand on: points, a value per point or none, tetrahedra of existing

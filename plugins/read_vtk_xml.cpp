@@ -418,6 +418,7 @@ struct Mesh {
   std::vector<double> point_values, cell_values;
   std::size_t dims[3] = {0, 0, 0};  // one structured piece: its dimensions
   std::size_t pieces = 0;
+  std::vector<std::size_t> piece_first;  // per piece: the index of its first point
   bool structured = false;
   bool tets_for_context = true;  // false: one structured piece, meshed by its dimensions
 };
@@ -720,6 +721,7 @@ void read_pieces(const File& file, const FieldChoice& choice, bool keep_cells, b
   joined = joined || pieces.size() > 1;
   for (std::size_t p = 0; p < pieces.size(); ++p) {
     const std::string where = label + "Piece " + std::to_string(p);
+    mesh.piece_first.push_back(point_count(mesh));
     if (structured_type(file.type))
       read_structured_piece(file, *pieces[p], choice, keep_cells, joined, whole_low, where, mesh);
     else
@@ -774,11 +776,12 @@ void read_parallel(const File& file, const char* variable, FieldChoice& choice, 
 
 // ---- joining --------------------------------------------------------------------------------------------
 
-// Points that several pieces share kept once: tetrahedra, cells and point values follow.
+// Points that a piece shares with an earlier one kept once (never points within one piece: its cells tell
+// its own coincident points apart): tetrahedra, cells and point values follow.
 void merge_pieces(Mesh& mesh) {
   std::vector<std::int64_t> remap;
   const std::size_t before = point_count(mesh);
-  egk_cells::merge_coincident_points(mesh.points, remap);
+  egk_cells::merge_points_shared_between_pieces(mesh.points, mesh.piece_first, remap);
   for (std::int64_t& index : mesh.tets) index = remap[std::size_t(index)];
   for (std::int64_t& index : mesh.cells.corners) index = remap[std::size_t(index)];
   if (!mesh.point_values.empty()) {

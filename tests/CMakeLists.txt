@@ -297,9 +297,13 @@ endif()
 # plain build only.
 set(EGK_INTERPRETER_ENVIRONMENT "")
 if(EGK_SANITIZE MATCHES "address")
+  # libstdc++ right after the runtime: ASan's __cxa_throw interceptor finds the real one at start-up only.
   execute_process(COMMAND ${CMAKE_C_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE egk_asan_runtime
                   OUTPUT_STRIP_TRAILING_WHITESPACE)
-  set(EGK_INTERPRETER_ENVIRONMENT "LD_PRELOAD=${egk_asan_runtime};ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0")
+  execute_process(COMMAND ${CMAKE_C_COMPILER} -print-file-name=libstdc++.so.6 OUTPUT_VARIABLE egk_libstdcxx
+                  OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(EGK_INTERPRETER_ENVIRONMENT
+      "LD_PRELOAD=${egk_asan_runtime}:${egk_libstdcxx};ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0")
 endif()
 
 # Tests of the reader plugins with their own dependencies, and of the Python package: one file each.

@@ -97,7 +97,10 @@ static void write_hex(const char* out) {
   }
   CHECK(ex_close(exo));
 
-  FILE* counts = fopen(strcat(strcpy(malloc(strlen(out) + 8), out), ".counts"), "w");
+  char counts_path[1024];
+  snprintf(counts_path, sizeof counts_path, "%s.counts", out);
+  FILE* counts = fopen(counts_path, "w");
+  if (!counts) perror(counts_path), exit(1);
   fprintf(counts, "points %d\ntetrahedra %d\n", NODES, 5 * ELEMENTS);
   fclose(counts);
   FILE* temp0 = open_beside(out, ".temp0.csv");

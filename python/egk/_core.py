@@ -261,7 +261,13 @@ def _fit_options(kwargs):
             opt.set_fit(options, keyword, value)
     refine.threads = options.threads
     check(lib.egk_fit_options_check(byref(options)), "egk_fit_options_check")
-    if (refine.outside_weight, refine.cutoff) == defaults or not options.refine:
+    if not options.refine:
+        # as the CLI refuses --outside-weight and --cutoff with --no-refine: they would not act
+        given = [keyword for keyword in ("outside_weight", "cutoff") if keyword in kwargs]
+        if given:
+            raise ValueError("%s acts only with refinement (refine is off here)" % " and ".join(given))
+        return options, None
+    if (refine.outside_weight, refine.cutoff) == defaults:
         return options, None
     check(lib.egk_refine_options_check(byref(refine)), "egk_refine_options_check")
     options.refine = 0  # refined below with these options instead of egk_fit's defaults
@@ -524,8 +530,8 @@ class Ensemble:
         elif origin is not None or spacing is not None or resolution is not None:
             raise ValueError("origin and spacing go with dims, resolution with bounds")
         names = list(fields) if fields is not None else list(opt.FIELDS[:3] if density_only else opt.FIELDS)
-        for name in names:
-            opt.choice("fields", name, opt.FIELDS)
+        # names as the library spells them ('value-sum' and 'Density' mean value_sum and density)
+        names = [opt.FIELDS[opt.choice("fields", name, opt.FIELDS)] for name in names]
         check(lib.egk_eval_options_check(byref(options)), "egk_eval_options_check")
         volume = c_void_p()
         check(lib.egk_evaluate(self._handle, byref(options), byref(volume)), "egk_evaluate")

@@ -54,6 +54,11 @@ def test_keywords_are_checked(cloud, tmp_path):
         egk.fit(points, values, voxel_size=0.1)
     with pytest.raises(TypeError, match="'no_ghosts'.*ghosts=False"):
         egk.fit(points, values, no_ghosts=True)
+    # refinement's keywords without refinement would not act: refused, as the CLI refuses them
+    with pytest.raises(ValueError, match="cutoff acts only with refinement"):
+        egk.fit(points, values, refine=False, cutoff=0.5)
+    with pytest.raises(ValueError, match="outside_weight acts only with refinement"):
+        egk.fit(points, values, faithful=True, outside_weight=3)
     with pytest.raises(ValueError, match="method"):
         egk.fit(points, values, method="newton")
     with pytest.raises(ValueError, match="threads"):

@@ -138,14 +138,15 @@ class ImportIrregularVolume(bpy.types.Operator, ImportHelper):
         folder = bpy.path.abspath(self.vdb_folder) if self.vdb_folder else tempfile.mkdtemp(prefix="egk_")
         vdb_path = os.path.join(folder, stem + ".vdb")
         ensemble.export(vdb_path, voxel_size=self.voxel_size, inside_only=self.inside_only)
+        glb_path = os.path.join(folder, stem + ".glb")
+        if self.ellipsoids:  # written before anything enters the scene, so that a failure adds nothing
+            ensemble.export(glb_path)
         bpy.ops.object.volume_import(filepath=vdb_path, align="WORLD", location=(0.0, 0.0, 0.0))
         volume = context.active_object
         volume.name = stem
         values = ensemble.values
         volume.data.materials.append(density_material(stem + " density", float(values.min()), float(values.max())))
         if self.ellipsoids:
-            glb_path = os.path.join(folder, stem + ".glb")
-            ensemble.export(glb_path)
             # Blender 3.4 with Debian's numpy: the importer's default shading 'NORMALS' fails.
             bpy.ops.import_scene.gltf(filepath=glb_path, import_shading="SMOOTH")
         self.report({"INFO"}, f"egk: {len(ensemble)} kernels, {vdb_path}")
