@@ -102,6 +102,29 @@ UpdatePipeline(proxy=unstructured)
 points = unstructured.GetClientSideObject().GetOutputDataObject(0).GetNumberOfPoints()
 check(points == n, f"the tetrahedralized grid gives {points} kernels")
 
+# A point cloud (poly data of vertices with a scalar): egk triangulates the points itself.
+from vtkmodules.vtkCommonDataModel import vtkPolyData  # noqa: E402
+
+rng = np.random.default_rng(7)
+cloud_points = rng.random((500, 3))
+cloud = vtkPolyData()
+cloud_vtk_points = vtkPoints()
+cloud_vtk_points.SetData(numpy_support.numpy_to_vtk(cloud_points, deep=1))
+cloud.SetPoints(cloud_vtk_points)
+cloud_values = numpy_support.numpy_to_vtk(np.sin(3 * cloud_points[:, 0]), deep=1)
+cloud_values.SetName("wave")
+cloud.GetPointData().AddArray(cloud_values)
+cloud_source = TrivialProducer()
+cloud_source.GetClientSideObject().SetOutput(cloud)
+cloud_kernels = EllipticalGaussianKernels(Input=cloud_source)
+cloud_kernels.PackageFolder = package
+cloud_kernels.ScalarArray = "wave"
+UpdatePipeline(proxy=cloud_kernels)
+cloud_out = cloud_kernels.GetClientSideObject().GetOutputDataObject(0)
+cloud_got = numpy_support.vtk_to_numpy(cloud_out.GetPointData().GetArray("value"))
+check(cloud_out.GetNumberOfPoints() == 500 and np.abs(cloud_got - np.sin(3 * cloud_points[:, 0])).max() == 0,
+      f"a point cloud of 500 points gives {cloud_out.GetNumberOfPoints()} kernels with its values")
+
 view = CreateView("RenderView")
 view.ViewSize = [320, 240]
 view.UseColorPaletteForBackground = 0
