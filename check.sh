@@ -33,7 +33,10 @@ if [[ " $steps " == *" 2 "* ]]; then
   configure_and_build build-asan -DEGK_SANITIZE=address,undefined
   # verify_asan_link_order=0: consumers built outside the tree (test_install) load the sanitized
   # libegk without linking the runtime first; leaks are checked, with suppressions for MPI's own.
-  ASAN_OPTIONS="detect_leaks=1:verify_asan_link_order=0:abort_on_error=0:detect_stack_use_after_return=1" \
+  # intercept_tls_get_addr=0: GCC 12's LeakSanitizer misreads the dynamic TLS of a dlopened plugin's
+  # libraries on Debian 12's glibc (its tracer then crashes at exit: "Tracer caught signal 11", seen
+  # after a refined fit of a small .vts); leaks are still checked everywhere else.
+  ASAN_OPTIONS="detect_leaks=1:verify_asan_link_order=0:abort_on_error=0:detect_stack_use_after_return=1:intercept_tls_get_addr=0" \
     LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0" \
     UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp" \
     ctest --test-dir build-asan --output-on-failure -j"$jobs" --timeout 1800
