@@ -126,6 +126,18 @@ def add_fields(grid, fields):
         grid.GetPointData().SetActiveScalars("temperature")
 
 
+def write_two_pieces(writer, port, path, **options):
+    """A parallel writer (vtkXMLP*Writer) fed by port writes path as 2 pieces; returns path."""
+    writer.SetInputConnection(port)
+    writer.SetNumberOfPieces(2)
+    writer.SetStartPiece(0)
+    writer.SetEndPiece(1)
+    configure(writer, path, **options)
+    if not writer.Write():
+        raise RuntimeError("VTK could not write " + path)
+    return path
+
+
 def configure(writer, path, data_mode="appended", encode=False, compressor=None, header=64, big=False, block=None,
               id32=False):
     writer.SetFileName(path)
@@ -313,15 +325,7 @@ def check_structured():
 
     reader = vtk.vtkXMLStructuredGridReader()  # streams the sub-extents the parallel writer asks for
     reader.SetFileName(path)
-    writer = vtk.vtkXMLPStructuredGridWriter()
-    writer.SetInputConnection(reader.GetOutputPort())
-    writer.SetNumberOfPieces(2)
-    writer.SetStartPiece(0)
-    writer.SetEndPiece(1)
-    path = os.path.join(WORK, "grid.pvts")
-    configure(writer, path, compressor="lz4")
-    if not writer.Write():
-        raise RuntimeError("VTK could not write " + path)
+    path = write_two_pieces(vtk.vtkXMLPStructuredGridWriter(), reader.GetOutputPort(), os.path.join(WORK, "grid.pvts"), compressor="lz4")
     extents = [line.split('"')[1] for line in open(path) if "<Piece Extent" in line]
     check(len(extents) == 2 and extents[0] != extents[1], ".pvts: VTK wrote 2 pieces of extents %s" % extents)
     compare(".pvts of 2 pieces", path, grid_points, fields[0][2], cell_tets, sort=True)
@@ -388,15 +392,7 @@ def check_piece_parity():
     whole = write(vtk.vtkXMLStructuredGridWriter(), grid, os.path.join(WORK, "parity.vts"))
     reader = vtk.vtkXMLStructuredGridReader()
     reader.SetFileName(whole)
-    writer = vtk.vtkXMLPStructuredGridWriter()
-    writer.SetInputConnection(reader.GetOutputPort())
-    writer.SetNumberOfPieces(2)
-    writer.SetStartPiece(0)
-    writer.SetEndPiece(1)
-    path = os.path.join(WORK, "parity.pvts")
-    configure(writer, path)
-    if not writer.Write():
-        raise RuntimeError("VTK could not write " + path)
+    path = write_two_pieces(vtk.vtkXMLPStructuredGridWriter(), reader.GetOutputPort(), os.path.join(WORK, "parity.pvts"))
     starts = [int(line.split('"')[1].split()[0]) for line in open(path) if "<Piece Extent" in line]
     check(len(starts) == 2 and starts[1] % 2 == 1, ".pvts: the second piece starts at the odd i = %s" % starts[1:])
     (single, single_rows), (joined, joined_rows) = fit(whole, whole_rows=True), fit(path, whole_rows=True)
@@ -412,15 +408,7 @@ def check_parallel(points, cells, fields, tets):
     grid = unstructured_grid(points, cells, fields)
     piece = vtk.vtkExtractUnstructuredGridPiece()
     piece.SetInputData(grid)
-    writer = vtk.vtkXMLPUnstructuredGridWriter()
-    writer.SetInputConnection(piece.GetOutputPort())
-    writer.SetNumberOfPieces(2)
-    writer.SetStartPiece(0)
-    writer.SetEndPiece(1)
-    path = os.path.join(WORK, "mesh.pvtu")
-    configure(writer, path, compressor="zlib")
-    if not writer.Write():
-        raise RuntimeError("VTK could not write " + path)
+    path = write_two_pieces(vtk.vtkXMLPUnstructuredGridWriter(), piece.GetOutputPort(), os.path.join(WORK, "mesh.pvtu"), compressor="zlib")
     # What the pieces hold, read back by VTK: their points (shared ones once), cells and values.
     all_points, all_values, piece_tets, piece_cells = [], [], 0, 0
     sources = [line.split('"')[1] for line in open(path) if "<Piece Source" in line]
