@@ -108,7 +108,7 @@ gfortran "$source/tests/consumer/consumer.f90" $flags -o "$work/fconsumer"
 "$work/fconsumer"
 
 # The Python package: installed beside the library, it loads the installed libegk.so.0 and its plugins
-# (no LD_LIBRARY_PATH) and runs the three-line session of docs/python.md on the Blunt Fin from outside
+# (no LD_LIBRARY_PATH) and runs the three-line example of docs/python.md on the Blunt Fin from outside
 # the tree; the folder it is installed in is one Debian's python3 reads for the prefixes /usr/local and /usr.
 python_init=$(find "$prefix" -path '*/dist-packages/egk/__init__.py')
 [ -n "$python_init" ] || { echo "the Python package egk is not installed"; exit 1; }

@@ -1,7 +1,7 @@
 """egk: 3D elliptical Gaussian kernels for irregular volume data, in Python.
 
 A pure-Python package over libegk's C ABI (ctypes), numpy arrays in and out. docs/python.md is its
-manual. The three-line session:
+manual. Three lines that fit the Blunt Fin:
 
     import egk
     ensemble = egk.fit(egk.read("bluntfinxyz.bin", q="bluntfinq.bin"))

@@ -36,7 +36,7 @@ def bluntfin_paths():
 
 @pytest.fixture(scope="session")
 def bluntfin(bluntfin_paths):
-    """The Blunt Fin fitted with the defaults, once for the session."""
+    """The Blunt Fin fitted with the defaults, once per pytest run."""
     xyz, q = bluntfin_paths
     return egk.fit(egk.read(xyz, q=q))
 

@@ -34,8 +34,8 @@ def assert_kernels_equal(ensemble, table):
     np.testing.assert_array_equal(ensemble.gradients, columns("gx", "gy", "gz"))
 
 
-def test_three_line_session(bluntfin_paths, tmp_path):
-    """The documented session: read, fit, export a vdb (OpenVDB's magic number, 0x56444220 LE)."""
+def test_three_line_example(bluntfin_paths, tmp_path):
+    """The documented three lines: read, fit, export a vdb (OpenVDB's magic number, 0x56444220 LE)."""
     xyz, q = bluntfin_paths
     e = egk.fit(egk.read(xyz, q=q))
     assert len(e) == 40 * 32 * 32
