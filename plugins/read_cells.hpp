@@ -56,6 +56,35 @@ inline std::size_t corner_count(Shape shape) {
   }
 }
 
+// VTK's volume cell types (legacy and XML files number them alike): the shape whose corners the cell lists
+// first, and its node count for the quadratic cells; nodes 0: the reader's rule, for linear cells (their
+// corners) and Lagrange cells (`lagrange`: at least their corners, more with the order). Other types
+// (false) have no volume: their points only.
+struct VtkCell {
+  Shape shape = Shape::kTetra;
+  std::size_t nodes = 0;
+  bool lagrange = false;
+};
+
+inline bool vtk_volume_cell(long long type, VtkCell& cell) {
+  struct Entry {
+    long long type;
+    VtkCell cell;
+  };
+  static const Entry kCells[] = {
+      {10, {Shape::kTetra, 0, false}},       {11, {Shape::kVoxel, 0, false}},
+      {12, {Shape::kHexahedron, 0, false}},  {13, {Shape::kWedge, 0, false}},
+      {14, {Shape::kPyramid, 0, false}},     {24, {Shape::kTetra, 10, false}},       // quadratic tetra
+      {25, {Shape::kHexahedron, 20, false}}, {26, {Shape::kWedge, 15, false}},       // quadratic hex, wedge
+      {27, {Shape::kPyramid, 13, false}},    {29, {Shape::kHexahedron, 27, false}},  // pyramid, triquadratic
+      {32, {Shape::kWedge, 18, false}},      {33, {Shape::kHexahedron, 24, false}},  // biquadratic
+      {71, {Shape::kTetra, 0, true}},        {72, {Shape::kHexahedron, 0, true}},    // Lagrange
+      {73, {Shape::kWedge, 0, true}},        {74, {Shape::kPyramid, 0, true}}};
+  for (const Entry& entry : kCells)
+    if (entry.type == type) return cell = entry.cell, true;
+  return false;
+}
+
 // Appends the tetrahedra of one cell whose corners are the point indices corners[0 .. corner_count).
 inline void append_tetrahedra(Shape shape, const int64_t* corners, std::vector<int64_t>& tets) {
   for (const auto& tet : split_of(shape))
@@ -176,47 +205,6 @@ inline void cell_centers(const double* points, const CellList& cells, std::vecto
     for (int a = 0; a < 3; ++a) centers.push_back(sum[a] / double(count));
   }
 }
-
-// Points that several pieces or zones of one file share (the same coordinates, bit for bit, -0 = +0)
-// kept once: points (xyz interleaved) is compacted in first-seen order and remap[old] = new index.
-inline void merge_coincident_points(std::vector<double>& points, std::vector<int64_t>& remap) {
-  struct Key {
-    std::uint64_t bits[3];
-    bool operator==(const Key& o) const {
-      return bits[0] == o.bits[0] && bits[1] == o.bits[1] && bits[2] == o.bits[2];
-    }
-  };
-  struct Hash {
-    std::size_t operator()(const Key& k) const {
-      std::uint64_t h = 1469598103934665603ull;
-      for (std::uint64_t b : k.bits) h = (h ^ b) * 1099511628211ull, h ^= h >> 29;
-      return std::size_t(h);
-    }
-  };
-  const std::size_t count = points.size() / 3;
-  std::unordered_map<Key, int64_t, Hash> first_index;
-  first_index.reserve(count);
-  remap.assign(count, 0);
-  std::size_t kept = 0;
-  for (std::size_t p = 0; p < count; ++p) {
-    Key key;
-    for (int a = 0; a < 3; ++a) {
-      const double v = points[3 * p + a] == 0.0 ? 0.0 : points[3 * p + a];
-      std::memcpy(&key.bits[a], &v, sizeof v);
-    }
-    const auto inserted = first_index.emplace(key, int64_t(kept));
-    remap[p] = inserted.first->second;
-    if (inserted.second) {
-      for (int a = 0; a < 3; ++a) points[3 * kept + a] = points[3 * p + a];
-      ++kept;
-    }
-  }
-  points.resize(3 * kept);
-}
-
-}  // namespace egk_cells
-
-namespace egk_cells {
 
 namespace detail {
 

@@ -119,8 +119,7 @@ inline egk_status fill_context(egk_context context, const double* x, const doubl
 // refuse_steps: for a reader whose files hold one time step (a field on cells it checks itself).
 // refuse_steps_and_cell_data: for a reader whose files hold one time step and a field at the points only:
 // options->step other than 0 (or -1, the last = the only one) and cell_data = centers are refused, naming the
-// format, so that
-// --step and --cell-data never pass silently. (egk_read_file has checked both fields' ranges.)
+// format, so that --step and --cell-data never pass silently. (egk_read_file has checked both fields' ranges.)
 inline egk_status refuse_steps(const char* path, const egk_read_options* options, const char* format) {
   if (!options || options->step == 0 || options->step == -1) return EGK_OK;
   return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,

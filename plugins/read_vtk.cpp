@@ -379,50 +379,16 @@ void read_version(Parser& p, const std::string& header) {
            " is newer than 5.1");
 }
 
-// A volume cell type: its shape, and the nodes it needs. Linear cells that list more nodes than their
-// corners are read as VTK reads them, by their corners (a FEM writer's 20-node hexahedron as type 12);
-// quadratic cells need exactly their nodes, Lagrange cells at least their corners (the count depends on
-// the order). Higher-order cells list their corners first: they are split by those, every node staying a
-// point. False: not a volume cell (its points only).
-struct VolumeCell {
-  egk_cells::Shape shape = egk_cells::Shape::kTetra;
-  std::size_t nodes = 0;  // 0: at least the corners
-};
+// A volume cell type (read_cells.hpp's VTK table): its shape, and the nodes it needs. Linear cells that
+// list more nodes than their corners are read as VTK reads them, by their corners (a FEM writer's 20-node
+// hexahedron as type 12); quadratic cells need exactly their nodes, Lagrange cells at least their corners
+// (the count depends on the order): nodes 0 means at least the corners. Higher-order cells list their
+// corners first: they are split by those, every node staying a point. False: not a volume cell (its
+// points only).
+using VolumeCell = egk_cells::VtkCell;
 
 bool volume_cell(long long type, VolumeCell& cell) {
-  using egk_cells::Shape;
-  switch (type) {
-    case 10:
-      return cell = {Shape::kTetra, 0}, true;
-    case 11:
-      return cell = {Shape::kVoxel, 0}, true;
-    case 12:
-      return cell = {Shape::kHexahedron, 0}, true;
-    case 13:
-      return cell = {Shape::kWedge, 0}, true;
-    case 14:
-      return cell = {Shape::kPyramid, 0}, true;
-    case 24:
-      return cell = {Shape::kTetra, 10}, true;  // quadratic tetra
-    case 25:
-      return cell = {Shape::kHexahedron, 20}, true;  // quadratic hexahedron
-    case 26:
-      return cell = {Shape::kWedge, 15}, true;  // quadratic wedge
-    case 27:
-      return cell = {Shape::kPyramid, 13}, true;  // quadratic pyramid
-    case 29:
-      return cell = {Shape::kHexahedron, 27}, true;  // triquadratic hexahedron
-    case 71:
-      return cell = {Shape::kTetra, 0}, true;  // Lagrange tetrahedron
-    case 72:
-      return cell = {Shape::kHexahedron, 0}, true;  // Lagrange hexahedron
-    case 73:
-      return cell = {Shape::kWedge, 0}, true;  // Lagrange wedge
-    case 74:
-      return cell = {Shape::kPyramid, 0}, true;  // Lagrange pyramid
-    default:
-      return false;
-  }
+  return egk_cells::vtk_volume_cell(type, cell);
 }
 
 // Checks every cell's point indices, type and size, naming the cell; returns the number of tetrahedra.

@@ -462,27 +462,16 @@ void read_points(const File& file, const Element& piece, std::size_t count, cons
 
 // ---- unstructured pieces ----------------------------------------------------------------------------------
 
-// The tetrahedra of VTK cell types: the shape its first nodes are the corners of, and how many nodes it has
-// (Lagrange cells: at least that many). False: a cell without volume tetrahedra (its points only).
+// The tetrahedra of VTK cell types (read_cells.hpp's table): the shape its first nodes are the corners of,
+// and how many nodes it has: exactly that many, Lagrange cells at least. False: a cell without volume
+// tetrahedra (its points only).
 bool volume_cell(std::int64_t type, egk_cells::Shape& shape, std::size_t& nodes, bool& at_least) {
-  using egk_cells::Shape;
-  struct Entry {
-    std::int64_t type;
-    Shape shape;
-    std::size_t nodes;
-    bool at_least;
-  };
-  static const Entry kCells[] = {{10, Shape::kTetra, 4, false},       {11, Shape::kVoxel, 8, false},
-                                 {12, Shape::kHexahedron, 8, false},  {13, Shape::kWedge, 6, false},
-                                 {14, Shape::kPyramid, 5, false},     {24, Shape::kTetra, 10, false},
-                                 {25, Shape::kHexahedron, 20, false}, {26, Shape::kWedge, 15, false},
-                                 {27, Shape::kPyramid, 13, false},    {29, Shape::kHexahedron, 27, false},
-                                 {32, Shape::kWedge, 18, false},      {33, Shape::kHexahedron, 24, false},
-                                 {71, Shape::kTetra, 4, true},        {72, Shape::kHexahedron, 8, true},
-                                 {73, Shape::kWedge, 6, true},        {74, Shape::kPyramid, 5, true}};
-  for (const Entry& entry : kCells)
-    if (entry.type == type) return shape = entry.shape, nodes = entry.nodes, at_least = entry.at_least, true;
-  return false;
+  egk_cells::VtkCell cell;
+  if (!egk_cells::vtk_volume_cell(type, cell)) return false;
+  shape = cell.shape;
+  nodes = cell.nodes ? cell.nodes : egk_cells::corner_count(cell.shape);
+  at_least = cell.lagrange;
+  return true;
 }
 
 const Element& cell_array(const File& file, const Element& cells, const char* name,
@@ -795,19 +784,11 @@ void merge_pieces(Mesh& mesh) {
   }
 }
 
-egk_status refuse_step(const char* path, const egk_read_options* options) {
-  if (options && options->step != 0 && options->step != -1)
-    return egk_plugin_error(EGK_ERROR_INVALID_ARGUMENT,
-                            "%s: a VTK XML file holds one time step: step %d does not exist (use 0)", path,
-                            options->step);
-  return EGK_OK;
-}
-
 // Memory: each file's bytes are held while its pieces are decoded; a decoded array is at most its file's
 // size times the compressor's ratio (checked from the headers before allocating), its doubles at most 8x
 // its bytes; points made from extents are bounded by the same product.
 egk_status read_vtk_xml_file(egk_context context, const char* path, const egk_read_options* options) {
-  if (const egk_status refused = refuse_step(path, options)) return refused;
+  if (const egk_status refused = egk_read::refuse_steps(path, options, "VTK XML")) return refused;
   const bool centers = options && options->cell_data == EGK_CELL_DATA_CENTERS;
   const char* variable = options ? options->variable : nullptr;
   Mesh mesh;
