@@ -7,6 +7,8 @@
 #include "transfer.hpp"
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -242,6 +244,160 @@ std::vector<Projected> project_all(const std::vector<Kernel>& kernels, const std
   return prints;
 }
 
+// The clipped X-ray's value channel is the reconstruction contract's field integrated along the ray
+// inside the mesh. Splatted kernels give, per pixel, the integrals W = int sum_k w_k and V = int sum_k
+// w_k t_k (t_k the kernel's first-order term); their ratio is a weighted mean of the terms, and V itself
+// is the field's integral only where the weights sum to 1. They do not exactly (eq. 10 S of a few %), and
+// the deviation along a ray does not average out against the field's own variation. So every kernel-pixel
+// pair adds its W and V to the two depth nodes around its conditional mean depth mu(p) (tent weights,
+// which keep its first moment in depth), the nodes at the centres of kDepthBins equal bins over the
+// domain's depth range, and per pixel the nodes' means V / W, joined linearly, are integrated over the
+// inside intervals (BandBins). Measured on Combustion's wave field against the analytic X-ray
+// (examples/bench/xray_reference.cpp, docs/rendering.md): 53 dB unnormalised, 68.4 / 70.6 dB with 16 / 32
+// nodes, linear tetrahedra 69 dB.
+constexpr int kDepthBins = 32;
+
+struct DepthBins {
+  double origin = 0.0, thickness = 1.0, inverse = 1.0;
+  int count = 1;
+  int of(double t) const {
+    const double x = (t - origin) * inverse;
+    if (!(x > 0.0)) return 0;
+    return x < double(count - 1) ? int(x) : count - 1;
+  }
+};
+
+DepthBins depth_bins(const RayDomain& domain) {
+  DepthBins bins;
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  for (std::size_t n = 0; 2 * n < domain.bounds.size(); ++n)
+    lo = std::min(lo, domain.bounds[2 * n]), hi = std::max(hi, domain.bounds[2 * n + 1]);
+  if (!(hi > lo)) return bins;
+  bins.count = kDepthBins;
+  bins.origin = lo;
+  bins.thickness = (hi - lo) / kDepthBins;
+  bins.inverse = 1.0 / bins.thickness;
+  return bins;
+}
+
+// A band of rows' depth nodes, one at each bin's centre: a pixel's nodes are those of its inside hull's
+// bins, [first, last], and each gathers (W, V) of the pixel's pairs near it with linear (tent) weights.
+// Stored node-major (node k of the band's pixel p at k * pixels + p), so that the pixels of a footprint's
+// row, which mostly share their nodes, are next to each other; one row of nodes more stays empty (a pair
+// at the last node needs no test). A worker keeps one for all its bands: what finish() reads it zeroes.
+class BandBins {
+ public:
+  BandBins(const DepthBins& bins, const RayDomain& domain, const Camera& camera)
+      : bins_(bins),
+        domain_(domain),
+        camera_(camera),
+        width_(camera.width),
+        pixels_(std::size_t(8) * std::size_t(camera.width)) {
+    cells_.resize(pixels_);
+    sums_.assign(std::size_t(bins.count + 1) * pixels_, {0.0, 0.0});
+  }
+
+  // Starts the band of rows [j0, j1] (at most 8).
+  void start(int j0, int j1) {
+    j0_ = j0;
+    rows_ = j1 - j0 + 1;
+    const std::size_t base = std::size_t(j0) * std::size_t(width_);
+    for (std::size_t p = 0; p < std::size_t(rows_) * std::size_t(width_); ++p) {
+      const std::size_t a = domain_.offsets[base + p], b = domain_.offsets[base + p + 1];
+      Cell& cell = cells_[p];
+      cell.first = 0.0, cell.last = -1.0;
+      if (b > a) {
+        cell.first = bins_.of(domain_.bounds[2 * a]);
+        cell.last = bins_.of(domain_.bounds[2 * b - 1]);
+      }
+    }
+  }
+
+  // Pair (pixel i of row j, conditional mean depth mu) adds weight g and value gv, split between the two
+  // nodes around mu in proportion to its distance from them (all to the end node beyond the ends).
+  void add(int j, int i, double mu, double g, double gv) {
+    const std::size_t p = std::size_t(j - j0_) * std::size_t(width_) + std::size_t(i);
+    const Cell& cell = cells_[p];
+    double x = (mu - bins_.origin) * bins_.inverse - 0.5;  // in node steps from node 0
+    x = x > cell.first ? (x < cell.last ? x : cell.last) : cell.first;
+    const std::size_t k = std::size_t(x);
+    const double u = x - double(k);
+    std::array<double, 2>& s0 = sums_[k * pixels_ + p];
+    std::array<double, 2>& s1 = sums_[(k + 1) * pixels_ + p];
+    s0[0] += g - u * g;
+    s0[1] += gv - u * gv;
+    s1[0] += u * g;
+    s1[1] += u * gv;
+  }
+
+  // The band's pixels: the weight channel (the nodes' W), the value channel, the inside lengths. The
+  // value integrates over the pixel's inside intervals the nodes' means V / W (clamped to [lo, hi];
+  // nodes without weight left out) joined linearly, constant before the first and after the last.
+  void finish(double lo, double hi, double* weight, double* value_sum, double* length) {
+    const std::size_t base = std::size_t(j0_) * std::size_t(width_);
+    std::array<double, kDepthBins> depth{}, mean{};
+    for (std::size_t p = 0; p < std::size_t(rows_) * std::size_t(width_); ++p) {
+      const Cell& cell = cells_[p];
+      if (cell.last < cell.first) continue;
+      std::size_t nodes = 0;
+      double w = 0.0;
+      for (int k = int(cell.first); k <= int(cell.last) + 1; ++k) {
+        std::array<double, 2>& s = sums_[std::size_t(k) * pixels_ + p];
+        w += s[0];
+        if (s[0] > 0.0 && k <= int(cell.last)) {
+          depth[nodes] = bins_.origin + (double(k) + 0.5) * bins_.thickness;
+          mean[nodes++] = std::clamp(s[1] / s[0], lo, hi);
+        }
+        s = {0.0, 0.0};
+      }
+      double value = 0.0, total = 0.0;
+      for (std::size_t n = domain_.offsets[base + p]; n < domain_.offsets[base + p + 1]; ++n) {
+        const double t0 = domain_.bounds[2 * n], t1 = domain_.bounds[2 * n + 1];
+        total += t1 - t0;
+        if (nodes > 0) value += integral(depth.data(), mean.data(), nodes, t0, t1);
+      }
+      // Depth to length along the ray: the obliquity |x - eye| / Z (perspective; 1 orthographic).
+      double obliquity = 1.0;
+      if (camera_.perspective) {
+        const double dc = (double(p % std::size_t(width_)) + 0.5 - 0.5 * camera_.width) / camera_.focal;
+        const double dr =
+            (double(j0_) + double(p / std::size_t(width_)) + 0.5 - 0.5 * camera_.height) / camera_.focal;
+        obliquity = std::sqrt(1.0 + dc * dc + dr * dr);
+      }
+      weight[base + p] = w;
+      value_sum[base + p] = value * obliquity;
+      length[base + p] = total * obliquity;
+    }
+  }
+
+ private:
+  // The integral over [t0, t1] of the piecewise-linear function through (depth[k], mean[k]), constant
+  // before the first node and after the last.
+  static double integral(const double* depth, const double* mean, std::size_t nodes, double t0, double t1) {
+    double sum = 0.0;
+    if (t0 < depth[0]) sum += mean[0] * (std::min(t1, depth[0]) - t0);
+    if (t1 > depth[nodes - 1]) sum += mean[nodes - 1] * (t1 - std::max(t0, depth[nodes - 1]));
+    for (std::size_t k = 0; k + 1 < nodes; ++k) {
+      const double z0 = std::max(t0, depth[k]), z1 = std::min(t1, depth[k + 1]);
+      if (!(z1 > z0)) continue;
+      const double slope = (mean[k + 1] - mean[k]) / (depth[k + 1] - depth[k]);
+      sum += (z1 - z0) * (mean[k] + slope * (0.5 * (z0 + z1) - depth[k]));
+    }
+    return sum;
+  }
+
+  struct Cell {
+    double first = 0.0, last = -1.0;  // its first and last node (last < first: none)
+  };
+  const DepthBins& bins_;
+  const RayDomain& domain_;
+  const Camera& camera_;
+  int width_, j0_ = 0, rows_ = 0;
+  std::size_t pixels_;  // the most a band has
+  std::vector<Cell> cells_;
+  std::vector<std::array<double, 2>> sums_;
+};
+
 // The X-ray inside the domain. Along pixel p's ray kernel k's weight is F(p) times the normal density of
 // depth around mu(p) = depth + drift . offset with deviation s = depth_sigma; over an inside interval
 // [t0, t1], with a = (t0 - mu) / s, b = (t1 - mu) / s, it adds (render_composite's slab integrals)
@@ -254,6 +410,8 @@ std::vector<Projected> project_all(const std::vector<Kernel>& kernels, const std
 // below cutoff times the kernel's peak, as the footprint's truncation. The tests run at the chord's
 // widest, mu -/+ sqrt(m2_max) s, first (per kernel over tiles, per run of a row over a tile, per pixel
 // over its interval), and narrow it to the pixel's chord only where an interval's end is within that.
+// The weight channel sums W; the value channel normalises V in depth bins (kDepthBins). Workers take
+// bands of 8 rows (one row of tiles) in turn; each band's kernels are visited in index order.
 XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const Camera& camera, double cutoff, unsigned threads,
                               const RayDomain& domain) {
@@ -261,18 +419,22 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
   const std::size_t pixels = image.weight.size();
   if (domain.offsets.size() != pixels + 1 || domain.bounds.size() != 2 * domain.offsets[pixels])
     throw Error(ErrorCode::InvalidArgument, "render: the ray domain's arrays do not match its size");
+  image.length.assign(pixels, 0.0);
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
   const double reach = std::sqrt(m2_max);
   const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max);
+  double clamp_lo = -HUGE_VAL, clamp_hi = HUGE_VAL;
+  clamp_band(kernels, clamp_lo, clamp_hi);
+  const DepthBins bins = depth_bins(domain);
   static const NormalCdfTable cdf;
   const std::size_t* offsets = domain.offsets.data();
   const double* bounds = domain.bounds.data();
   // Tiles of 8 x 8 pixels: whether every pixel has exactly one interval, the latest entry and the earliest
   // exit among those (one interval per pixel), and the earliest and latest bound of any interval. A
-  // kernel whose depth reach over its whole footprint lies inside every pixel's interval of the tiles its
-  // box meets is splatted as unclipped; one whose reach meets no interval there is skipped (the same sums
-  // as the per-pixel tests would give).
+  // kernel whose depth reach over its footprint's part in a band lies inside every pixel's interval of
+  // the band's tiles its box meets is splatted as unclipped; one whose reach meets no interval there is
+  // skipped (the same sums as the per-pixel tests would give).
   constexpr int kTile = 8;
   const int tiles_x = (camera.width + kTile - 1) / kTile, tiles_y = (camera.height + kTile - 1) / kTile;
   struct Tile {
@@ -310,130 +472,146 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
       }
     }
 
-  threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
-  std::vector<std::thread> pool;
-  for (unsigned t = 0; t < threads; ++t) {
-    pool.emplace_back([&, t] {
-      for (const Projected& f : prints) {
-        if (!f.used) continue;
-        const auto [x0, x1, y0, y1] = pixel_box(f, camera);
-        if (x0 > x1 || y0 > y1) continue;
-        const double sigma = f.depth_sigma, inv_sigma = 1.0 / sigma, extent = reach * sigma;
-        // Over the footprint (m2 <= m2_max) |mu - depth| <= reach sqrt(c - s^2), c the depth variance.
-        const double spread = f.depth_hi - f.depth;  // reach sqrt(c)
-        const double wander = std::sqrt(std::max(spread * spread - extent * extent, 0.0));
-        const double reach_lo = f.depth - wander - extent, reach_hi = f.depth + wander + extent;
-        bool inside = true, outside = true;
-        for (int ty = y0 / kTile; ty <= y1 / kTile; ++ty)
-          for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx) {
-            const Tile& tile = tiles[std::size_t(ty) * std::size_t(tiles_x) + std::size_t(tx)];
-            inside = inside && tile.single && tile.latest_entry <= reach_lo && tile.earliest_exit >= reach_hi;
-            outside = outside && (tile.first >= reach_hi || tile.last <= reach_lo);
+  // The kernels whose pixel box meets each band (a row of tiles), in index order.
+  std::vector<std::size_t> band_start(std::size_t(tiles_y) + 1, 0), band_kernels;
+  for (const Projected& f : prints) {
+    if (!f.used) continue;
+    const PixelBox box = pixel_box(f, camera);
+    if (box.x0 > box.x1 || box.y0 > box.y1) continue;
+    for (int b = box.y0 / kTile; b <= box.y1 / kTile; ++b) ++band_start[std::size_t(b) + 1];
+  }
+  for (int b = 0; b < tiles_y; ++b) band_start[std::size_t(b) + 1] += band_start[std::size_t(b)];
+  band_kernels.resize(band_start.back());
+  {
+    std::vector<std::size_t> cursor(band_start.begin(), band_start.end() - 1);
+    for (std::size_t k = 0; k < prints.size(); ++k) {
+      if (!prints[k].used) continue;
+      const PixelBox box = pixel_box(prints[k], camera);
+      if (box.x0 > box.x1 || box.y0 > box.y1) continue;
+      for (int b = box.y0 / kTile; b <= box.y1 / kTile; ++b) band_kernels[cursor[std::size_t(b)]++] = k;
+    }
+  }
+
+  // One band: its kernels in index order, then its pixels' value channel from the depth bins.
+  const auto splat_band = [&](int band, BandBins& sums) {
+    const int j0 = band * kTile, j1 = std::min(camera.height - 1, j0 + kTile - 1);
+    sums.start(j0, j1);
+    for (std::size_t e = band_start[std::size_t(band)]; e < band_start[std::size_t(band) + 1]; ++e) {
+      const Projected& f = prints[band_kernels[e]];
+      const PixelBox box = pixel_box(f, camera);
+      const int x0 = box.x0, x1 = box.x1, y0 = std::max(box.y0, j0), y1 = std::min(box.y1, j1);
+      const double sigma = f.depth_sigma, inv_sigma = 1.0 / sigma, extent = reach * sigma;
+      // Over the footprint (m2 <= m2_max) |mu - depth| <= reach sqrt(c - s^2), c the depth variance.
+      const double spread = f.depth_hi - f.depth;  // reach sqrt(c)
+      const double wander = std::sqrt(std::max(spread * spread - extent * extent, 0.0));
+      const double reach_lo = f.depth - wander - extent, reach_hi = f.depth + wander + extent;
+      bool inside = true, outside = true;
+      for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx) {
+        const Tile& tile = tiles[std::size_t(band) * std::size_t(tiles_x) + std::size_t(tx)];
+        inside = inside && tile.single && tile.latest_entry <= reach_lo && tile.earliest_exit >= reach_hi;
+        outside = outside && (tile.first >= reach_hi || tile.last <= reach_lo);
+      }
+      if (outside) continue;
+      for (int j = y0; j <= y1; ++j) {
+        const double dr = (j + 0.5) - f.row;
+        FootprintRow row(f, dr, x0, x1, m2_max);
+        const std::size_t base = std::size_t(j) * std::size_t(camera.width);
+        const double dc0 = (row.first + 0.5) - f.column;
+        double term = f.value + f.slope_row * dr + f.slope_column * dc0;
+        double mu = f.depth + f.drift_row * dr + f.drift_column * dc0;
+        if (inside) {  // as unclipped
+          for (int i = row.first; i <= row.last;
+               ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
+            const double g = row.value();
+            sums.add(j, i, mu, g, g * term);
           }
-        if (outside) continue;
-        for (int j = y0; j <= y1; ++j) {
-          if (!owns_row(j, t, threads)) continue;
-          const double dr = (j + 0.5) - f.row;
-          FootprintRow row(f, dr, x0, x1, m2_max);
-          if (inside) {  // as unclipped
-            double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
-            double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
-            double term = f.value + f.slope_row * dr + f.slope_column * ((row.first + 0.5) - f.column);
-            for (int i = row.first; i <= row.last; ++i, row.next(), term += f.slope_column) {
-              const double g = row.value();
-              weight[i] += g;
-              value_sum[i] += g * term;
+          continue;
+        }
+        // The row in runs over the 8-column tiles: a run whose pixels all hold the kernel's reach in their
+        // one interval (by the tile's bounds) adds as unclipped, one that meets no interval is skipped,
+        // the others test each pixel against its interval (hull), and where an interval's end is within
+        // reach (or the pixel has several) take the CDF.
+        const Hull* hull = &hulls[base];
+        const Tile* tile_row = &runs[std::size_t(j) * std::size_t(tiles_x)];
+        for (int i = row.first; i <= row.last;) {
+          const int run_end = std::min(row.last, (i / kTile) * kTile + kTile - 1);
+          const Tile& tile = tile_row[i / kTile];
+          const double mu_end = mu + f.drift_column * (run_end - i);
+          const double run_lo = std::min(mu, mu_end) - extent, run_hi = std::max(mu, mu_end) + extent;
+          if (tile.first >= run_hi || tile.last <= run_lo) {  // no interval there meets the reach
+            for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
             }
             continue;
           }
-          const std::size_t base = std::size_t(j) * std::size_t(camera.width);
-          double* weight = &image.weight[base];
-          double* value_sum = &image.value_sum[base];
-          const double dc0 = (row.first + 0.5) - f.column;
-          double term = f.value + f.slope_row * dr + f.slope_column * dc0;
-          double mu = f.depth + f.drift_row * dr + f.drift_column * dc0;
-          // The row in runs over the 8-column tiles: a run whose pixels all hold the kernel's reach in their
-          // one interval (by the tile's bounds) adds as unclipped, one that meets no interval is skipped,
-          // the others test each pixel against its interval (hull), and where an interval's end is within
-          // reach (or the pixel has several) take the CDF.
-          const Hull* hull = &hulls[base];
-          const Tile* tile_row = &runs[std::size_t(j) * std::size_t(tiles_x)];
-          for (int i = row.first; i <= row.last;) {
-            const int run_end = std::min(row.last, (i / kTile) * kTile + kTile - 1);
-            const Tile& tile = tile_row[i / kTile];
-            const double mu_end = mu + f.drift_column * (run_end - i);
-            const double run_lo = std::min(mu, mu_end) - extent, run_hi = std::max(mu, mu_end) + extent;
-            if (tile.first >= run_hi || tile.last <= run_lo) {  // no interval there meets the reach
-              for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
-              }
-              continue;
-            }
-            if (tile.single && tile.latest_entry <= run_lo && tile.earliest_exit >= run_hi) {
-              for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
-                const double g = row.value();
-                weight[i] += g;
-                value_sum[i] += g * term;
-              }
-              continue;
-            }
+          if (tile.single && tile.latest_entry <= run_lo && tile.earliest_exit >= run_hi) {
             for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
-              double lo = mu - extent, hi = mu + extent;
-              if (hull[i].bound[1] <= lo || hull[i].bound[0] >= hi)
-                continue;  // no interval meets the kernel's reach
-              const std::size_t v = base + std::size_t(i);
-              if (hull[i].bound[0] <= lo && hull[i].bound[1] >= hi &&
-                  !several[v]) {  // within the one interval
-                const double g = row.value();
-                weight[i] += g;
-                value_sum[i] += g * term;
-                continue;
-              }
-              // An interval's end within the reach, or several intervals: the reach narrows to the kernel's
-              // truncation ellipsoid m2 + (z - mu)^2 / s^2 <= m2_max at this pixel (what it leaves out is
-              // below cutoff times the peak, as the footprint's truncation).
-              {
-                const double dc = (i + 0.5) - f.column;
-                const double m2 = f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr;
-                const double slice = sigma * std::sqrt(std::max(m2_max - m2, 0.0));
-                lo = mu - slice, hi = mu + slice;
-              }
-              // One interval: the hull itself; several: the CSR arrays.
-              const double* interval = hull[i].bound;
-              std::size_t n = 0, end = 1;
-              if (several[v]) {
-                interval = bounds;
-                n = offsets[v], end = offsets[v + 1];
-              }
-              while (n < end && interval[2 * n + 1] <= lo) ++n;
-              if (n == end || interval[2 * n] >= hi) continue;  // between intervals
               const double g = row.value();
-              if (interval[2 * n] <= lo && interval[2 * n + 1] >= hi) {  // within one of them
-                weight[i] += g;
-                value_sum[i] += g * term;
-                continue;
-              }
-              double mass = 0.0, moment = 0.0;  // sum of Phi(b) - Phi(a), and of phi(a) - phi(b)
-              for (; n < end && interval[2 * n] < hi; ++n) {
-                const double t0 = interval[2 * n], t1 = interval[2 * n + 1];
-                double pdf_a = 0.0, pdf_b = 0.0, cdf_a = 0.0, cdf_b = 1.0;
-                if (f.slope_depth == 0.0) {
-                  if (t0 > lo) cdf_a = cdf((t0 - mu) * inv_sigma);
-                  if (t1 < hi) cdf_b = cdf((t1 - mu) * inv_sigma);
-                } else {
-                  if (t0 > lo) cdf_a = cdf.with_pdf((t0 - mu) * inv_sigma, pdf_a);
-                  if (t1 < hi) cdf_b = cdf.with_pdf((t1 - mu) * inv_sigma, pdf_b);
-                }
-                mass += cdf_b - cdf_a;
-                moment += pdf_a - pdf_b;
-              }
-              weight[i] += g * mass;
-              value_sum[i] += g * (mass * term + f.slope_depth * sigma * moment);
+              sums.add(j, i, mu, g, g * term);
             }
+            continue;
+          }
+          for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
+            double lo = mu - extent, hi = mu + extent;
+            if (hull[i].bound[1] <= lo || hull[i].bound[0] >= hi) continue;  // no interval meets the reach
+            const std::size_t v = base + std::size_t(i);
+            if (hull[i].bound[0] <= lo && hull[i].bound[1] >= hi && !several[v]) {  // within the one interval
+              const double g = row.value();
+              sums.add(j, i, mu, g, g * term);
+              continue;
+            }
+            // An interval's end within the reach, or several intervals: the reach narrows to the kernel's
+            // truncation ellipsoid m2 + (z - mu)^2 / s^2 <= m2_max at this pixel (what it leaves out is
+            // below cutoff times the peak, as the footprint's truncation).
+            {
+              const double dc = (i + 0.5) - f.column;
+              const double m2 = f.i00 * dc * dc + 2.0 * f.i01 * dc * dr + f.i11 * dr * dr;
+              const double slice = sigma * std::sqrt(std::max(m2_max - m2, 0.0));
+              lo = mu - slice, hi = mu + slice;
+            }
+            // One interval: the hull itself; several: the CSR arrays.
+            const double* interval = hull[i].bound;
+            std::size_t n = 0, end = 1;
+            if (several[v]) {
+              interval = bounds;
+              n = offsets[v], end = offsets[v + 1];
+            }
+            while (n < end && interval[2 * n + 1] <= lo) ++n;
+            if (n == end || interval[2 * n] >= hi) continue;  // between intervals
+            const double g = row.value();
+            if (interval[2 * n] <= lo && interval[2 * n + 1] >= hi) {  // within one of them
+              sums.add(j, i, mu, g, g * term);
+              continue;
+            }
+            double mass = 0.0, moment = 0.0;  // sum of Phi(b) - Phi(a), and of phi(a) - phi(b)
+            for (; n < end && interval[2 * n] < hi; ++n) {
+              const double t0 = interval[2 * n], t1 = interval[2 * n + 1];
+              double pdf_a = 0.0, pdf_b = 0.0, cdf_a = 0.0, cdf_b = 1.0;
+              if (f.slope_depth == 0.0) {
+                if (t0 > lo) cdf_a = cdf((t0 - mu) * inv_sigma);
+                if (t1 < hi) cdf_b = cdf((t1 - mu) * inv_sigma);
+              } else {
+                if (t0 > lo) cdf_a = cdf.with_pdf((t0 - mu) * inv_sigma, pdf_a);
+                if (t1 < hi) cdf_b = cdf.with_pdf((t1 - mu) * inv_sigma, pdf_b);
+              }
+              mass += cdf_b - cdf_a;
+              moment += pdf_a - pdf_b;
+            }
+            sums.add(j, i, mu, g * mass, g * (mass * term + f.slope_depth * sigma * moment));
           }
         }
       }
+    }
+    sums.finish(clamp_lo, clamp_hi, image.weight.data(), image.value_sum.data(), image.length.data());
+  };
+
+  threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, tiles_y))));
+  std::atomic<int> next_band{0};
+  std::vector<std::thread> pool;
+  for (unsigned t = 0; t < threads; ++t)
+    pool.emplace_back([&] {
+      BandBins sums(bins, domain, camera);
+      for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums);
     });
-  }
   for (auto& thread : pool) thread.join();
   return image;
 }
@@ -875,7 +1053,7 @@ void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t s
   if (!rendered.is_composite)
     for (std::size_t v = 0; v < image.weight.size(); ++v)
       if (image.weight[v] > kNormalisedWeightFloor * peak) {
-        const double n = image.value_sum[v] / image.weight[v];
+        const double n = normalised_at(image, v, peak);
         lo = std::min(lo, n), hi = std::max(hi, n);
       }
   for (int j = 0; j < image.height; ++j)
@@ -889,7 +1067,8 @@ void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t s
       } else {
         const double w = image.weight[v];
         double t = 0.0;
-        if (w > kNormalisedWeightFloor * peak && hi > lo) t = (image.value_sum[v] / w - lo) / (hi - lo);
+        if (w > kNormalisedWeightFloor * peak && hi > lo)
+          t = (normalised_at(image, v, peak) - lo) / (hi - lo);
         double rgb[3];
         viridis(t, rgb);
         for (int k = 0; k < 3; ++k)

@@ -48,8 +48,12 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max);
 struct XrayImage {
   int width = 0, height = 0;
   double pixel_size = 1.0;
-  std::vector<double> weight;     // sum_k  integral along the ray of amp_k g_k
-  std::vector<double> value_sum;  // sum_k  integral along the ray of amp_k g_k (c_k + grad_k . (x - x_k))
+  std::vector<double> weight;  // sum_k  integral along the ray of amp_k g_k
+  // Unclipped: sum_k integral along the ray of amp_k g_k (c_k + grad_k . (x - x_k)). Clipped to a domain:
+  // the reconstruction contract's field integrated over the ray's inside intervals, normalised in depth
+  // bins (render_xray).
+  std::vector<double> value_sum;
+  std::vector<double> length;  // clipped to a domain: the length of the ray's inside intervals; else empty
 };
 
 // Each kernel's footprint is the line integral of amp * 0.25^q. With Sigma = R diag(a^2/(2 ln 4)) R^T, the
@@ -129,13 +133,16 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
 
 // A rendered image as egk_render makes it: the camera of the settings (orbit around the kernel centres,
 // then target and extent), the X-ray channels or the composite, and the background for RGBA output.
-// A pixel's normalised value (value / weight) is defined where its weight exceeds this fraction of the
-// image's peak weight, 0 elsewhere.
+// A pixel's normalised value (the field's mean along the ray: value / weight, or with a domain value /
+// inside length) is defined where its weight exceeds this fraction of the image's peak weight, 0
+// elsewhere.
 constexpr double kNormalisedWeightFloor = 1e-12;
 // The image's peak weight, and the normalised value of pixel v given it.
 double peak_weight(const XrayImage& image);
 inline double normalised_at(const XrayImage& image, std::size_t v, double peak) {
-  return image.weight[v] > kNormalisedWeightFloor * peak ? image.value_sum[v] / image.weight[v] : 0.0;
+  if (!(image.weight[v] > kNormalisedWeightFloor * peak)) return 0.0;
+  if (!image.length.empty()) return image.length[v] > 0.0 ? image.value_sum[v] / image.length[v] : 0.0;
+  return image.value_sum[v] / image.weight[v];
 }
 
 struct RenderedImage {

@@ -44,7 +44,7 @@ struct RenderSettings {
   double extent = 0.0;  // > 0: the world length across the shorter side (overrides zoom)
   bool use_target = false;
   Vec3 target = Vec3::Zero();
-  double cutoff = 1e-4;
+  double cutoff = 1e-3;
   unsigned threads = 0;
   int sheets = 128;
   std::string transfer = "viridis";

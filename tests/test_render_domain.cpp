@@ -275,39 +275,92 @@ void ray_quadrature(const std::vector<Kernel>& kernels, const Vec3& a, const Vec
   }
 }
 
-// The clipped channels against quadrature over the traced inside segments; the largest errors relative
-// to the peak weight and peak |value|.
-void clipped_errors(const Mesh& m, const Camera& camera, double& weight_error, double& value_error) {
-  const std::vector<Kernel> kernels = test_kernels();
+// Kernels carrying the linear field f(x) = 1.5 + slope . x exactly (coefficient f(center), gradient
+// slope), or with slope 0 the constant 1.5: those of test_kernels(), or (dense) spheres of semi-axis 0.3
+// on a lattice of spacing 0.25 over [-0.25, 2.25]^3, which covers the cube and the L mesh.
+std::vector<Kernel> linear_field_kernels(const Vec3& slope, bool dense = false) {
+  std::vector<Kernel> kernels = test_kernels();
+  if (dense) {
+    kernels.clear();
+    for (int x = 0; x < 11; ++x)
+      for (int y = 0; y < 11; ++y)
+        for (int z = 0; z < 11; ++z)
+          kernels.push_back(make_kernel(Vec3(x, y, z) * 0.25 - Vec3::Constant(0.25), Vec3::Constant(0.3),
+                                        Eigen::Quaterniond(1, 0, 0, 0), 1.0, 0.0, Vec3::Zero()));
+  }
+  for (Kernel& k : kernels) {
+    k.value = k.coefficient = 1.5 + slope.dot(k.center);
+    k.gradient = slope;
+  }
+  return kernels;
+}
+
+struct ClippedErrors {
+  double weight = 0.0;         // largest |weight - quadrature| / peak weight
+  double constant = 0.0;       // constant field: largest |value - 1.5 L| / (1.5 max L), L the traced length
+  double length = 0.0;         // largest |length channel - L| / max L
+  double linear = 0.0;         // linear field, dense kernels: largest |value - integral of f| / its peak
+  double sum_deviation = 0.0;  // dense kernels: largest |weight / L - 1| (their weights' sum against 1)
+};
+
+// The clipped channels against the traced inside segments: the weight against quadrature of sum_k w_k,
+// the value of a constant field against its exact integral (the depth bins' normalisation makes it exact),
+// and, for dense kernels, the value of a linear field against its exact integral, with how far their
+// weights' sum is from 1 (what an unnormalised integral of the field would be off by).
+ClippedErrors clipped_errors(const Mesh& m, const Camera& camera) {
+  const Vec3 slope(0.4, -0.3, 0.5);
+  const std::vector<Kernel> constant = linear_field_kernels(Vec3::Zero()),
+                            linear = linear_field_kernels(slope), dense = linear_field_kernels(slope, true);
   const RayDomain d = ray_domain(mesh_boundary(m.points, m.tets), camera, 2);
   assert_true(d.available);
-  const XrayImage image = render_xray(kernels, {}, camera, 1e-12, 2, &d);
-  double peak = 0.0, value_peak = 0.0;
-  for (std::size_t v = 0; v < image.weight.size(); ++v)
-    peak = std::max(peak, image.weight[v]), value_peak = std::max(value_peak, std::abs(image.value_sum[v]));
-  assert_true(peak > 0.0);
-  weight_error = value_error = 0.0;
+  const XrayImage flat = render_xray(constant, {}, camera, 1e-12, 2, &d);
+  const XrayImage sloped = render_xray(linear, {}, camera, 1e-12, 2, &d);
+  const XrayImage dense_image = render_xray(dense, {}, camera, 1e-4, 2, &d);
+  assert_true(flat.weight == sloped.weight);
+  const std::size_t pixels = flat.weight.size();
+  std::vector<double> weight(pixels), length(pixels), exact(pixels);
   for (int j = 0; j < camera.height; ++j)
     for (int i = 0; i < camera.width; ++i) {
       Vec3 a, b;
       pixel_ray(camera, i, j, a, b);
-      double w = 0.0, value = 0.0;
+      const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
       for (const auto& [z0, z1] : traced_segments(m, a, b, camera.perspective ? 0.0 : -HUGE_VAL)) {
         double sw, sv;
-        ray_quadrature(kernels, a, b, z0, z1, sw, sv);
-        w += sw, value += sv;
+        ray_quadrature(linear, a, b, z0, z1, sw, sv);
+        weight[v] += sw;
+        const double ray_length = (z1 - z0) * b.norm();
+        length[v] += ray_length;
+        exact[v] += ray_length * (1.5 + slope.dot(a + 0.5 * (z0 + z1) * b));
       }
-      const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-      weight_error = std::max(weight_error, std::abs(image.weight[v] - w) / peak);
-      value_error = std::max(value_error, std::abs(image.value_sum[v] - value) / value_peak);
     }
+  const auto peak = [](const std::vector<double>& x) {
+    double p = 0.0;
+    for (double e : x) p = std::max(p, std::abs(e));
+    return p;
+  };
+  const double weight_peak = peak(flat.weight), length_peak = peak(length), exact_peak = peak(exact);
+  assert_true(weight_peak > 0.0 && length_peak > 0.0);
+  ClippedErrors e;
+  for (std::size_t v = 0; v < pixels; ++v) {
+    e.weight = std::max(e.weight, std::abs(flat.weight[v] - weight[v]) / weight_peak);
+    e.length = std::max(e.length, std::abs(flat.length[v] - length[v]) / length_peak);
+    if (!(flat.weight[v] > 1e-9 * weight_peak)) continue;  // no kernel reaches the ray
+    e.constant = std::max(e.constant, std::abs(flat.value_sum[v] - 1.5 * length[v]) / (1.5 * length_peak));
+    e.linear = std::max(e.linear, std::abs(dense_image.value_sum[v] - exact[v]) / exact_peak);
+    if (length[v] > 0.1 * length_peak)
+      e.sum_deviation = std::max(e.sum_deviation, std::abs(dense_image.weight[v] / length[v] - 1.0));
+  }
+  return e;
 }
 
 }  // namespace
 
-// 4. Clipped X-ray = quadrature of sum_k w_k (c_k + grad_k . (x - x_k)) over the inside of the rays:
-// exact for orthographic; perspective within the footprint's local affine approximation (its error is
-// first order in the field of view, as unclipped: tests/test_render_terms.cpp).
+// 4. Clipped X-ray against the rays' traced inside segments: the weight channel is the quadrature of
+// sum_k w_k (exact for orthographic; perspective within the footprint's local affine approximation, whose
+// error is first order in the field of view, as unclipped: tests/test_render_terms.cpp); the length
+// channel is the traced length; the value channel of a constant field is that constant times the length
+// (whatever the weights sum to); and that of a linear field carried by dense kernels is within 3e-3 of its
+// exact integral (measured ≤ 7.5e-4 of its peak) although their weights sum to 5 or more along the rays.
 void test_clipped_against_quadrature(void**) {
   const Mesh cube = cube_mesh(2, 1.0, Vec3::Zero());
   const Mesh l = l_mesh();
@@ -320,22 +373,25 @@ void test_clipped_against_quadrature(void**) {
     frame.push_back(Vec3(2.8, 0.8, 1.5));
     frame.push_back(Vec3(-0.5, 1.0, 1.0));
     const Camera camera = orbit_camera(frame, angle(random), elevation(random), 36, 30, 1.0, fov);
-    double weight_error, value_error;
-    clipped_errors(m, camera, weight_error, value_error);
-    std::printf("clipped, view %d (%s, fov %.0f): weight error %.3g, value error %.3g of the peak\n", view,
-                view % 2 ? "L" : "cube", fov, weight_error, value_error);
-    if (fov == 0.0) {
-      assert_true(weight_error < 1e-8);
-      assert_true(value_error < 1e-8);
-    } else {
-      assert_true(weight_error < 2e-3 * fov);
-      assert_true(value_error < 3e-3 * fov);
-    }
+    const ClippedErrors e = clipped_errors(m, camera);
+    std::printf(
+        "clipped, view %d (%s, fov %.0f): of the peaks, weight error %.3g, length %.3g, constant field %.3g, "
+        "linear field %.3g (weight / length off 1 by up to %.3g)\n",
+        view, view % 2 ? "L" : "cube", fov, e.weight, e.length, e.constant, e.linear, e.sum_deviation);
+    assert_true(e.length < 1e-12);
+    assert_true(e.constant < 1e-12);
+    assert_true(e.linear < 3e-3 && e.sum_deviation > 0.1);
+    if (fov == 0.0)
+      assert_true(e.weight < 1e-8);
+    else
+      assert_true(e.weight < 2e-3 * fov);
   }
 }
 
-// 5. Without a domain, or with one not available, or with a mesh that holds every kernel's reach on
-// every ray, the X-ray is the unclipped one bit for bit; render() without tets is render() with none.
+// 5. Without a domain, or with one not available, the X-ray is the unclipped one bit for bit; with a mesh
+// that holds every kernel's reach on every ray the weight is the unclipped weight (to rounding: it is
+// summed over the depth nodes) and the value that of the normalised field; render() without tets is
+// render() with none.
 void test_unclipped_bit_identical(void**) {
   const std::vector<Kernel> kernels = test_kernels();
   for (double fov : {0.0, 20.0}) {
@@ -350,7 +406,11 @@ void test_unclipped_bit_identical(void**) {
     const XrayImage clipped = render_xray(kernels, {}, camera, 1e-4, 2, &all);
     assert_true(plain.weight == none.weight && plain.value_sum == none.value_sum);
     assert_true(plain.weight == off.weight && plain.value_sum == off.value_sum);
-    assert_true(plain.weight == clipped.weight && plain.value_sum == clipped.value_sum);
+    assert_true(plain.length.empty() && off.length.empty());
+    if (!all.available) continue;
+    assert_true(clipped.length.size() == plain.weight.size());
+    for (std::size_t v = 0; v < plain.weight.size(); ++v)
+      assert_true(std::abs(clipped.weight[v] - plain.weight[v]) <= 1e-13 * plain.weight[v]);
   }
   RenderSettings settings;
   settings.width = settings.height = 48;

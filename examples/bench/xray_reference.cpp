@@ -14,14 +14,16 @@
 //   (b) reference: the X-ray of the analytic field over the same segments (Gauss-Legendre, 4 nodes per
 //                  piece of at most 1/100 of the box's shortest side);
 //   (c) kernels:   render_xray of the ensemble clipped to the mesh (value and weight channels, cutoff
-//                  1e-4 as egk render): the library's ray domain (impl/ray_domain.hpp: the mesh's boundary
+//                  1e-3 as egk render): the library's ray domain (impl/ray_domain.hpp: the mesh's boundary
 //                  rasterized per pixel into inside intervals), what egk::render gives an ensemble with
 //                  a mesh.
 // Two X-ray quantities are compared, each with PSNR = 10 log10(peak^2 / MSE), peak = max |reference|:
-//   integral: I(p) = the line integral of f through the mesh (zero outside). Kernels: the value channel
-//             sum_k int w_k (c_k + grad_k . (x - x_k)) over the ray's inside intervals. Over all pixels.
+//   integral: I(p) = the line integral of f through the mesh (zero outside). Kernels: the value channel,
+//             clipped: the contract's field integrated over the ray's inside intervals, normalised in
+//             depth bins (render.cpp); unclipped: sum_k int w_k (c_k + grad_k . (x - x_k)). Over all pixels.
 //   average:  A(p) = I(p) / L(p), L the length of the ray inside the mesh: the mean of f along the ray, the
-//             paper's normalised X-ray. Kernels: value / weight. Over the pixels whose ray meets the mesh.
+//             paper's normalised X-ray. Kernels: the normalised channel (clipped: value / the inside
+//             length; unclipped: value / weight). Over the pixels whose ray meets the mesh.
 // Both estimate the same physical quantity from each representation's own data (values at the points);
 // the integral also charges the kernels for a weight sum differing from 1 inside the mesh, the average
 // cancels the weights' scale. The table also gives the kernel weight against L (the domain alone), and
@@ -30,10 +32,13 @@
 //                               its weight outside the mesh adds the field where the truth has none;
 //   kernels, clipped, plain terms: c = value, grad = 0 (the paper's normalised sum);
 //   --study, unclipped kernel average x length: the unclipped average times the exact length L;
-//   --study, unclipped, cutoff 1e-3: the footprints truncated at 1e-3 instead of 1e-4;
+//   --study, unclipped, cutoff 1e-4: the footprints truncated at 1e-4 instead of 1e-3;
 //   --study, contract field:    the contract's (normalised, clamped) f itself, reconstruct_at at 2
 //                               Gauss-Legendre nodes per piece of the segments: a ray caster of f inside the
 //                               mesh, no splatting;
+//   --study, depth bins:        the contract's weight W and numerator V = f W at the same nodes, summed
+//                               in N equal bins of depth, and sum_b V_b / W_b L_b: what the clipped X-ray's
+//                               normalisation in depth bins can reach with exact slab integrals;
 //   --study, unclipped, outside weight 1: the amplitudes refined with target-0 samples outside the boundary.
 // --timing also times egk::render of the same camera in the core, with and without the mesh, and the ray
 // domain alone (boundary extraction, rasterization).
@@ -317,8 +322,15 @@ struct Images {
 // Gauss-Legendre per piece).
 Images mesh_xrays(const RaySegments& segments, const Camera& camera, const std::vector<Vec3>& points,
                   const std::vector<Tet>& tets, const Field& field, double piece, unsigned threads,
-                  const Field* study, std::vector<double>* study_integral) {
+                  const Field* study, std::vector<double>* study_integral,
+                  const Reconstruction* binned_contract = nullptr,
+                  std::vector<std::vector<double>>* binned = nullptr) {
   Images out;
+  static const int kBinCounts[] = {4, 8, 16, 32, 64, 128};
+  double t_min = HUGE_VAL, t_max = -HUGE_VAL;
+  for (const auto& p : segments.pixels)
+    for (const Segment& s : p) t_min = std::min(t_min, s.t0), t_max = std::max(t_max, s.t1);
+  if (binned) binned->assign(6, std::vector<double>(segments.pixels.size(), 0.0));
   const std::size_t pixels = segments.pixels.size();
   out.length.assign(pixels, 0.0), out.linear.assign(pixels, 0.0), out.reference.assign(pixels, 0.0);
   if (study_integral) study_integral->assign(pixels, 0.0);
@@ -332,6 +344,11 @@ Images mesh_xrays(const RaySegments& segments, const Camera& camera, const std::
   parallel_rows(camera.height, threads, [&](int j) {
     for (int i = 0; i < camera.width; ++i) {
       const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+      std::vector<std::vector<double>> bin_n(6), bin_w(6), bin_l(6);
+      if (binned)
+        for (int b = 0; b < 6; ++b)
+          bin_n[b].assign(kBinCounts[b], 0.0), bin_w[b].assign(kBinCounts[b], 0.0),
+              bin_l[b].assign(kBinCounts[b], 0.0);
       for (const Segment& s : segments.pixels[v]) {
         const double len = s.t1 - s.t0;
         out.length[v] += len;
@@ -354,8 +371,23 @@ Images mesh_xrays(const RaySegments& segments, const Camera& camera, const std::
           if (study)
             for (double sign : {-1.0, 1.0})
               (*study_integral)[v] += 0.5 * h * (*study)(world_at(camera, i, j, c + 0.5 * h * sign * node2));
+          if (binned)
+            for (double sign : {-1.0, 1.0}) {
+              const double t = c + 0.5 * h * sign * node2;
+              double w = 0.0;
+              const double f = reconstruct_at(*binned_contract, world_at(camera, i, j, t), &w);
+              for (int b = 0; b < 6; ++b) {
+                const int n = kBinCounts[b];
+                const int bin = std::min(n - 1, std::max(0, int((t - t_min) / (t_max - t_min) * n)));
+                bin_n[b][bin] += 0.5 * h * f * w, bin_w[b][bin] += 0.5 * h * w, bin_l[b][bin] += 0.5 * h;
+              }
+            }
         }
       }
+      if (binned)
+        for (int b = 0; b < 6; ++b)
+          for (int k = 0; k < kBinCounts[b]; ++k)
+            if (bin_w[b][k] > 0.0) (*binned)[b][v] += bin_n[b][k] / bin_w[b][k] * bin_l[b][k];
     }
   });
   return out;
@@ -389,7 +421,7 @@ std::vector<double> ratio(const std::vector<double>& a, const std::vector<double
 }
 
 KernelXray kernel_xray(const std::vector<Kernel>& kernels, const Camera& camera, unsigned threads,
-                       const RayDomain* domain, double cutoff = 1e-4) {
+                       const RayDomain* domain, double cutoff = RenderSettings().cutoff) {
   const XrayImage image = render_xray(kernels, skip_of(kernels), camera, cutoff, threads, domain);
   KernelXray k;
   k.integral = image.value_sum;
@@ -465,8 +497,10 @@ int reference(const Options& options) {
         contract = stored_reconstruction(kernels, skip_of(kernels), 1e-3);
         contract_field = [&contract](const Vec3& x) { return reconstruct_at(contract, x); };
       }
+      std::vector<std::vector<double>> binned;
       const Images mesh = mesh_xrays(segments, camera, d.points, d.tets, field, piece, options.threads,
-                                     options.study ? &contract_field : nullptr, &contract_integral);
+                                     options.study ? &contract_field : nullptr, &contract_integral,
+                                     options.study ? &contract : nullptr, options.study ? &binned : nullptr);
       std::fprintf(stderr, "%s %s: mesh X-rays in %.2f s\n", d.name.c_str(), field_name.c_str(),
                    seconds_since(start));
       std::vector<char> inside(mesh.length.size());
@@ -508,11 +542,16 @@ int reference(const Options& options) {
       for (std::size_t v = 0; v < with_length.size(); ++v) with_length[v] = terms.average[v] * mesh.length[v];
       row(d.name, field_name, "study: unclipped kernel average x exact length",
           psnr(with_length, mesh.reference, {}), psnr(terms.average, reference_average, inside), "(exact)");
-      report("study: kernels unclipped, footprint cutoff 1e-3",
-             kernel_xray(kernels, camera, options.threads, nullptr, 1e-3));
+      report("study: kernels unclipped, footprint cutoff 1e-4",
+             kernel_xray(kernels, camera, options.threads, nullptr, 1e-4));
       row(d.name, field_name, "study: contract field f through the mesh",
           psnr(contract_integral, mesh.reference, {}),
           psnr(ratio(contract_integral, mesh.length), reference_average, inside), "(exact)");
+      for (std::size_t b = 0; b < binned.size(); ++b)
+        row(d.name, field_name,
+            "study: contract's W and V in " + std::to_string(4 << b) + " depth bins, sum V_b / W_b L_b",
+            psnr(binned[b], mesh.reference, {}),
+            psnr(ratio(binned[b], mesh.length), reference_average, inside), "(exact)");
       // Refined against leakage (outside samples with target 0, weight 1).
       egk_refine_options refine;
       egk_refine_options_default(&refine);

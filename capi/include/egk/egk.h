@@ -434,7 +434,8 @@ typedef struct egk_render_options {
   double extent;    /* if > 0: the world length that the shorter side spans (overrides zoom) */
   double target[3]; /* if use_target: the point looked at (default: the bounding-box centre) */
   int use_target;
-  double cutoff;    /* footprints truncated where exp(-m^2/2) < cutoff; default 1e-4 */
+  double cutoff;    /* footprints truncated where exp(-m^2/2) < cutoff; default 1e-3, the reconstruction
+                       contract's truncation */
   unsigned threads; /* 0 = all hardware threads */
   /* composite mode: */
   int sheets;            /* image-aligned sheets over the kernels' depth range; default 128 */
@@ -463,10 +464,18 @@ typedef struct egk_image_info {
 
 typedef enum egk_image_channel {
   EGK_IMAGE_WEIGHT = 0,    /* sum_k of the line integral of amp_k g_k through the pixel centre (composite:
-                              the sum of all sheets' weights, which is the same up to truncation) */
-  EGK_IMAGE_VALUE = 1,     /* the line integral of sum_k w_k (coefficient_k + gradient_k . (x - center_k)):
-                              the integrated field of the reconstruction contract (not clamped) */
-  EGK_IMAGE_NORMALISED = 2 /* value / weight where weight > 1e-12 of its maximum, else 0 (X-ray only) */
+                              the sum of all sheets' weights, which is the same up to truncation; clipped:
+                              over the ray's part inside the mesh) */
+  EGK_IMAGE_VALUE = 1,     /* the field of the reconstruction contract integrated along the ray. Clipped
+                              (the default with a mesh): over the ray's part inside the mesh, each kernel's
+                              integrals of w_k and w_k (coefficient_k + gradient_k . (x - center_k)) gathered
+                              at 32 nodes of view depth and their ratio integrated (docs/rendering.md), so a
+                              constant field gives that constant times the inside length whatever the
+                              weights sum to. Unclipped: the line integral of sum_k w_k (coefficient_k +
+                              gradient_k . (x - center_k)), not normalised (as 0.2) */
+  EGK_IMAGE_NORMALISED = 2 /* the field's mean along the ray where weight > 1e-12 of its maximum, else 0
+                              (X-ray only): clipped, value / the ray's length inside the mesh; unclipped,
+                              value / weight */
 } egk_image_channel;
 
 /* Fills *options with the defaults above (and struct_size = sizeof(egk_render_options)). */
