@@ -85,6 +85,7 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
   if (!(det_a > 0.0)) return p;
   const Eigen::Matrix2d a_inv = a.inverse();
   p.i00 = a_inv(0, 0), p.i01 = a_inv(0, 1), p.i11 = a_inv(1, 1);
+  p.column_step = std::exp(-p.i00);
   p.peak = kernel.amplitude * obliquity * std::sqrt(2.0 * M_PI * ray.determinant() / det_a);
   p.half_column = std::sqrt(m2_max * a(0, 0));
   p.half_row = std::sqrt(m2_max * a(1, 1));
@@ -149,7 +150,7 @@ class FootprintRow {
     const double dc0 = (first + 0.5) - f.column;
     g_ = direct_ ? 0.0 : f.peak * std::exp(-0.5 * m2(dc0));
     ratio_ = std::exp(-0.5 * (2.0 * f.i00 * dc0 + f.i00 + 2.0 * f.i01 * dr));
-    step_ = std::exp(-f.i00);
+    step_ = f.column_step;
   }
   int first = 0, last = -1;
 
@@ -451,26 +452,41 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
   std::vector<unsigned char> several(pixels, 0);
   // The same bounds as the tiles' over each row's runs of 8 pixels (one 8-column tile's row).
   std::vector<Tile> runs(std::size_t(camera.height) * std::size_t(tiles_x));
-  for (int j = 0; j < camera.height; ++j)
-    for (int i = 0; i < camera.width; ++i) {
-      const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-      if (offsets[v + 1] > offsets[v]) hulls[v] = {{bounds[2 * offsets[v]], bounds[2 * offsets[v + 1] - 1]}};
-      several[v] = offsets[v + 1] - offsets[v] > 1;
-      const std::size_t count = offsets[v + 1] - offsets[v];
-      for (Tile* tile : {&tiles[std::size_t(j / kTile) * std::size_t(tiles_x) + std::size_t(i / kTile)],
-                         &runs[std::size_t(j) * std::size_t(tiles_x) + std::size_t(i / kTile)]}) {
-        if (count != 1) {
-          tile->single = false;
-        } else {
-          tile->latest_entry = std::max(tile->latest_entry, bounds[2 * offsets[v]]);
-          tile->earliest_exit = std::min(tile->earliest_exit, bounds[2 * offsets[v] + 1]);
-        }
-        if (count > 0) {
-          tile->first = std::min(tile->first, bounds[2 * offsets[v]]);
-          tile->last = std::max(tile->last, bounds[2 * offsets[v + 1] - 1]);
+  const auto prepare_rows = [&](int j0, int j1) {
+    for (int j = j0; j <= j1; ++j)
+      for (int i = 0; i < camera.width; ++i) {
+        const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+        if (offsets[v + 1] > offsets[v])
+          hulls[v] = {{bounds[2 * offsets[v]], bounds[2 * offsets[v + 1] - 1]}};
+        several[v] = offsets[v + 1] - offsets[v] > 1;
+        const std::size_t count = offsets[v + 1] - offsets[v];
+        for (Tile* tile : {&tiles[std::size_t(j / kTile) * std::size_t(tiles_x) + std::size_t(i / kTile)],
+                           &runs[std::size_t(j) * std::size_t(tiles_x) + std::size_t(i / kTile)]}) {
+          if (count != 1) {
+            tile->single = false;
+          } else {
+            tile->latest_entry = std::max(tile->latest_entry, bounds[2 * offsets[v]]);
+            tile->earliest_exit = std::min(tile->earliest_exit, bounds[2 * offsets[v] + 1]);
+          }
+          if (count > 0) {
+            tile->first = std::min(tile->first, bounds[2 * offsets[v]]);
+            tile->last = std::max(tile->last, bounds[2 * offsets[v + 1] - 1]);
+          }
         }
       }
-    }
+  };
+  threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, tiles_y))));
+  // Bands of 8 rows (one row of tiles) to the workers in turn.
+  const auto for_each_band = [&](auto&& work) {
+    std::atomic<int> next_band{0};
+    std::vector<std::thread> pool;
+    for (unsigned t = 0; t < threads; ++t) pool.emplace_back([&] { work(next_band); });
+    for (auto& thread : pool) thread.join();
+  };
+  for_each_band([&](std::atomic<int>& next_band) {
+    for (int band = next_band++; band < tiles_y; band = next_band++)
+      prepare_rows(band * kTile, std::min(camera.height - 1, band * kTile + kTile - 1));
+  });
 
   // The kernels whose pixel box meets each band (a row of tiles), in index order.
   std::vector<std::size_t> band_start(std::size_t(tiles_y) + 1, 0), band_kernels;
@@ -604,15 +620,10 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
     sums.finish(clamp_lo, clamp_hi, image.weight.data(), image.value_sum.data(), image.length.data());
   };
 
-  threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, tiles_y))));
-  std::atomic<int> next_band{0};
-  std::vector<std::thread> pool;
-  for (unsigned t = 0; t < threads; ++t)
-    pool.emplace_back([&] {
-      BandBins sums(bins, domain, camera);
-      for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums);
-    });
-  for (auto& thread : pool) thread.join();
+  for_each_band([&](std::atomic<int>& next_band) {
+    BandBins sums(bins, domain, camera);
+    for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums);
+  });
   return image;
 }
 

@@ -42,6 +42,7 @@ struct Projected {
   double column = 0, row = 0, i00 = 0, i01 = 0, i11 = 0, peak = 0, value = 0, half_column = 0, half_row = 0;
   double depth = 0, depth_sigma = 1, drift_column = 0, drift_row = 0, depth_lo = 0, depth_hi = 0;
   double slope_column = 0, slope_row = 0, slope_depth = 0;
+  double column_step = 1;  // exp(-i00): the footprint's ratio between neighbouring columns changes by it
 };
 Projected project(const Kernel& kernel, const Camera& camera, double m2_max);
 
