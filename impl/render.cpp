@@ -442,26 +442,32 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
     bool single = true;
     double latest_entry = -HUGE_VAL, earliest_exit = HUGE_VAL, first = HUGE_VAL, last = -HUGE_VAL;
   };
-  std::vector<Tile> tiles(std::size_t(tiles_x) * std::size_t(tiles_y));
   // Per pixel the hull of its intervals (first entry, last exit; empty: +inf, -inf) next to each other, and
-  // whether it has more than one: most pixel tests read only the hull.
+  // whether it has more than one: most pixel tests read only the hull. With the tiles of the band and the
+  // same bounds over each of its rows' runs of 8 pixels (one 8-column tile's row), made per band into a
+  // worker's own buffers (the image-sized arrays they replace cost more in page faults than in work).
   struct Hull {
     double bound[2] = {HUGE_VAL, -HUGE_VAL};  // entry, exit
   };
-  std::vector<Hull> hulls(pixels);
-  std::vector<unsigned char> several(pixels, 0);
-  // The same bounds as the tiles' over each row's runs of 8 pixels (one 8-column tile's row).
-  std::vector<Tile> runs(std::size_t(camera.height) * std::size_t(tiles_x));
-  const auto prepare_rows = [&](int j0, int j1) {
+  struct BandDomain {
+    std::vector<Tile> tiles, runs;  // tiles_x; kTile * tiles_x (row j - j0 at (j - j0) * tiles_x)
+    std::vector<Hull> hulls;        // kTile * width, as the runs
+    std::vector<unsigned char> several;
+  };
+  const auto prepare_band = [&](int j0, int j1, BandDomain& b) {
+    b.tiles.assign(std::size_t(tiles_x), Tile());
+    b.runs.assign(std::size_t(kTile) * std::size_t(tiles_x), Tile());
+    b.hulls.assign(std::size_t(kTile) * std::size_t(camera.width), Hull());
+    b.several.assign(b.hulls.size(), 0);
     for (int j = j0; j <= j1; ++j)
       for (int i = 0; i < camera.width; ++i) {
         const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-        if (offsets[v + 1] > offsets[v])
-          hulls[v] = {{bounds[2 * offsets[v]], bounds[2 * offsets[v + 1] - 1]}};
-        several[v] = offsets[v + 1] - offsets[v] > 1;
+        const std::size_t local = std::size_t(j - j0) * std::size_t(camera.width) + std::size_t(i);
         const std::size_t count = offsets[v + 1] - offsets[v];
-        for (Tile* tile : {&tiles[std::size_t(j / kTile) * std::size_t(tiles_x) + std::size_t(i / kTile)],
-                           &runs[std::size_t(j) * std::size_t(tiles_x) + std::size_t(i / kTile)]}) {
+        if (count > 0) b.hulls[local] = {{bounds[2 * offsets[v]], bounds[2 * offsets[v + 1] - 1]}};
+        b.several[local] = count > 1;
+        for (Tile* tile : {&b.tiles[std::size_t(i / kTile)],
+                           &b.runs[std::size_t(j - j0) * std::size_t(tiles_x) + std::size_t(i / kTile)]}) {
           if (count != 1) {
             tile->single = false;
           } else {
@@ -476,17 +482,6 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
       }
   };
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, tiles_y))));
-  // Bands of 8 rows (one row of tiles) to the workers in turn.
-  const auto for_each_band = [&](auto&& work) {
-    std::atomic<int> next_band{0};
-    std::vector<std::thread> pool;
-    for (unsigned t = 0; t < threads; ++t) pool.emplace_back([&] { work(next_band); });
-    for (auto& thread : pool) thread.join();
-  };
-  for_each_band([&](std::atomic<int>& next_band) {
-    for (int band = next_band++; band < tiles_y; band = next_band++)
-      prepare_rows(band * kTile, std::min(camera.height - 1, band * kTile + kTile - 1));
-  });
 
   // The kernels whose pixel box meets each band (a row of tiles), in index order.
   std::vector<std::size_t> band_start(std::size_t(tiles_y) + 1, 0), band_kernels;
@@ -509,9 +504,10 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
   }
 
   // One band: its kernels in index order, then its pixels' value channel from the depth bins.
-  const auto splat_band = [&](int band, BandBins& sums) {
+  const auto splat_band = [&](int band, BandBins& sums, BandDomain& near) {
     const int j0 = band * kTile, j1 = std::min(camera.height - 1, j0 + kTile - 1);
     sums.start(j0, j1);
+    prepare_band(j0, j1, near);
     for (std::size_t e = band_start[std::size_t(band)]; e < band_start[std::size_t(band) + 1]; ++e) {
       const Projected& f = prints[band_kernels[e]];
       const PixelBox box = pixel_box(f, camera);
@@ -523,7 +519,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
       const double reach_lo = f.depth - wander - extent, reach_hi = f.depth + wander + extent;
       bool inside = true, outside = true;
       for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx) {
-        const Tile& tile = tiles[std::size_t(band) * std::size_t(tiles_x) + std::size_t(tx)];
+        const Tile& tile = near.tiles[std::size_t(tx)];
         inside = inside && tile.single && tile.latest_entry <= reach_lo && tile.earliest_exit >= reach_hi;
         outside = outside && (tile.first >= reach_hi || tile.last <= reach_lo);
       }
@@ -547,8 +543,10 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
         // one interval (by the tile's bounds) adds as unclipped, one that meets no interval is skipped,
         // the others test each pixel against its interval (hull), and where an interval's end is within
         // reach (or the pixel has several) take the CDF.
-        const Hull* hull = &hulls[base];
-        const Tile* tile_row = &runs[std::size_t(j) * std::size_t(tiles_x)];
+        const std::size_t local_base = std::size_t(j - j0) * std::size_t(camera.width);
+        const Hull* hull = &near.hulls[local_base];
+        const unsigned char* several = &near.several[local_base];
+        const Tile* tile_row = &near.runs[std::size_t(j - j0) * std::size_t(tiles_x)];
         for (int i = row.first; i <= row.last;) {
           const int run_end = std::min(row.last, (i / kTile) * kTile + kTile - 1);
           const Tile& tile = tile_row[i / kTile];
@@ -570,7 +568,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
             double lo = mu - extent, hi = mu + extent;
             if (hull[i].bound[1] <= lo || hull[i].bound[0] >= hi) continue;  // no interval meets the reach
             const std::size_t v = base + std::size_t(i);
-            if (hull[i].bound[0] <= lo && hull[i].bound[1] >= hi && !several[v]) {  // within the one interval
+            if (hull[i].bound[0] <= lo && hull[i].bound[1] >= hi && !several[i]) {  // within the one interval
               const double g = row.value();
               sums.add(j, i, mu, g, g * term);
               continue;
@@ -587,7 +585,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
             // One interval: the hull itself; several: the CSR arrays.
             const double* interval = hull[i].bound;
             std::size_t n = 0, end = 1;
-            if (several[v]) {
+            if (several[i]) {
               interval = bounds;
               n = offsets[v], end = offsets[v + 1];
             }
@@ -620,10 +618,15 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
     sums.finish(clamp_lo, clamp_hi, image.weight.data(), image.value_sum.data(), image.length.data());
   };
 
-  for_each_band([&](std::atomic<int>& next_band) {
-    BandBins sums(bins, domain, camera);
-    for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums);
-  });
+  std::vector<std::thread> pool;
+  std::atomic<int> next_band{0};
+  for (unsigned t = 0; t < threads; ++t)
+    pool.emplace_back([&] {
+      BandBins sums(bins, domain, camera);
+      BandDomain near;
+      for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums, near);
+    });
+  for (auto& thread : pool) thread.join();
   return image;
 }
 
