@@ -1097,8 +1097,12 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
     EGK_TRY(render_settings_of(o, settings));
     const auto start = std::chrono::steady_clock::now();
     auto image = std::make_unique<egk_image_t>();
+    static const std::vector<egk::Tet> no_mesh;
+    const bool clip = settings.clip && !settings.composite && !ensemble->result.tets.empty();
+    const std::shared_ptr<const egk::Boundary> boundary =
+        clip ? ensemble->boundary->get(ensemble->result.kernels, ensemble->result.tets) : nullptr;
     image->rendered = egk::render(ensemble->result.kernels, twin_mask(ensemble->result), settings,
-                                  settings.clip ? ensemble->result.tets : std::vector<egk::Tet>{});
+                                  clip ? ensemble->result.tets : no_mesh, boundary.get());
     image->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     register_handle(image.get());
     *out_image = image.release();

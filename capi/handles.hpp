@@ -1,9 +1,11 @@
 // What the opaque C handles hold. Private to the library (capi/ and plugins/loader).
 #pragma once
+#include <memory>
 #include <vector>
 
 #include "../impl/evaluate.hpp"
 #include "../impl/pipeline.hpp"
+#include "../impl/ray_domain.hpp"
 #include "../impl/render.hpp"
 #include "egk/egk.h"
 
@@ -33,6 +35,8 @@ struct egk_context_t {
 
 struct egk_ensemble_t {
   egk::FitResult result;
+  // Its mesh's boundary for the clipped X-ray: the centres and tetrahedra do not change after the fit.
+  std::unique_ptr<egk::BoundaryCache> boundary = std::make_unique<egk::BoundaryCache>();
   egk_method method = EGK_METHOD_LM;
   egk_energy energy = EGK_ENERGY_DEFAULT;
 };

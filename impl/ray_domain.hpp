@@ -3,6 +3,8 @@
 #pragma once
 #include <array>
 #include <cstddef>
+#include <memory>
+#include <mutex>
 #include <vector>
 
 #include "render.hpp"
@@ -25,6 +27,21 @@ struct Boundary {
 Boundary mesh_boundary(const std::vector<Vec3>& points, const std::vector<Tet>& tets);
 // The same over the kernels' centres (a fit's points, which its tetrahedra index).
 Boundary mesh_boundary(const std::vector<Kernel>& kernels, const std::vector<Tet>& tets);
+
+// The boundary of a mesh that does not change (an ensemble's kernels' centres and tetrahedra), made on
+// first use and kept; safe to call from several threads.
+class BoundaryCache {
+ public:
+  std::shared_ptr<const Boundary> get(const std::vector<Kernel>& kernels, const std::vector<Tet>& tets) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (!boundary_) boundary_ = std::make_shared<const Boundary>(mesh_boundary(kernels, tets));
+    return boundary_;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::shared_ptr<const Boundary> boundary_;
+};
 
 // Per pixel, the sorted, disjoint intervals of view depth Z (render.hpp Camera: relative to the target
 // for orthographic, to the eye for perspective) along the ray through the pixel centre that lie inside

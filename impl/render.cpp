@@ -1025,6 +1025,11 @@ RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>
 
 RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                      const RenderSettings& s, const std::vector<Tet>& tets) {
+  return render(kernels, skip, s, tets, nullptr);
+}
+
+RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                     const RenderSettings& s, const std::vector<Tet>& tets, const Boundary* boundary) {
   check(s);
   std::vector<Vec3> centers(kernels.size());
   for (std::size_t i = 0; i < centers.size(); ++i) centers[i] = kernels[i].center;
@@ -1033,7 +1038,8 @@ RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>
   const unsigned threads = worker_threads(s.threads);
   if (!s.composite) {
     RayDomain domain;
-    if (!tets.empty()) domain = ray_domain(mesh_boundary(kernels, tets), rendered.camera, threads);
+    if (!tets.empty())
+      domain = ray_domain(boundary ? *boundary : mesh_boundary(kernels, tets), rendered.camera, threads);
     rendered.image = render_xray(kernels, skip, rendered.camera, s.cutoff, threads, &domain);
   } else {
     CompositeSettings composite;

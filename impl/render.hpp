@@ -164,9 +164,13 @@ RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>
 // (ray_domain: not available) render as without a mesh.
 RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                      const RenderSettings& settings, const std::vector<Tet>& tets);
+// The same with that mesh's boundary already made (mesh_boundary of the kernels and tets; may be null).
+struct Boundary;
+RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                     const RenderSettings& settings, const std::vector<Tet>& tets, const Boundary* boundary);
 
 // 8-bit RGBA, row 0 at the top, rows `stride` bytes apart. Composite: the colour over the background,
-// alpha the accumulated opacity. X-ray: the normalised value (value / weight where the weight exceeds
+// alpha the accumulated opacity. X-ray: the normalised value (normalised_at, where the weight exceeds
 // 1e-12 of its peak) mapped over its range through viridis, the background elsewhere, alpha 255.
 void copy_rgba8(const RenderedImage& rendered, unsigned char* out, std::size_t stride);
 
