@@ -8,6 +8,9 @@
 #include <mutex>
 #include <thread>
 #include <vector>
+#ifdef __unix__
+#include <unistd.h>
+#endif
 
 #include "errors.hpp"
 
@@ -66,6 +69,15 @@ void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
   if (failure) std::rethrow_exception(failure);
   if (cancelled) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
   if (progress && !progress(1.0)) throw Error(ErrorCode::Cancelled, "cancelled by the progress callback");
+}
+
+std::size_t stored_matrix_budget() {
+  std::size_t physical = std::size_t(8) << 30;
+#if defined(_SC_PHYS_PAGES) && defined(_SC_PAGESIZE)
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  if (pages > 0 && page > 0) physical = std::size_t(pages) * std::size_t(page);
+#endif
+  return physical / 8;
 }
 
 }  // namespace egk

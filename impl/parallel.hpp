@@ -15,4 +15,9 @@ using ProgressPoll = std::function<bool(double fraction)>;
 void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
                   const std::function<void(std::size_t, std::size_t)>& body, const ProgressPoll& progress);
 
+// Bytes that each large sparse matrix of the fit (the refinement's G, the terms' Phi) may keep stored:
+// an eighth of the physical memory (1 GiB where it cannot be read). What does not fit is computed again
+// at each use, with the same numbers, so this trades time for memory and never changes a result.
+std::size_t stored_matrix_budget();
+
 }  // namespace egk

@@ -337,7 +337,7 @@ void support_row(const Support& support, const SampleTree& tree, const Samples& 
   }
 }
 
-// G's memory: pieces of large chunks (allocate_large), never given back one by one.
+// Stored rows' memory: pieces of large chunks (allocate_large), never given back one by one.
 class Arena {
  public:
   Arena() = default;
@@ -370,17 +370,32 @@ class Arena {
   std::size_t left_ = 0;
 };
 
-// G for kBlock consecutive kernels of the work order, one row per kernel. Entries name the samples by
-// their index in the block's own sample list (the samples its rows touch, ascending): the block's slices
-// of w C and of the new sums stay in cache, entries take 6 bytes (8 where the list is longer than 2^16),
-// and the block scatters into a slice of its own, so the sums do not depend on the thread count.
+// A block: kBlock consecutive kernels of the work order, and the list of samples its rows of G touch
+// (ascending), so that the block scatters into a slice of its own: the sums then do not depend on the
+// thread count. Its rows are stored while the stored rows of all blocks stay within the budget, and
+// computed again on every pass otherwise (the same numbers: a block's rows depend on the block only).
+
 struct Block {
+  std::vector<std::uint32_t> samples;
+  std::size_t slice = 0;                  // offset of the block's slice in the scatter buffer
+  bool stored = false;                    // the rows below hold its G
   std::vector<std::size_t> row_end;       // row r holds entries [row_end[r - 1], row_end[r])
   const float* g = nullptr;               // per entry: 0.25^q
   const std::uint16_t* narrow = nullptr;  // per entry: index into `samples`, if it has at most 2^16
   const std::uint32_t* wide = nullptr;    // the same otherwise
-  std::vector<std::uint32_t> samples;
-  std::size_t slice = 0;  // offset of the block's slice in the scatter buffer
+};
+
+// One block's rows, as a lane computes them: per entry g = 0.25^q and the entry's index among the
+// block's samples (set bits of `touched` before the sample's bit).
+struct BlockRows {
+  std::vector<Support> supports;
+  Candidates candidates;
+  RowScratch row;                             // per entry: the sample and g
+  std::vector<std::size_t> row_end;           // row r holds entries [row_end[r - 1], row_end[r])
+  std::vector<std::uint32_t> local;           // per entry: index into `samples`
+  std::vector<std::uint32_t> samples;         // the samples the rows touch, ascending
+  std::vector<std::uint64_t> touched;         // one bit per sample, cleared after each block
+  std::vector<std::uint32_t> touched_before;  // per word of `touched`: set bits in earlier words
 };
 
 // Set bits of a word (SWAR: the baseline x86-64 target has no popcount instruction).
@@ -406,6 +421,53 @@ double row_dot(const float* g, const Local* local, std::size_t start, std::size_
   return (s0 + s1) + (s2 + s3);
 }
 
+// Computes the rows of kernels [first, last) of the work order into `rows` (the same on every call).
+void compute_block(const std::vector<Kernel>& kernels, const std::vector<Index>& order, std::size_t first,
+                   std::size_t last, const SampleTree& tree, const Samples& samples, double q_max,
+                   BlockRows& rows) {
+  RowScratch& row = rows.row;
+  row.size = 0;
+  rows.row_end.resize(last - first);
+  for (std::size_t group = first; group < last; group += kGroup) {
+    const std::size_t group_end = std::min(last, group + kGroup);
+    rows.supports.clear();
+    for (std::size_t i = group; i < group_end; ++i)
+      rows.supports.emplace_back(kernels[std::size_t(order[i])], q_max);
+    Box box = rows.supports[0].bounds();
+    for (const Support& support : rows.supports)
+      box = {box.lo.cwiseMin(support.bounds().lo), box.hi.cwiseMax(support.bounds().hi)};
+    rows.candidates.find(tree, box);
+    for (std::size_t i = group; i < group_end; ++i) {
+      support_row(rows.supports[i - group], tree, samples, rows.candidates, q_max, row);
+      rows.row_end[i - first] = row.size;
+    }
+  }
+  rows.samples.clear();
+  rows.local.resize(row.size);
+  if (row.size == 0) return;
+  const std::uint32_t* sample_of = row.sample.data();
+  std::uint64_t* touched = rows.touched.data();
+  std::size_t lo = sample_of[0], hi = sample_of[0];
+  for (std::size_t e = 0; e < row.size; ++e) {
+    const std::uint32_t s = sample_of[e];
+    touched[s / 64] |= std::uint64_t(1) << (s % 64);
+    lo = std::min<std::size_t>(lo, s), hi = std::max<std::size_t>(hi, s);
+  }
+  const std::size_t word_lo = lo / 64, word_hi = hi / 64 + 1;
+  rows.touched_before.resize(word_hi - word_lo);
+  for (std::size_t w = word_lo; w < word_hi; ++w) {
+    rows.touched_before[w - word_lo] = std::uint32_t(rows.samples.size());
+    for (std::uint64_t bits = touched[w]; bits != 0; bits &= bits - 1)
+      rows.samples.push_back(std::uint32_t(64 * w + std::size_t(__builtin_ctzll(bits))));
+  }
+  for (std::size_t e = 0; e < row.size; ++e) {
+    const std::uint32_t s = sample_of[e];
+    const std::uint64_t below = touched[s / 64] & ((std::uint64_t(1) << (s % 64)) - 1);
+    rows.local[e] = rows.touched_before[s / 64 - word_lo] + bit_count(below);
+  }
+  std::fill(touched + word_lo, touched + word_hi, 0);
+}
+
 // Stopping rule of the multiplicative update (refine.hpp).
 constexpr double kConverged = 1e-6;       // every factor within this of 1
 constexpr double kMinImprovement = 5e-3;  // an iteration lowering the RMS by less than this fraction of it
@@ -414,7 +476,7 @@ constexpr double kMinImprovement = 5e-3;  // an iteration lowering the RMS by le
 
 RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const std::vector<Tet>& tets, double cutoff, int max_iterations,
-                              unsigned threads, double outside_weight) {
+                              unsigned threads, double outside_weight, std::size_t stored_budget) {
   RefineStats stats;
   threads = std::max(1u, threads);
   Samples samples;
@@ -439,85 +501,108 @@ RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<ch
   std::vector<Block> blocks((count + kBlock - 1) / kBlock);
   // Per kernel of the work order: its amplitude and sum_s w_s G_ks t_s.
   std::vector<double> amplitude(count, 1.0), numerator(count, 0.0);
+  std::vector<double> block_change(blocks.size());
+  Array<double> buffer, weighted_sum(sample_count);  // the blocks' slices; w_s C_s
 
-  // G, block by block: one lane per thread, each taking the next block, so that a lane's scratch serves
-  // all its blocks. A block's content depends on the block only.
-  std::atomic<std::size_t> next_block{0};
+  // Stores a block's rows just computed if the budget allows (in the lane's arena).
+  std::atomic<std::size_t> stored_bytes{0};
   std::vector<Arena> arenas(threads);
-  parallel_for(
-      threads, threads, 1,
-      [&](std::size_t lane, std::size_t) {
-        std::vector<Support> supports;
-        Candidates candidates;
-        RowScratch row;
-        std::vector<std::uint64_t> touched((sample_count + 63) / 64, 0);  // one bit per sample
-        std::vector<std::uint32_t> touched_before;  // per word of `touched`: set bits in earlier words
-        for (std::size_t b; (b = next_block.fetch_add(1)) < blocks.size();) {
-          Block& block = blocks[b];
-          const std::size_t first = b * kBlock, last = std::min(count, first + kBlock);
-          row.size = 0;
-          block.row_end.resize(last - first);
-          for (std::size_t group = first; group < last; group += kGroup) {
-            const std::size_t group_end = std::min(last, group + kGroup);
-            supports.clear();
-            for (std::size_t i = group; i < group_end; ++i)
-              supports.emplace_back(kernels[std::size_t(order[i])], q_max);
-            Box box = supports[0].bounds();
-            for (const Support& support : supports)
-              box = {box.lo.cwiseMin(support.bounds().lo), box.hi.cwiseMax(support.bounds().hi)};
-            candidates.find(tree, box);
-            for (std::size_t i = group; i < group_end; ++i) {
-              const std::size_t row_start = row.size;
-              support_row(supports[i - group], tree, samples, candidates, q_max, row);
-              double sum = 0.0;
-              for (std::size_t e = row_start; e < row.size; ++e)
-                sum +=
-                    samples.weight[row.sample[e]] * double(row.g[e]) * double(samples.target[row.sample[e]]);
-              numerator[i] = sum;
-              block.row_end[i - first] = row.size;
-            }
-          }
-          if (row.size == 0) continue;
-          float* g = arenas[lane].take<float>(row.size);
-          std::copy(row.g.begin(), row.g.begin() + std::ptrdiff_t(row.size), g);
-          block.g = g;
-          const std::uint32_t* sample_of = row.sample.data();
-          const std::size_t entries = row.size;
-          // The block's samples, ascending, and each entry's index among them (set bits before its bit).
-          std::size_t lo = sample_of[0], hi = sample_of[0];
-          for (std::size_t e = 0; e < entries; ++e) {
-            const std::uint32_t s = sample_of[e];
-            touched[s / 64] |= std::uint64_t(1) << (s % 64);
-            lo = std::min<std::size_t>(lo, s), hi = std::max<std::size_t>(hi, s);
-          }
-          const std::size_t word_lo = lo / 64, word_hi = hi / 64 + 1;
-          touched_before.resize(word_hi - word_lo);
-          block.samples.clear();
-          for (std::size_t w = word_lo; w < word_hi; ++w) {
-            touched_before[w - word_lo] = std::uint32_t(block.samples.size());
-            for (std::uint64_t bits = touched[w]; bits != 0; bits &= bits - 1)
-              block.samples.push_back(std::uint32_t(64 * w + std::size_t(__builtin_ctzll(bits))));
-          }
-          auto local_of = [&](std::uint32_t s) {
-            const std::uint64_t below = touched[s / 64] & ((std::uint64_t(1) << (s % 64)) - 1);
-            return touched_before[s / 64 - word_lo] + bit_count(below);
-          };
-          if (block.samples.size() <= 65536) {
-            std::uint16_t* narrow = arenas[lane].take<std::uint16_t>(entries);
-            for (std::size_t e = 0; e < entries; ++e) narrow[e] = std::uint16_t(local_of(sample_of[e]));
-            block.narrow = narrow;
-          } else {
-            std::uint32_t* wide = arenas[lane].take<std::uint32_t>(entries);
-            for (std::size_t e = 0; e < entries; ++e) wide[e] = local_of(sample_of[e]);
-            block.wide = wide;
-          }
-          std::fill(touched.begin() + std::ptrdiff_t(word_lo), touched.begin() + std::ptrdiff_t(word_hi), 0);
+  auto store = [&](Block& block, const BlockRows& rows, Arena& arena) {
+    const std::size_t entries = rows.row.size;
+    const bool narrow = block.samples.size() <= 65536;
+    const std::size_t bytes = entries * (sizeof(float) + (narrow ? 2 : 4)) + rows.row_end.size() * 8;
+    if (stored_bytes.fetch_add(bytes) + bytes > stored_budget) return;
+    block.row_end = rows.row_end;
+    float* g = arena.take<float>(entries);
+    std::copy(rows.row.g.begin(), rows.row.g.begin() + std::ptrdiff_t(entries), g);
+    block.g = g;
+    if (narrow) {
+      std::uint16_t* local = arena.take<std::uint16_t>(entries);
+      std::copy(rows.local.begin(), rows.local.end(), local);
+      block.narrow = local;
+    } else {
+      std::uint32_t* local = arena.take<std::uint32_t>(entries);
+      std::copy(rows.local.begin(), rows.local.end(), local);
+      block.wide = local;
+    }
+    block.stored = true;
+  };
+  // With `update`, each kernel's factor from the current w C (`current`, per sample of the block) and
+  // its new amplitude; then amp G_k into the block's slice of the buffer. Returns the largest change.
+  auto scatter_rows = [&](std::size_t first, const std::vector<std::size_t>& row_end, const float* g,
+                          const auto* local, bool update, const std::vector<double>& current, double* slice) {
+    double largest_change = 0.0;
+    for (std::size_t r = 0, start = 0; r < row_end.size(); start = row_end[r++]) {
+      const std::size_t stop = row_end[r];
+      if (stop == start) continue;
+      double& amp = amplitude[first + r];
+      if (update) {
+        const double denominator = row_dot(g, local, start, stop, current.data());
+        if (denominator > 0.0) {
+          const double factor = numerator[first + r] / denominator;
+          const double updated = std::min(amp * factor, kMaxAmplitude);
+          if (amp > 0.0) largest_change = std::max(largest_change, std::abs(updated / amp - 1.0));
+          amp = updated;
         }
-      },
-      nullptr);
+      }
+      for (std::size_t e = start; e < stop; ++e) slice[local[e]] += amp * double(g[e]);
+    }
+    return largest_change;
+  };
+
+  // A pass over G, block by block, one lane per thread, each taking the next block. The first pass
+  // (`first_pass`) finds the blocks' sample lists and the numerators and stores what rows it may; every
+  // later pass scatters (scatter_rows).
+  auto pass = [&](bool first_pass, bool update) {
+    std::atomic<std::size_t> next_block{0};
+    parallel_for(
+        threads, threads, 1,
+        [&](std::size_t lane, std::size_t) {
+          BlockRows rows;
+          rows.touched.assign((sample_count + 63) / 64, 0);
+          std::vector<double> current;
+          for (std::size_t b; (b = next_block.fetch_add(1)) < blocks.size();) {
+            Block& block = blocks[b];
+            const std::size_t first = b * kBlock, last = std::min(count, first + kBlock);
+            if (!block.stored) compute_block(kernels, order, first, last, tree, samples, q_max, rows);
+            if (first_pass) {
+              block.samples = rows.samples;
+              const float* g = rows.row.g.data();
+              const std::uint32_t* sample_of = rows.row.sample.data();
+              for (std::size_t r = 0, start = 0; r < rows.row_end.size(); start = rows.row_end[r++]) {
+                double sum = 0.0;
+                for (std::size_t e = start; e < rows.row_end[r]; ++e)
+                  sum += samples.weight[sample_of[e]] * double(g[e]) * double(samples.target[sample_of[e]]);
+                numerator[first + r] = sum;
+              }
+              store(block, rows, arenas[lane]);
+              continue;
+            }
+            const std::size_t n = block.samples.size();
+            if (update) {
+              current.resize(n);
+              for (std::size_t l = 0; l < n; ++l) current[l] = weighted_sum[block.samples[l]];
+            }
+            double* slice = buffer.data() + block.slice;
+            std::fill(slice, slice + n, 0.0);
+            if (!block.stored)
+              block_change[b] = scatter_rows(first, rows.row_end, rows.row.g.data(), rows.local.data(),
+                                             update, current, slice);
+            else if (block.wide)
+              block_change[b] =
+                  scatter_rows(first, block.row_end, block.g, block.wide, update, current, slice);
+            else
+              block_change[b] =
+                  scatter_rows(first, block.row_end, block.g, block.narrow, update, current, slice);
+          }
+        },
+        nullptr);
+  };
+  pass(true, false);
 
   std::size_t buffer_size = 0;
   for (Block& block : blocks) block.slice = buffer_size, buffer_size += block.samples.size();
+  buffer.resize(buffer_size);
   // Per sample chunk, the runs of the blocks' sample lists that fall in it, in block order.
   struct Run {
     std::uint32_t block;
@@ -536,53 +621,8 @@ RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<ch
       l = l_end;
     }
   }
+  auto scatter = [&](bool update) { pass(false, update); };
 
-  // One pass over G, block by block: with `update`, each kernel's factor from the current w C and its new
-  // amplitude; then amp G_k into the block's slice of the buffer.
-  Array<double> buffer(buffer_size), weighted_sum(sample_count);  // w_s C_s
-  std::vector<double> block_change(blocks.size());
-  auto scatter = [&](bool update) {
-    parallel_for(
-        blocks.size(), threads, 1,
-        [&](std::size_t begin, std::size_t end) {
-          std::vector<double> current;
-          for (std::size_t b = begin; b < end; ++b) {
-            const Block& block = blocks[b];
-            const std::size_t n = block.samples.size();
-            if (update) {
-              current.resize(n);
-              for (std::size_t l = 0; l < n; ++l) current[l] = weighted_sum[block.samples[l]];
-            }
-            double* slice = buffer.data() + block.slice;
-            std::fill(slice, slice + n, 0.0);
-            double largest_change = 0.0;
-            auto rows = [&](const auto* local) {
-              const float* g = block.g;
-              for (std::size_t r = 0, start = 0; r < block.row_end.size(); start = block.row_end[r++]) {
-                const std::size_t stop = block.row_end[r];
-                if (stop == start) continue;
-                double& amp = amplitude[b * kBlock + r];
-                if (update) {
-                  const double denominator = row_dot(g, local, start, stop, current.data());
-                  if (denominator > 0.0) {
-                    const double factor = numerator[b * kBlock + r] / denominator;
-                    const double updated = std::min(amp * factor, kMaxAmplitude);
-                    if (amp > 0.0) largest_change = std::max(largest_change, std::abs(updated / amp - 1.0));
-                    amp = updated;
-                  }
-                }
-                for (std::size_t e = start; e < stop; ++e) slice[local[e]] += amp * double(g[e]);
-              }
-            };
-            if (block.wide)
-              rows(block.wide);
-            else
-              rows(block.narrow);
-            block_change[b] = largest_change;
-          }
-        },
-        nullptr);
-  };
   // Adds the slices up into C per sample (blocks in order), stores w C and returns the volume-weighted
   // RMS of C - t.
   double total_weight = 0.0;
@@ -646,7 +686,7 @@ RefineStats refine_ensemble(FitResult& result, const std::vector<char>& skip,
   for (Kernel& k : kernels) k.amplitude = 1.0;
   const RefineStats stats =
       refine_amplitudes(kernels, skip, result.tets, settings.cutoff, settings.max_iterations,
-                        worker_threads(settings.threads), settings.outside_weight);
+                        worker_threads(settings.threads), settings.outside_weight, stored_matrix_budget());
   // Twins take their position's kernel's amplitude; ghost points keep 1 (they have no kernel).
   const std::vector<Index> drawn = drawn_kernels(result);
   for (std::size_t i = 0; i < kernels.size(); ++i)

@@ -38,16 +38,20 @@ struct RefineStats {
 // after 10 and 22 updates instead of 100, and egk eval's eq. 10 S goes from 0.031 to 0.027 and from
 // 0.032 to 0.036, the max weight from 1.19 to 1.19 and from 1.34 to 1.25 (N = 64).
 //
-// G is built once (sparse, found through a k-d tree over the samples) and the update runs on it in
-// parallel on `threads` threads; the result does not depend on the thread count.
+// G is sparse, found through a k-d tree over the samples, and the update runs on it in parallel on
+// `threads` threads; the result does not depend on the thread count. G's rows are stored up to
+// `stored_budget` bytes (about 400 entries of 6 bytes per kernel on uniform random points: 2.4 GB at a
+// million) and computed again on every update beyond it, which gives the same numbers in about 5 times
+// the time per update.
 constexpr double kMaxAmplitude = 3.0;
 RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const std::vector<Tet>& tets, double cutoff, int max_iterations,
-                              unsigned threads, double outside_weight);
+                              unsigned threads, double outside_weight, std::size_t stored_budget);
 
 // egk_ensemble_refine: checks the settings, resets every amplitude to 1, refines the data kernels on the
-// fit's mesh (`skip`: the twins and ghost points) and gives every point of a position the amplitude of
-// the position's kernel, its first point that is not a ghost point; ghost points keep 1.
+// fit's mesh (G stored within stored_matrix_budget()) (`skip`: the twins and ghost points) and gives every
+// point of a position the amplitude of the position's kernel, its first point that is not a ghost point;
+// ghost points keep 1.
 RefineStats refine_ensemble(FitResult& result, const std::vector<char>& skip, const RefineSettings& settings);
 
 }  // namespace egk

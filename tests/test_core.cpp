@@ -15,6 +15,7 @@
 #include "geometry.hpp"
 #include "ghosts.hpp"
 #include "guides.hpp"
+#include "parallel.hpp"
 #include "pca.hpp"
 #include "reconstruct.hpp"
 #include "refine.hpp"
@@ -555,20 +556,24 @@ void check_refine_against_reference(const std::vector<Kernel>& kernels, const st
   const std::vector<double> expected =
       reference_amplitudes(kernels, left_out, tets, 1e-3, 100, outside_weight, expected_iterations);
   std::vector<double> first;
-  for (unsigned threads : {1u, 2u, 7u}) {
-    std::vector<Kernel> refined = kernels;
-    const RefineStats stats = refine_amplitudes(refined, left_out, tets, 1e-3, 100, threads, outside_weight);
-    assert_int_equal(stats.iterations, expected_iterations);
-    assert_true(stats.rms_after < stats.rms_before);
-    double worst = 0.0;
-    for (std::size_t k = 0; k < kernels.size(); ++k)
-      worst = std::max(worst, std::abs(refined[k].amplitude - expected[k]) / expected[k]);
-    assert_true(worst < 1e-12);
-    // The same bits whatever the thread count.
-    if (first.empty())
-      for (const Kernel& k : refined) first.push_back(k.amplitude);
-    for (std::size_t k = 0; k < kernels.size(); ++k) assert_true(refined[k].amplitude == first[k]);
-  }
+  // G stored whole, not at all (computed again on every update) and in part: the same bits.
+  const std::size_t budgets[] = {std::numeric_limits<std::size_t>::max(), 0, 100000};
+  for (unsigned threads : {1u, 2u, 7u})
+    for (std::size_t budget : budgets) {
+      std::vector<Kernel> refined = kernels;
+      const RefineStats stats =
+          refine_amplitudes(refined, left_out, tets, 1e-3, 100, threads, outside_weight, budget);
+      assert_int_equal(stats.iterations, expected_iterations);
+      assert_true(stats.rms_after < stats.rms_before);
+      double worst = 0.0;
+      for (std::size_t k = 0; k < kernels.size(); ++k)
+        worst = std::max(worst, std::abs(refined[k].amplitude - expected[k]) / expected[k]);
+      assert_true(worst < 1e-12);
+      // The same bits whatever the thread count and the budget.
+      if (first.empty())
+        for (const Kernel& k : refined) first.push_back(k.amplitude);
+      for (std::size_t k = 0; k < kernels.size(); ++k) assert_true(refined[k].amplitude == first[k]);
+    }
   print_message("refine: %zu kernels, %zu tetrahedra, outside weight %g: %d iterations, as the reference\n",
                 kernels.size(), tets.size(), outside_weight, expected_iterations);
 }
@@ -618,7 +623,7 @@ void test_refine_twins_and_ghosts(void**) {
   for (std::size_t i = 0; i < left_out.size(); ++i)
     left_out[i] = (result.kernels[i].flags & (kFlagDuplicate | kFlagGhostPoint)) != 0;
   std::vector<Kernel> expected = result.kernels;
-  refine_amplitudes(expected, left_out, result.tets, 1e-3, 100, 1, 0.0);
+  refine_amplitudes(expected, left_out, result.tets, 1e-3, 100, 1, 0.0, stored_matrix_budget());
   for (Kernel& k : result.kernels) k.amplitude = 0.5;  // reset by the refinement
   refine_ensemble(result, left_out, RefineSettings{});
   const std::vector<Kernel>& k = result.kernels;
