@@ -106,8 +106,8 @@ struct ReconstructStats {
   double residual_before = 0.0;       // RMS of f - R at the points with c = f (gradients included)
   double residual_after = 0.0;        // the same with the final coefficients
   double seconds_gradients = 0.0;     // neighbours and gradients
-  double seconds_weights = 0.0;       // terms, tree and Phi at the points
-  double seconds_coefficients = 0.0;  // the solve and the limiter
+  double seconds_weights = 0.0;       // terms and their tree
+  double seconds_coefficients = 0.0;  // the solve (Phi at the points with it) and the limiter
 };
 
 struct FitResult {

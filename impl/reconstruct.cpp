@@ -3,9 +3,11 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <numeric>
 
 #include "errors.hpp"
@@ -39,37 +41,53 @@ bool takes_part(const Kernel& kernel) {
 // Points sharing a tetrahedron, as CSR over the point indices (the tetrahedra hold representatives).
 struct Neighbours {
   std::vector<std::size_t> start;
-  std::vector<Index> items;
-  const Index* begin(std::size_t i) const { return items.data() + start[i]; }
-  const Index* end(std::size_t i) const { return items.data() + start[i + 1]; }
+  std::vector<std::uint32_t> items;
+  const std::uint32_t* begin(std::size_t i) const { return items.data() + start[i]; }
+  const std::uint32_t* end(std::size_t i) const { return items.data() + start[i + 1]; }
 };
 
+// Raw entries (3 per incident tetrahedron, before repeats are dropped) gathered at once: the points are
+// taken in ranges of about this many, one pass over the tetrahedra per range, so that the scratch stays
+// small (a point has about 80 raw entries and 15 neighbours).
+constexpr std::size_t kNeighbourScratch = std::size_t(1) << 24;
+
 Neighbours mesh_neighbours(std::size_t count, const std::vector<Tet>& tets) {
+  if (count >= std::numeric_limits<std::uint32_t>::max())
+    throw Error(ErrorCode::OutOfRange, "reconstruction: 2^32 points or more");
+  std::vector<std::size_t> raw(count, 0);
+  for (const Tet& t : tets)
+    for (int a = 0; a < 4; ++a) raw[std::size_t(t[a])] += 3;
   Neighbours n;
   n.start.assign(count + 1, 0);
-  for (const Tet& t : tets)
-    for (int a = 0; a < 4; ++a) n.start[t[a] + 1] += 3;
-  for (std::size_t i = 0; i < count; ++i) n.start[i + 1] += n.start[i];
-  n.items.resize(n.start[count]);
-  std::vector<std::size_t> fill(n.start.begin(), n.start.end() - 1);
-  for (const Tet& t : tets)
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b)
-        if (a != b) n.items[fill[t[a]]++] = t[b];
-  // Sort, drop repeats and the point itself (flat tetrahedra at twins repeat a vertex), compact.
-  std::size_t out = 0;
-  for (std::size_t i = 0; i < count; ++i) {
-    Index* first = n.items.data() + n.start[i];
-    Index* last = n.items.data() + n.start[i + 1];
-    std::sort(first, last);
-    last = std::unique(first, last);
-    last = std::remove(first, last, Index(i));
-    const std::size_t begin = out;
-    for (Index* p = first; p != last; ++p) n.items[out++] = *p;
-    n.start[i] = begin;
+  std::vector<std::uint32_t> scratch;
+  std::vector<std::size_t> fill;
+  for (std::size_t lo = 0; lo < count;) {
+    std::size_t hi = lo, total = 0;
+    while (hi < count && (hi == lo || total + raw[hi] <= kNeighbourScratch)) total += raw[hi++];
+    fill.resize(hi - lo + 1);
+    fill[0] = 0;
+    for (std::size_t i = lo; i < hi; ++i) fill[i - lo + 1] = fill[i - lo] + raw[i];
+    scratch.resize(total);
+    for (const Tet& t : tets)
+      for (int a = 0; a < 4; ++a) {
+        const std::size_t p = std::size_t(t[a]);
+        if (p < lo || p >= hi) continue;
+        for (int b = 0; b < 4; ++b)
+          if (a != b) scratch[fill[p - lo]++] = std::uint32_t(t[b]);
+      }
+    // Sort, drop repeats and the point itself (flat tetrahedra at twins repeat a vertex), append.
+    for (std::size_t i = lo, first = 0; i < hi; first = fill[i - lo], ++i) {
+      std::uint32_t* begin = scratch.data() + first;
+      std::uint32_t* end = scratch.data() + fill[i - lo];
+      std::sort(begin, end);
+      end = std::unique(begin, end);
+      end = std::remove(begin, end, std::uint32_t(i));
+      n.items.insert(n.items.end(), begin, end);
+      n.start[i + 1] = n.items.size();
+    }
+    lo = hi;
   }
-  n.start[count] = out;
-  n.items.resize(out);
+  n.items.shrink_to_fit();
   return n;
 }
 
@@ -94,7 +112,7 @@ bool plane_gradient(std::size_t i, const std::vector<Kernel>& kernels, const std
   Mat3 normal = Mat3::Zero();
   Vec3 moment = Vec3::Zero();
   const Vec3& x0 = kernels[i].center;
-  for (const Index* j = neighbours.begin(i); j != neighbours.end(i); ++j) {
+  for (const std::uint32_t* j = neighbours.begin(i); j != neighbours.end(i); ++j) {
     const Vec3 d = kernels[*j].center - x0;
     const double d2 = d.squaredNorm();
     if (!(d2 > 0.0)) continue;
@@ -137,54 +155,144 @@ double linear_extent(const Kernel& kernel, const Vec3& gradient, double q_max) {
   return std::sqrt(q_max * local.cwiseProduct(kernel.axes).squaredNorm());
 }
 
-// Sparse normalised weights Phi_st = w_t(x_s) / sum_u w_u(x_s) at the terms' own points, row-major.
+// Row s of the normalised weights Phi_st = w_t(x_s) / sum_u w_u(x_s) at the terms' own points: the
+// terms whose truncated support holds x_s, ascending.
+using WeightRow = std::vector<std::pair<std::uint32_t, double>>;
+
+void weight_row(const Reconstruction& r, std::size_t s, WeightRow& row) {
+  row.clear();
+  const Vec3& x = r.terms[s].center;
+  double total = 0.0;
+  r.tree.for_each_containing(x, [&](std::uint32_t t) {
+    const double w = term_weight(r.terms[t], x - r.terms[t].center, r.q_max);
+    if (w == 0.0) return;
+    row.emplace_back(t, w);
+    total += w;
+  });
+  std::sort(row.begin(), row.end());
+  for (auto& entry : row) entry.second /= total;
+}
+
+// (R1) at point s from its weights: sum_t Phi_st (c_t + grad_t . (x_s - x_t)).
+template <class Entries>
+double row_value(const Reconstruction& r, std::size_t s, const Entries& entries,
+                 const std::vector<double>& coefficient) {
+  double sum = 0.0;
+  for (const auto& [column, phi] : entries) {
+    const KernelTerm& t = r.terms[column];
+    sum += phi * (coefficient[column] + t.gradient.dot(r.terms[s].center - t.center));
+  }
+  return sum;
+}
+
+// Phi stored whole and row-major, for the Krylov solvers (the sweeps use SweepWeights).
 struct RowWeights {
   std::vector<std::size_t> start;
-  std::vector<std::uint32_t> column;
-  std::vector<double> phi;
+  std::vector<std::pair<std::uint32_t, double>> entries;
 };
 
 RowWeights point_weights(const Reconstruction& r, unsigned threads) {
   const std::size_t n = r.terms.size();
-  std::vector<std::vector<std::pair<std::uint32_t, double>>> rows(n);
-  for_range(n, threads, [&](std::size_t s) {
-    const Vec3& x = r.terms[s].center;
-    double total = 0.0;
-    r.tree.for_each_containing(x, [&](std::uint32_t t) {
-      const double w = term_weight(r.terms[t], x - r.terms[t].center, r.q_max);
-      if (w == 0.0) return;
-      rows[s].emplace_back(t, w);
-      total += w;
-    });
-    std::sort(rows[s].begin(), rows[s].end());
-    for (auto& entry : rows[s]) entry.second /= total;
-  });
+  std::vector<WeightRow> rows(n);
+  for_range(n, threads, [&](std::size_t s) { weight_row(r, s, rows[s]); });
   RowWeights phi;
   phi.start.assign(n + 1, 0);
   for (std::size_t s = 0; s < n; ++s) phi.start[s + 1] = phi.start[s] + rows[s].size();
-  phi.column.resize(phi.start[n]);
-  phi.phi.resize(phi.start[n]);
-  for (std::size_t s = 0; s < n; ++s)
-    for (std::size_t e = 0; e < rows[s].size(); ++e) {
-      phi.column[phi.start[s] + e] = rows[s][e].first;
-      phi.phi[phi.start[s] + e] = rows[s][e].second;
-    }
+  phi.entries.reserve(phi.start[n]);
+  for (WeightRow& row : rows) {
+    phi.entries.insert(phi.entries.end(), row.begin(), row.end());
+    row = WeightRow();
+  }
   return phi;
 }
 
-// (R1) at the terms' own points from the stored weights: out_s = sum_t Phi_st (c_t + grad_t . (x_s - x_t)).
+struct StoredRow {
+  const std::pair<std::uint32_t, double>*first, *last;
+  const std::pair<std::uint32_t, double>* begin() const { return first; }
+  const std::pair<std::uint32_t, double>* end() const { return last; }
+};
+
+// (R1) at the terms' own points from the stored weights.
 void apply_rows(const Reconstruction& r, const RowWeights& phi, const std::vector<double>& coefficient,
                 std::vector<double>& out, unsigned threads) {
   out.resize(r.terms.size());
   for_range(r.terms.size(), threads, [&](std::size_t s) {
-    double sum = 0.0;
-    for (std::size_t e = phi.start[s]; e < phi.start[s + 1]; ++e) {
-      const KernelTerm& t = r.terms[phi.column[e]];
-      sum += phi.phi[e] * (coefficient[phi.column[e]] + t.gradient.dot(r.terms[s].center - t.center));
-    }
-    out[s] = sum;
+    const StoredRow row{phi.entries.data() + phi.start[s], phi.entries.data() + phi.start[s + 1]};
+    out[s] = row_value(r, s, row, coefficient);
   });
 }
+
+// Phi for the sweeps, in chunks of kChunk points in the tree's order (consecutive queries then meet the
+// same nodes and terms; in the ensemble's order, points scattered at random would miss the cache on
+// nearly every term). A chunk's rows are computed at its first use and kept while all kept rows stay
+// within the budget; the others are computed again at each use, with the same sums, bit for bit.
+class SweepWeights {
+ public:
+  SweepWeights(const Reconstruction& r, std::size_t budget)
+      : r_(r), budget_(budget), chunks_((r.terms.size() + kChunk - 1) / kChunk) {}
+
+  // out_s = (R1) at point s for the coefficients c.
+  void apply(const std::vector<double>& c, std::vector<double>& out, unsigned threads) {
+    out.resize(r_.terms.size());
+    parallel_for(
+        chunks_.size(), std::max(1u, threads), 1,
+        [&](std::size_t begin, std::size_t end) {
+          WeightRow row;
+          for (std::size_t chunk = begin; chunk < end; ++chunk) apply_chunk(chunk, c, out, row);
+        },
+        ProgressPoll());
+    first_use_ = false;
+  }
+
+ private:
+  struct Chunk {
+    bool stored = false;
+    std::vector<std::uint32_t> row_end;  // per point of the chunk
+    std::vector<std::uint32_t> column;
+    std::vector<double> phi;
+  };
+
+  void apply_chunk(std::size_t index, const std::vector<double>& c, std::vector<double>& out,
+                   WeightRow& row) {
+    Chunk& chunk = chunks_[index];
+    const std::size_t first = index * kChunk, last = std::min(r_.terms.size(), first + kChunk);
+    if (chunk.stored) {
+      for (std::size_t slot = first, e = 0; slot < last; ++slot) {
+        const std::size_t s = r_.tree.order[slot];
+        double sum = 0.0;
+        for (const std::size_t stop = chunk.row_end[slot - first]; e < stop; ++e) {
+          const KernelTerm& t = r_.terms[chunk.column[e]];
+          sum += chunk.phi[e] * (c[chunk.column[e]] + t.gradient.dot(r_.terms[s].center - t.center));
+        }
+        out[s] = sum;
+      }
+      return;
+    }
+    const bool keep = first_use_;
+    for (std::size_t slot = first; slot < last; ++slot) {
+      const std::size_t s = r_.tree.order[slot];
+      weight_row(r_, s, row);
+      out[s] = row_value(r_, s, row, c);
+      if (!keep) continue;
+      for (const auto& [column, phi] : row) chunk.column.push_back(column), chunk.phi.push_back(phi);
+      chunk.row_end.push_back(std::uint32_t(chunk.column.size()));
+    }
+    if (!keep) return;
+    const std::size_t bytes = chunk.column.size() * (sizeof(std::uint32_t) + sizeof(double));
+    if (stored_bytes_.fetch_add(bytes) + bytes <= budget_) {
+      chunk.column.shrink_to_fit(), chunk.phi.shrink_to_fit();
+      chunk.stored = true;
+    } else {
+      chunk = Chunk();
+    }
+  }
+
+  const Reconstruction& r_;
+  std::size_t budget_;
+  std::vector<Chunk> chunks_;
+  bool first_use_ = true;
+  std::atomic<std::size_t> stored_bytes_{0};
+};
 
 double rms(const std::vector<double>& a, const std::vector<double>& b) {
   double sum = 0.0;
@@ -203,11 +311,11 @@ struct Bounds {
 //   c <- P(c + f - R(c)),
 // stopped after max_sweeps, or once a sweep lowers the RMS residual by less than `stall` (kept), or raises
 // it (undone).
-void solve_sweeps(const Reconstruction& r, const RowWeights& phi, const std::vector<double>& f,
-                  const Bounds& bounds, const ReconstructSettings& settings, std::vector<double>& c,
-                  ReconstructStats& stats) {
+void solve_sweeps(const Reconstruction& r, const std::vector<double>& f, const Bounds& bounds,
+                  const ReconstructSettings& settings, std::vector<double>& c, ReconstructStats& stats) {
+  SweepWeights weights(r, settings.stored_budget);
   std::vector<double> fitted;
-  apply_rows(r, phi, c, fitted, settings.threads);
+  weights.apply(c, fitted, settings.threads);
   double residual = rms(fitted, f);
   stats.residual_before = residual;
   for (int sweep = 0; sweep < settings.max_sweeps; ++sweep) {
@@ -215,7 +323,7 @@ void solve_sweeps(const Reconstruction& r, const RowWeights& phi, const std::vec
     for (std::size_t s = 0; s < c.size(); ++s) next[s] += f[s] - fitted[s];
     bounds.clamp(next);
     std::vector<double> next_fitted;
-    apply_rows(r, phi, next, next_fitted, settings.threads);
+    weights.apply(next, next_fitted, settings.threads);
     const double next_residual = rms(next_fitted, f);
     if (!(next_residual < residual)) break;
     c.swap(next);
@@ -232,10 +340,10 @@ using SparseRows = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
 SparseRows sparse_phi(const RowWeights& phi, std::size_t n) {
   std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(phi.phi.size());
+  triplets.reserve(phi.entries.size());
   for (std::size_t s = 0; s < n; ++s)
     for (std::size_t e = phi.start[s]; e < phi.start[s + 1]; ++e)
-      triplets.emplace_back(int(s), int(phi.column[e]), phi.phi[e]);
+      triplets.emplace_back(int(s), int(phi.entries[e].first), phi.entries[e].second);
   SparseRows matrix{Eigen::Index(n), Eigen::Index(n)};
   matrix.setFromTriplets(triplets.begin(), triplets.end());
   return matrix;
@@ -243,10 +351,10 @@ SparseRows sparse_phi(const RowWeights& phi, std::size_t n) {
 
 // Krylov solves of Phi c = f - G (G: the gradient terms at the points) or of its Tikhonov form, then
 // projected onto the bounds.
-void solve_krylov(const Reconstruction& r, const RowWeights& phi, const std::vector<double>& f,
-                  const Bounds& bounds, const ReconstructSettings& settings, std::vector<double>& c,
-                  ReconstructStats& stats) {
+void solve_krylov(const Reconstruction& r, const std::vector<double>& f, const Bounds& bounds,
+                  const ReconstructSettings& settings, std::vector<double>& c, ReconstructStats& stats) {
   const std::size_t n = r.terms.size();
+  const RowWeights phi = point_weights(r, settings.threads);
   std::vector<double> fitted, zero(n, 0.0);
   apply_rows(r, phi, c, fitted, settings.threads);
   stats.residual_before = rms(fitted, f);
@@ -312,7 +420,7 @@ std::size_t limit_gradients(Reconstruction& r, const std::vector<Kernel>& kernel
       if (extent > 0.0) alpha = std::min({alpha, (hi - c) / extent, (c - lo) / extent});
     } else {
       const std::size_t p = std::size_t(representative[t.kernel]);
-      for (const Index* j = neighbours.begin(p); j != neighbours.end(p); ++j) {
+      for (const std::uint32_t* j = neighbours.begin(p); j != neighbours.end(p); ++j) {
         const double rise = t.gradient.dot(kernels[*j].center - t.center);
         if (rise > 0.0) alpha = std::min(alpha, (hi - c) / rise);
         if (rise < 0.0) alpha = std::min(alpha, (lo - c) / rise);
@@ -457,7 +565,7 @@ Reconstruction prepare_reconstruction(const std::vector<Kernel>& kernels, const 
     const std::size_t p = std::size_t(representative[r.terms[s].kernel]);
     f[s] = r.terms[s].coefficient;
     range.lo[s] = range.hi[s] = f[s];
-    for (const Index* j = neighbours.begin(p); j != neighbours.end(p); ++j) {
+    for (const std::uint32_t* j = neighbours.begin(p); j != neighbours.end(p); ++j) {
       range.lo[s] = std::min(range.lo[s], values[*j]);
       range.hi[s] = std::max(range.hi[s], values[*j]);
     }
@@ -482,15 +590,13 @@ Reconstruction prepare_reconstruction(const std::vector<Kernel>& kernels, const 
 
   // 4. Coefficients, then the limiter again at the final coefficients.
   std::vector<double> c = f;
-  RowWeights phi;
-  if (settings.solver != CoefficientSolver::None) phi = point_weights(r, threads);
   r.stats.seconds_weights = seconds_since(start);
   start = Clock::now();
   if (settings.solver != CoefficientSolver::None) {
     if (settings.solver == CoefficientSolver::Sweeps)
-      solve_sweeps(r, phi, f, coefficient_bounds, settings, c, r.stats);
+      solve_sweeps(r, f, coefficient_bounds, settings, c, r.stats);
     else
-      solve_krylov(r, phi, f, coefficient_bounds, settings, c, r.stats);
+      solve_krylov(r, f, coefficient_bounds, settings, c, r.stats);
     for (std::size_t s = 0; s < n; ++s) {
       r.terms[s].coefficient = c[s];
       r.stats.clamped +=

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "parallel.hpp"
 #include "pipeline.hpp"
 #include "settings.hpp"
 #include "triangulation.hpp"
@@ -55,6 +56,9 @@ struct ReconstructSettings {
   double limiter_margin = 0.05;  // fraction of the data's range allowed outside it
   double vertex_margin = 0.0;    // Vertex: fraction of the local range allowed outside it
   unsigned threads = 1;          // >= 1
+  // Bytes of Phi the sweeps keep stored (about 55 entries of 12 bytes per point on uniform random
+  // points); the rows beyond are computed again at each sweep, with the same numbers.
+  std::size_t stored_budget = stored_matrix_budget();
 };
 
 // Stabbing queries over the kernels' truncated bounding boxes: a bounding-volume hierarchy (median

@@ -2,6 +2,7 @@
 // coefficients, the overshoot limiter and determinism, each against a closed form or a brute-force sum.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <functional>
 #include <random>
@@ -256,15 +257,24 @@ void test_deterministic_across_threads(void**) {
   const std::vector<Vec3> points = random_points(3000, 0.0, 1.0, 12);
   std::vector<double> reference_values;
   Reconstruction reference;
-  for (unsigned threads : {1u, 2u, 3u}) {
+  // Threads, and bytes of Phi the sweeps may keep: all of it, none (every row computed again at each
+  // sweep), part of it.
+  const std::pair<unsigned, std::size_t> runs[] = {{1u, std::numeric_limits<std::size_t>::max()},
+                                                   {2u, std::numeric_limits<std::size_t>::max()},
+                                                   {3u, std::numeric_limits<std::size_t>::max()},
+                                                   {2u, 0},
+                                                   {3u, 200000}};
+  for (const auto& [threads, budget] : runs) {
     ReconstructSettings s;
     s.threads = threads;
     s.limiter = Limiter::Vertex;
+    s.stored_budget = budget;
     Reconstruction r =
         prepare_reconstruction(fit_result.kernels, fit_result.tets, fit_result.representative, s);
     std::vector<double> values;
     reconstruct_points(r, points, values, nullptr, threads);
-    if (threads == 1) {
+    if (reference.terms.empty()) {
+      assert_true(r.stats.sweeps > 0);  // the sweeps use Phi more than once
       reference = std::move(r);
       reference_values = values;
       continue;
