@@ -2,12 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
+#include "errors.hpp"
 #include "geometry.hpp"
 
 namespace egk {
 
 Incidence build_incidence(std::size_t point_count, const std::vector<Tet>& tets) {
+  if (tets.size() >= std::numeric_limits<std::uint32_t>::max())
+    throw Error(ErrorCode::OutOfRange, "2^32 tetrahedra or more");
   Incidence incidence;
   incidence.start.assign(point_count + 1, 0);
   for (const Tet& t : tets)
@@ -16,7 +20,7 @@ Incidence build_incidence(std::size_t point_count, const std::vector<Tet>& tets)
   incidence.tets.resize(incidence.start[point_count]);
   std::vector<Index> fill(incidence.start.begin(), incidence.start.end() - 1);
   for (std::size_t t = 0; t < tets.size(); ++t)
-    for (Index v : tets[t]) incidence.tets[fill[v]++] = Index(t);
+    for (Index v : tets[t]) incidence.tets[fill[v]++] = std::uint32_t(t);
   return incidence;
 }
 

@@ -1,5 +1,6 @@
 // Step 2 of the data flow: weighted guide points of each point (paper section 3.1).
 #pragma once
+#include <cstdint>
 #include <vector>
 
 #include "triangulation.hpp"
@@ -8,8 +9,8 @@ namespace egk {
 
 // For each point, the tetrahedra incident to it (compressed rows).
 struct Incidence {
-  std::vector<Index> start;  // size points + 1
-  std::vector<Index> tets;
+  std::vector<Index> start;         // size points + 1
+  std::vector<std::uint32_t> tets;  // tetrahedron indices (fewer than 2^32, build_incidence checks)
 };
 Incidence build_incidence(std::size_t point_count, const std::vector<Tet>& tets);
 

@@ -533,24 +533,25 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
   // The mesh's boundary faces, found once for the ghosts and the hull (a sort of every face).
   const std::vector<BoundaryFace> boundary =
       settings.ghosts || compact ? boundary_faces(result.tets) : std::vector<BoundaryFace>{};
-  // Guide points come from the data mesh, plus mirrored ghost tetrahedra across its boundary if asked.
+  // Guide points come from the data mesh, plus mirrored ghost tetrahedra across its boundary if asked:
+  // those are appended to the mesh's own for the fit (no copy of the mesh) and dropped after it.
+  const std::size_t data_tets = result.tets.size();
   std::vector<Vec3> guide_points;
-  std::vector<Tet> guide_tets;
   if (settings.ghosts) {
     guide_points = input.points;
-    guide_tets = result.tets;
-    stats.ghosts = add_mirror_ghosts(guide_points, guide_tets, boundary);
+    result.tets.reserve(data_tets + boundary.size());
+    stats.ghosts = add_mirror_ghosts(guide_points, result.tets, boundary);
   }
   // With ghosts every solid angle sums to 4 pi: the boundary points are then the data vertices of the
   // mirrored faces.
   std::vector<char> on_boundary;
   if (settings.ghosts) {
     on_boundary.assign(input.points.size(), 0);
-    for (std::size_t t = result.tets.size(); t < guide_tets.size(); ++t)
-      for (int v = 0; v < 3; ++v) on_boundary[guide_tets[t][v]] = 1;
+    for (std::size_t t = data_tets; t < result.tets.size(); ++t)
+      for (int v = 0; v < 3; ++v) on_boundary[result.tets[t][v]] = 1;
   }
   const std::vector<Vec3>& mesh_points = settings.ghosts ? guide_points : input.points;
-  const std::vector<Tet>& mesh_tets = settings.ghosts ? guide_tets : result.tets;
+  const std::vector<Tet>& mesh_tets = result.tets;
   const Incidence incidence = build_incidence(mesh_points.size(), mesh_tets);
   // A distinct position is fitted if one of its points is not a ghost.
   const bool any_ghosts = !input.ghost_points.empty();
@@ -596,6 +597,7 @@ FitResult fit_as_given(const FitInput& input, const FitSettings& requested) {
         }
       },
       [&](double fraction) { return report(Phase::Fit, fraction); });
+  result.tets.resize(data_tets);  // the ghost tetrahedra served the guides only
   if (compact)
     stats.flattened = flatten_to_hull(input.points, result, boundary, work, spacing, settings.threads);
 
