@@ -3,8 +3,10 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
+#include "errors.hpp"
 #include "parallel.hpp"
 
 namespace egk {
@@ -13,25 +15,41 @@ constexpr double kNeedle = 1e-6;  // |(b - a) x (c - a)| / longest edge^2 below 
 }  // namespace
 
 std::vector<BoundaryFace> boundary_faces(const std::vector<Tet>& tets) {
-  std::vector<BoundaryFace> faces;
+  // Every face of every tetrahedron, sorted by its sorted vertices packed into 16 bytes (32-bit vertex
+  // numbers: half the bytes to sort of the faces as BoundaryFace); a face that occurs once is a
+  // boundary face.
+  struct Packed {
+    std::uint64_t first_two;  // vertices[0] << 32 | vertices[1]
+    std::uint32_t third, opposite;
+  };
+  Index largest = 0;
+  for (const Tet& t : tets) largest = std::max(largest, *std::max_element(t.begin(), t.end()));
+  if (largest >= Index(std::numeric_limits<std::uint32_t>::max()))
+    throw Error(ErrorCode::OutOfRange, "boundary faces: a vertex number of 2^32 or more");
+  std::vector<Packed> faces;
   faces.reserve(4 * tets.size());
   for (const Tet& t : tets)
     for (int skip = 0; skip < 4; ++skip) {
-      BoundaryFace face{{}, t[skip]};
+      std::array<std::uint32_t, 3> v;
       int m = 0;
       for (int j = 0; j < 4; ++j)
-        if (j != skip) face.vertices[m++] = t[j];
-      std::sort(face.vertices.begin(), face.vertices.end());
-      faces.push_back(face);
+        if (j != skip) v[m++] = std::uint32_t(t[j]);
+      std::sort(v.begin(), v.end());
+      faces.push_back({std::uint64_t(v[0]) << 32 | v[1], v[2], std::uint32_t(t[skip])});
     }
-  std::sort(faces.begin(), faces.end(),
-            [](const BoundaryFace& a, const BoundaryFace& b) { return a.vertices < b.vertices; });
+  std::sort(faces.begin(), faces.end(), [](const Packed& a, const Packed& b) {
+    return a.first_two < b.first_two || (a.first_two == b.first_two && a.third < b.third);
+  });
+  auto same = [](const Packed& a, const Packed& b) {
+    return a.first_two == b.first_two && a.third == b.third;
+  };
   std::vector<BoundaryFace> boundary;
   for (std::size_t i = 0; i < faces.size();) {
     std::size_t j = i + 1;
-    while (j < faces.size() && faces[j].vertices == faces[i].vertices) ++j;
-    const auto& v = faces[i].vertices;
-    if (j == i + 1 && v[0] != v[1] && v[1] != v[2]) boundary.push_back(faces[i]);
+    while (j < faces.size() && same(faces[j], faces[i])) ++j;
+    const Index v0 = Index(faces[i].first_two >> 32), v1 = Index(faces[i].first_two & 0xffffffffu),
+                v2 = Index(faces[i].third);
+    if (j == i + 1 && v0 != v1 && v1 != v2) boundary.push_back({{v0, v1, v2}, Index(faces[i].opposite)});
     i = j;
   }
   return boundary;
