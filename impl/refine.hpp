@@ -41,7 +41,7 @@ struct RefineStats {
 // G is sparse, found through a k-d tree over the samples, and the update runs on it in parallel on
 // `threads` threads; the result does not depend on the thread count. G's rows are stored up to
 // `stored_budget` bytes (about 400 entries of 6 bytes per kernel on uniform random points: 2.4 GB at a
-// million) and computed again on every update beyond it, which gives the same numbers in about 5 times
+// million) and computed again on every update beyond it, which gives the same numbers in about 8 times
 // the time per update.
 constexpr double kMaxAmplitude = 3.0;
 RefineStats refine_amplitudes(std::vector<Kernel>& kernels, const std::vector<char>& skip,
