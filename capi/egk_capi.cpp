@@ -113,6 +113,8 @@ template <>
 constexpr std::size_t kOlderSize<egk_export_options> = offsetof(egk_export_options, progress);
 template <>
 constexpr std::size_t kOlderSize<egk_read_options> = offsetof(egk_read_options, step);
+template <>
+constexpr std::size_t kOlderSize<egk_image_info> = offsetof(egk_image_info, clipped);
 // A struct that grew twice within 0.3 also takes the size it had between the two (the 0.3 previews').
 template <class Struct>
 constexpr std::size_t kInterimSize = kOlderSize<Struct>;
@@ -1112,16 +1114,20 @@ egk_status egk_render(egk_ensemble ensemble, const egk_render_options* options, 
 
 egk_status egk_image_get_info(egk_image image, egk_image_info* out) {
   return filling(image, "image", out, "info", [&] {
-    zero_after_size(out);  // no stale padding bytes reach the caller
+    egk_image_info full{};  // padding zeroed too: no stale bytes reach the caller
     const egk::RenderedImage& rendered = image->rendered;
-    out->width = unsigned(rendered.image.width);
-    out->height = unsigned(rendered.image.height);
-    out->pixel_size = rendered.image.pixel_size;
+    full.width = unsigned(rendered.image.width);
+    full.height = unsigned(rendered.image.height);
+    full.pixel_size = rendered.image.pixel_size;
     for (int r = 0; r < 3; ++r) {
-      out->target[r] = rendered.camera.target[r];
-      for (int c = 0; c < 3; ++c) out->view[3 * r + c] = rendered.camera.view(r, c);
+      full.target[r] = rendered.camera.target[r];
+      for (int c = 0; c < 3; ++c) full.view[3 * r + c] = rendered.camera.view(r, c);
     }
-    out->seconds = image->seconds;
+    full.seconds = image->seconds;
+    full.clipped = rendered.image.length.empty() ? 0 : 1;
+    const std::size_t size = out->struct_size;
+    full.struct_size = size;
+    std::memcpy(static_cast<void*>(out), &full, size);
     return EGK_OK;
   });
 }

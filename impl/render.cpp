@@ -319,6 +319,7 @@ class BandBins {
   void add(int j, int i, double mu, double g, double gv) {
     const std::size_t p = std::size_t(j - j0_) * std::size_t(width_) + std::size_t(i);
     const Cell& cell = cells_[p];
+    if (!(cell.last >= cell.first)) return;  // no inside interval (its pairs are skipped before this)
     double x = (mu - bins_.origin) * bins_.inverse - 0.5;  // in node steps from node 0
     x = x > cell.first ? (x < cell.last ? x : cell.last) : cell.first;
     const std::size_t k = std::size_t(x);

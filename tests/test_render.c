@@ -340,6 +340,18 @@ static void test_xray_clip(void** state) {
   egk_image image = NULL;
   CHECK_OK(egk_render(ensemble, &options, &image));
   CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, clipped, n));
+  egk_image_info info;
+  info.struct_size = sizeof info;
+  CHECK_OK(egk_image_get_info(image, &info));
+  assert_int_equal(info.clipped, 1);
+  /* An info struct from before `clipped` is filled up to seconds, not beyond. */
+  unsigned char older_info[sizeof(egk_image_info) + 8];
+  memset(older_info, 0xA5, sizeof older_info);
+  ((egk_image_info*)older_info)->struct_size = offsetof(egk_image_info, clipped);
+  CHECK_OK(egk_image_get_info(image, (egk_image_info*)older_info));
+  assert_int_equal(((egk_image_info*)older_info)->width, 96);
+  for (size_t b = offsetof(egk_image_info, clipped); b < sizeof older_info; ++b)
+    assert_int_equal(older_info[b], 0xA5);
   egk_image_release(image);
   options.struct_size = offsetof(egk_render_options, clip);
   CHECK_OK(egk_render(ensemble, &options, &image));
@@ -349,6 +361,8 @@ static void test_xray_clip(void** state) {
   options.clip = 0;
   CHECK_OK(egk_render(ensemble, &options, &image));
   CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, whole, n));
+  CHECK_OK(egk_image_get_info(image, &info));
+  assert_int_equal(info.clipped, 0);
   egk_image_release(image);
   double sum_clipped = 0.0, sum_whole = 0.0;
   size_t equal = 0;
@@ -361,6 +375,28 @@ static void test_xray_clip(void** state) {
   print_message("clipped weight %.4g of the whole-ray weight's %.4g; %zu of %zu pixels equal\n", sum_clipped,
                 sum_whole, equal, n);
   assert_true(sum_clipped < 0.95 * sum_whole && sum_clipped > 0.3 * sum_whole);
+  /* A constant field: clipped, its normalised channel is that constant wherever the kernels reach (the
+   * value is normalised in depth, whatever the weights sum to); whole rays, it is too (value / weight). */
+  double* constant = malloc(sizeof(double) * count);
+  for (size_t i = 0; i < count; ++i) constant[i] = 1.5;
+  CHECK_OK(egk_ensemble_set_values(ensemble, constant, count, 0));
+  for (int clip = 1; clip >= 0; --clip) {
+    options.clip = clip;
+    CHECK_OK(egk_render(ensemble, &options, &image));
+    CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_WEIGHT, whole, n));
+    CHECK_OK(egk_image_copy_channel(image, EGK_IMAGE_NORMALISED, older, n));
+    egk_image_release(image);
+    double peak = 0.0, worst = 0.0;
+    size_t reached = 0;
+    for (size_t i = 0; i < n; ++i) peak = whole[i] > peak ? whole[i] : peak;
+    for (size_t i = 0; i < n; ++i)
+      if (whole[i] > 1e-9 * peak) worst = fmax(worst, fabs(older[i] - 1.5)), ++reached;
+    print_message("constant 1.5, clip %d: %zu pixels, normalised channel off by at most %.3g\n", clip,
+                  reached, worst);
+    assert_true(reached > n / 4);
+    assert_true(worst < 1e-9);
+  }
+  free(constant);
   free(clipped), free(whole), free(older);
   egk_ensemble_release(ensemble);
 }

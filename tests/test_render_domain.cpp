@@ -359,7 +359,7 @@ ClippedErrors clipped_errors(const Mesh& m, const Camera& camera) {
 // sum_k w_k (exact for orthographic; perspective within the footprint's local affine approximation, whose
 // error is first order in the field of view, as unclipped: tests/test_render_terms.cpp); the length
 // channel is the traced length; the value channel of a constant field is that constant times the length
-// (whatever the weights sum to); and that of a linear field carried by dense kernels is within 3e-3 of its
+// (whatever the weights sum to); and that of a linear field carried by dense kernels is within 1.2e-3 of its
 // exact integral (measured ≤ 7.5e-4 of its peak) although their weights sum to 5 or more along the rays.
 void test_clipped_against_quadrature(void**) {
   const Mesh cube = cube_mesh(2, 1.0, Vec3::Zero());
@@ -380,7 +380,7 @@ void test_clipped_against_quadrature(void**) {
         view, view % 2 ? "L" : "cube", fov, e.weight, e.length, e.constant, e.linear, e.sum_deviation);
     assert_true(e.length < 1e-12);
     assert_true(e.constant < 1e-12);
-    assert_true(e.linear < 3e-3 && e.sum_deviation > 0.1);
+    assert_true(e.linear < 1.2e-3 && e.sum_deviation > 0.1);
     if (fov == 0.0)
       assert_true(e.weight < 1e-8);
     else
@@ -390,8 +390,7 @@ void test_clipped_against_quadrature(void**) {
 
 // 5. Without a domain, or with one not available, the X-ray is the unclipped one bit for bit; with a mesh
 // that holds every kernel's reach on every ray the weight is the unclipped weight (to rounding: it is
-// summed over the depth nodes) and the value that of the normalised field; render() without tets is
-// render() with none.
+// summed over the depth nodes); render() without tets is render() with none.
 void test_unclipped_bit_identical(void**) {
   const std::vector<Kernel> kernels = test_kernels();
   for (double fov : {0.0, 20.0}) {
@@ -432,12 +431,42 @@ void test_unclipped_bit_identical(void**) {
   assert_true(inside < 0.8 * all && inside > 0.2 * all);
 }
 
-// 6. The clipped image and the domain do not depend on the thread count.
+// 5b. The clipped value's node means are clamped to the contract's band, [lo - 0.05 (hi - lo), hi + 0.05
+// (hi - lo)] over the kernels' values: a kernel whose slope carries its term far beyond the values gives
+// an unclipped mean (value / weight, not clamped) above the band, and a clipped one within it.
+void test_value_clamp(void**) {
+  const Mesh cube = cube_mesh(2, 1.0, Vec3::Zero());
+  const std::vector<Kernel> kernels = {
+      make_kernel(Vec3(1.2, 1.0, 1.0), Vec3(0.6, 0.6, 0.6), Eigen::Quaterniond(1, 0, 0, 0), 1.0, 1.0,
+                  Vec3(4.0, 0.0, 0.0)),
+      make_kernel(Vec3(0.5, 1.0, 1.0), Vec3(0.6, 0.6, 0.6), Eigen::Quaterniond(1, 0, 0, 0), 1.0, 0.0,
+                  Vec3::Zero())};
+  const Camera camera = orbit_camera(cube.points, 90.0, 10.0, 48, 48, 1.0);
+  const RayDomain d = ray_domain(mesh_boundary(cube.points, cube.tets), camera, 2);
+  const XrayImage clipped = render_xray(kernels, {}, camera, 1e-4, 2, &d);
+  const XrayImage whole = render_xray(kernels, {}, camera, 1e-4, 2);
+  const double peak = peak_weight(whole), peak_clipped = peak_weight(clipped);
+  double highest_whole = -HUGE_VAL, highest = -HUGE_VAL, lowest = HUGE_VAL;
+  for (std::size_t v = 0; v < clipped.weight.size(); ++v) {
+    highest_whole = std::max(highest_whole, normalised_at(whole, v, peak));
+    if (!(clipped.weight[v] > 1e-9 * peak_clipped)) continue;
+    highest = std::max(highest, normalised_at(clipped, v, peak_clipped));
+    lowest = std::min(lowest, normalised_at(clipped, v, peak_clipped));
+  }
+  std::printf("clamp: unclipped mean up to %.3g; clipped means in [%.3g, %.3g]\n", highest_whole, lowest,
+              highest);
+  assert_true(highest_whole > 1.5);
+  assert_true(highest <= 1.05 + 1e-12 && lowest >= -0.05 - 1e-12);
+  assert_true(highest > 1.0);  // the band's top is reached: the clamp acts
+}
+
+// 6. The clipped image and the domain do not depend on the thread count (an image of 29 bands, so that
+// the workers take them in turn).
 void test_threads(void**) {
   const Mesh l = l_mesh();
   const std::vector<Kernel> kernels = test_kernels();
   for (double fov : {0.0, 30.0}) {
-    const Camera camera = orbit_camera(l.points, 40.0, 25.0, 45, 37, 1.0, fov);
+    const Camera camera = orbit_camera(l.points, 40.0, 25.0, 190, 230, 1.0, fov);
     const Boundary boundary = mesh_boundary(l.points, l.tets);
     const RayDomain one = ray_domain(boundary, camera, 1);
     const XrayImage reference = render_xray(kernels, {}, camera, 1e-4, 1, &one);
@@ -445,7 +474,8 @@ void test_threads(void**) {
       const RayDomain d = ray_domain(boundary, camera, threads);
       assert_true(d.offsets == one.offsets && d.bounds == one.bounds);
       const XrayImage image = render_xray(kernels, {}, camera, 1e-4, threads, &d);
-      assert_true(image.weight == reference.weight && image.value_sum == reference.value_sum);
+      assert_true(image.weight == reference.weight && image.value_sum == reference.value_sum &&
+                  image.length == reference.length);
     }
   }
 }
@@ -472,9 +502,13 @@ void test_miss_and_eye_inside(void**) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_boundary_cube),           cmocka_unit_test(test_watertight_on_edges),
-      cmocka_unit_test(test_chords_random_views),     cmocka_unit_test(test_clipped_against_quadrature),
-      cmocka_unit_test(test_unclipped_bit_identical), cmocka_unit_test(test_threads),
+      cmocka_unit_test(test_boundary_cube),
+      cmocka_unit_test(test_watertight_on_edges),
+      cmocka_unit_test(test_chords_random_views),
+      cmocka_unit_test(test_clipped_against_quadrature),
+      cmocka_unit_test(test_unclipped_bit_identical),
+      cmocka_unit_test(test_threads),
+      cmocka_unit_test(test_value_clamp),
       cmocka_unit_test(test_miss_and_eye_inside),
   };
   return cmocka_run_group_tests(tests, nullptr, nullptr);

@@ -515,7 +515,9 @@ static const flag_spec kFlags[] = {
      "perspective camera with this field of view, degrees across the shorter side, in (0, 179)",
      "orthographic", set_perspective},
     {"--channel", "value|weight|normalised", RENDER, "render",
-     "X-ray: value (sum f F), weight (sum F) or normalised (their ratio)", "value", set_channel},
+     "X-ray: value (the field integrated along the ray: inside the mesh, normalised in depth; with "
+     "--no-clip or without a mesh sum f F), weight (sum F) or normalised (the field's mean along the ray)",
+     "value", set_channel},
     {"--no-clip", NULL, RENDER, "render",
      "X-ray: integrate along the whole ray (by default only inside the mesh: the boundary faces clip "
      "each pixel's ray)",

@@ -185,6 +185,7 @@ class ImageInfo(Structure):
         ("view", c_double * 9),
         ("target", c_double * 3),
         ("seconds", c_double),
+        ("clipped", c_int),
     ]
 
 

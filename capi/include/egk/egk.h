@@ -450,7 +450,9 @@ typedef struct egk_render_options {
                             (default) */
   /* Since 0.3 (an older struct gets the default): */
   int clip; /* 1 (default): the X-ray integrates inside the ensemble's mesh only (its boundary faces
-               rasterized per pixel; docs/rendering.md); 0: along the whole ray. Composite: unclipped. */
+               rasterized per pixel; docs/rendering.md); 0: along the whole ray. Composite: unclipped.
+               Without a mesh, or with a perspective eye in or beside it, the X-ray is unclipped whatever
+               clip says; egk_image_info.clipped tells. */
 } egk_render_options;
 
 typedef struct egk_image_info {
@@ -460,6 +462,10 @@ typedef struct egk_image_info {
   double view[9];    /* rows: screen right, screen up, depth (away from the viewer) */
   double target[3];
   double seconds;
+  /* Since 0.3 (an older struct is filled up to seconds): */
+  int clipped; /* 1: an X-ray clipped to the ensemble's mesh (the VALUE and NORMALISED channels below,
+                  clipped); 0: whole rays (clip 0, an ensemble without tetrahedra, a perspective eye in or
+                  beside the mesh, or the composite mode) */
 } egk_image_info;
 
 typedef enum egk_image_channel {
