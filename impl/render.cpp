@@ -295,7 +295,8 @@ class BandBins {
         width_(camera.width),
         pixels_(std::size_t(8) * std::size_t(camera.width)) {
     cells_.resize(pixels_);
-    sums_.assign(std::size_t(bins.count + 1) * pixels_, {0.0, 0.0});
+    sums_.assign(std::size_t(bins.count + 2) * pixels_, {0.0, 0.0});
+    rows_last_ = double(bins.count);
   }
 
   // Starts the band of rows [j0, j1] (at most 8).
@@ -315,17 +316,25 @@ class BandBins {
   }
 
   // Pair (pixel i of row j, conditional mean depth mu) adds weight g and value gv, split between the two
-  // nodes around mu in proportion to its distance from them (all to the end node beyond the ends).
+  // nodes around mu in proportion to its distance from them. Node k is stored in row k + 1, so that a
+  // pair whose chord lies inside the pixel's intervals (`inside`: mu within its hull, so between its
+  // nodes first - 1 and last + 1) needs only the image's bounds; finish() gives what nodes first - 1 and
+  // last + 1 hold to nodes first and last, which is clamping mu to them. Other pairs are clamped here.
+  template <bool inside>
   void add(int j, int i, double mu, double g, double gv) {
     const std::size_t p = std::size_t(j - j0_) * std::size_t(width_) + std::size_t(i);
-    const Cell& cell = cells_[p];
-    if (!(cell.last >= cell.first)) return;  // no inside interval (its pairs are skipped before this)
-    double x = (mu - bins_.origin) * bins_.inverse - 0.5;  // in node steps from node 0
-    x = x > cell.first ? (x < cell.last ? x : cell.last) : cell.first;
-    const std::size_t k = std::size_t(x);
-    const double u = x - double(k);
-    std::array<double, 2>& s0 = sums_[k * pixels_ + p];
-    std::array<double, 2>& s1 = sums_[(k + 1) * pixels_ + p];
+    double x = (mu - bins_.origin) * bins_.inverse + 0.5;  // node k at row k + 1
+    if (inside) {
+      x = x > 0.0 ? (x < rows_last_ ? x : rows_last_) : 0.0;
+    } else {
+      const Cell& cell = cells_[p];
+      if (!(cell.last >= cell.first)) return;  // no inside interval (its pairs are skipped before this)
+      x = x > cell.first + 1.0 ? (x < cell.last + 1.0 ? x : cell.last + 1.0) : cell.first + 1.0;
+    }
+    const std::size_t r = std::size_t(x);
+    const double u = x - double(r);
+    std::array<double, 2>& s0 = sums_[r * pixels_ + p];
+    std::array<double, 2>& s1 = sums_[(r + 1) * pixels_ + p];
     s0[0] += g - u * g;
     s0[1] += gv - u * gv;
     s1[0] += u * g;
@@ -343,10 +352,20 @@ class BandBins {
       if (cell.last < cell.first) continue;
       std::size_t nodes = 0;
       double w = 0.0;
-      for (int k = int(cell.first); k <= int(cell.last) + 1; ++k) {
-        std::array<double, 2>& s = sums_[std::size_t(k) * pixels_ + p];
+      const int first = int(cell.first), last = int(cell.last);
+      const auto row = [&](int k) -> std::array<double, 2>& {
+        return sums_[std::size_t(k + 1) * pixels_ + p];
+      };
+      for (int k : {first - 1, last + 1}) {  // clamped to the end nodes
+        std::array<double, 2>& beyond = row(k);
+        std::array<double, 2>& end = row(k < first ? first : last);
+        end[0] += beyond[0], end[1] += beyond[1];
+        beyond = {0.0, 0.0};
+      }
+      for (int k = first; k <= last; ++k) {
+        std::array<double, 2>& s = row(k);
         w += s[0];
-        if (s[0] > 0.0 && k <= int(cell.last)) {
+        if (s[0] > 0.0) {
           depth[nodes] = bins_.origin + (double(k) + 0.5) * bins_.thickness;
           mean[nodes++] = std::clamp(s[1] / s[0], lo, hi);
         }
@@ -395,7 +414,8 @@ class BandBins {
   const RayDomain& domain_;
   const Camera& camera_;
   int width_, j0_ = 0, rows_ = 0;
-  std::size_t pixels_;  // the most a band has
+  double rows_last_ = 0.0;  // the last row a pair inside can reach but one (count)
+  std::size_t pixels_;      // the most a band has
   std::vector<Cell> cells_;
   std::vector<std::array<double, 2>> sums_;
 };
@@ -536,7 +556,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
           for (int i = row.first; i <= row.last;
                ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
             const double g = row.value();
-            sums.add(j, i, mu, g, g * term);
+            sums.add<true>(j, i, mu, g, g * term);
           }
           continue;
         }
@@ -561,7 +581,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
           if (tile.single && tile.latest_entry <= run_lo && tile.earliest_exit >= run_hi) {
             for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
               const double g = row.value();
-              sums.add(j, i, mu, g, g * term);
+              sums.add<true>(j, i, mu, g, g * term);
             }
             continue;
           }
@@ -571,7 +591,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
             const std::size_t v = base + std::size_t(i);
             if (hull[i].bound[0] <= lo && hull[i].bound[1] >= hi && !several[i]) {  // within the one interval
               const double g = row.value();
-              sums.add(j, i, mu, g, g * term);
+              sums.add<true>(j, i, mu, g, g * term);
               continue;
             }
             // An interval's end within the reach, or several intervals: the reach narrows to the kernel's
@@ -594,7 +614,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
             if (n == end || interval[2 * n] >= hi) continue;  // between intervals
             const double g = row.value();
             if (interval[2 * n] <= lo && interval[2 * n + 1] >= hi) {  // within one of them
-              sums.add(j, i, mu, g, g * term);
+              sums.add<true>(j, i, mu, g, g * term);
               continue;
             }
             double mass = 0.0, moment = 0.0;  // sum of Phi(b) - Phi(a), and of phi(a) - phi(b)
@@ -611,7 +631,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
               mass += cdf_b - cdf_a;
               moment += pdf_a - pdf_b;
             }
-            sums.add(j, i, mu, g * mass, g * (mass * term + f.slope_depth * sigma * moment));
+            sums.add<false>(j, i, mu, g * mass, g * (mass * term + f.slope_depth * sigma * moment));
           }
         }
       }
