@@ -288,18 +288,17 @@ DepthBins depth_bins(const RayDomain& domain) {
 // at the last node needs no test). A worker keeps one for all its bands: what finish() reads it zeroes.
 class BandBins {
  public:
-  BandBins(const DepthBins& bins, const RayDomain& domain, const Camera& camera)
+  BandBins(const DepthBins& bins, const RayDomain& domain, const Camera& camera, int band_rows)
       : bins_(bins),
         domain_(domain),
         camera_(camera),
         width_(camera.width),
-        pixels_(std::size_t(8) * std::size_t(camera.width)) {
+        pixels_(std::size_t(band_rows) * std::size_t(camera.width)) {
     cells_.resize(pixels_);
     sums_.assign(std::size_t(bins.count + 2) * pixels_, {0.0, 0.0});
-    rows_last_ = double(bins.count);
   }
 
-  // Starts the band of rows [j0, j1] (at most 8).
+  // Starts the band of rows [j0, j1] (at most band_rows).
   void start(int j0, int j1) {
     j0_ = j0;
     rows_ = j1 - j0 + 1;
@@ -325,7 +324,8 @@ class BandBins {
     const std::size_t p = std::size_t(j - j0_) * std::size_t(width_) + std::size_t(i);
     double x = (mu - bins_.origin) * bins_.inverse + 0.5;  // node k at row k + 1
     if (inside) {
-      x = x > 0.0 ? (x < rows_last_ ? x : rows_last_) : 0.0;
+      const double last_row = double(bins_.count);  // x < last_row keeps row r + 1 within the padding
+      x = x > 0.0 ? (x < last_row ? x : last_row) : 0.0;
     } else {
       const Cell& cell = cells_[p];
       if (!(cell.last >= cell.first)) return;  // no inside interval (its pairs are skipped before this)
@@ -414,8 +414,7 @@ class BandBins {
   const RayDomain& domain_;
   const Camera& camera_;
   int width_, j0_ = 0, rows_ = 0;
-  double rows_last_ = 0.0;  // the last row a pair inside can reach but one (count)
-  std::size_t pixels_;      // the most a band has
+  std::size_t pixels_;  // the most a band has
   std::vector<Cell> cells_;
   std::vector<std::array<double, 2>> sums_;
 };
@@ -643,7 +642,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
   std::atomic<int> next_band{0};
   for (unsigned t = 0; t < threads; ++t)
     pool.emplace_back([&] {
-      BandBins sums(bins, domain, camera);
+      BandBins sums(bins, domain, camera, kTile);
       BandDomain near;
       for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums, near);
     });
