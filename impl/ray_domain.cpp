@@ -71,28 +71,36 @@ Boundary mesh_boundary(const std::vector<Vec3>& points, const std::vector<Tet>& 
   const auto smallest = [](const Oriented& f) { return std::min({f.v[0], f.v[1], f.v[2]}); };
   for (const Oriented& f : faces) ++start[std::size_t(smallest(f)) + 1];
   for (std::size_t i = 0; i < std::size_t(n); ++i) start[i + 1] += start[i];
-  std::vector<std::size_t> order(faces.size()), cursor(start.begin(), start.end() - 1);
-  for (std::size_t k = 0; k < faces.size(); ++k) order[cursor[std::size_t(smallest(faces[k]))]++] = k;
-  const auto key = [&](std::size_t k) {  // the other two indices, sorted
-    const Oriented& f = faces[k];
-    const Index lo = std::min({f.v[0], f.v[1], f.v[2]}), hi = std::max({f.v[0], f.v[1], f.v[2]});
-    return std::pair<Index, Index>(f.v[0] + f.v[1] + f.v[2] - lo - hi, hi);
+  // Per face in its bucket: the other two indices, sorted (its key), and its sign: +1 if (v0, v1, v2) is
+  // a rotation of the sorted order.
+  struct Keyed {
+    Index mid, hi;
+    std::size_t face;
+    bool operator<(const Keyed& o) const {
+      return mid != o.mid ? mid < o.mid : hi != o.hi ? hi < o.hi : face < o.face;
+    }
   };
-  const auto sign = [](const Oriented& f) {  // +1 if (v0, v1, v2) is a rotation of the sorted order
+  std::vector<Keyed> keyed(faces.size());
+  {
+    std::vector<std::size_t> cursor(start.begin(), start.end() - 1);
+    for (std::size_t k = 0; k < faces.size(); ++k) {
+      const Oriented& f = faces[k];
+      const Index lo = std::min({f.v[0], f.v[1], f.v[2]}), hi = std::max({f.v[0], f.v[1], f.v[2]});
+      keyed[cursor[std::size_t(lo)]++] = {f.v[0] + f.v[1] + f.v[2] - lo - hi, hi, k};
+    }
+  }
+  const auto sign = [](const Oriented& f) {
     return (f.v[0] < f.v[1]) + (f.v[1] < f.v[2]) + (f.v[2] < f.v[0]) == 2 ? 1 : -1;
   };
   for (std::size_t b = 0; b < std::size_t(n); ++b) {
-    const auto first = order.begin() + std::ptrdiff_t(start[b]);
-    const auto last = order.begin() + std::ptrdiff_t(start[b + 1]);
-    std::sort(first, last, [&](std::size_t x, std::size_t y) {
-      return std::make_pair(key(x), x) < std::make_pair(key(y), y);
-    });
+    const auto first = keyed.begin() + std::ptrdiff_t(start[b]);
+    const auto last = keyed.begin() + std::ptrdiff_t(start[b + 1]);
+    std::sort(first, last);
     for (auto i = first; i != last;) {
       auto j = i;
       int net = 0;
-      for (; j != last && key(*j) == key(*i); ++j) net += sign(faces[*j]);
-      const auto [mid, hi] = key(*i);
-      const Index lo = Index(b);
+      for (; j != last && j->mid == i->mid && j->hi == i->hi; ++j) net += sign(faces[j->face]);
+      const Index lo = Index(b), mid = i->mid, hi = i->hi;
       for (int copy = 0; copy < std::abs(net); ++copy)
         boundary.faces.push_back(net > 0 ? std::array<Index, 3>{lo, mid, hi}
                                          : std::array<Index, 3>{lo, hi, mid});
@@ -198,6 +206,25 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
     }
     return true;
   };
+  // The columns [lo, hi] of row j that can hold centres the face covers: where the row's centre line
+  // crosses the face's edges (in floating point, off by far less than a pixel at the fixed point's
+  // range), widened by a pixel either side and clipped to the face's box. Every centre covered lies within
+  // (covers() decides exactly); lo > hi when the line misses the face.
+  const auto row_span = [](const Face& f, int j, int& lo, int& hi) {
+    const double py = double(std::int64_t(j) * std::int64_t(kFixed) + kHalf);
+    double x_min = HUGE_VAL, x_max = -HUGE_VAL;
+    for (int k = 0; k < 3; ++k) {
+      const int l = (k + 1) % 3;
+      const double yk = double(f.y[k]), yl = double(f.y[l]), xk = double(f.x[k]), xl = double(f.x[l]);
+      if (py < std::min(yk, yl) || py > std::max(yk, yl)) continue;
+      const double x = yk == yl ? xk : xk + (py - yk) * (xl - xk) / (yl - yk);
+      x_min = std::min({x_min, x, yk == yl ? xl : x});
+      x_max = std::max({x_max, x, yk == yl ? xl : x});
+    }
+    lo = std::max(f.column_lo, int(std::ceil((x_min - double(kHalf)) / kFixed)) - 1);
+    hi = std::min(f.column_hi, int(std::floor((x_max - double(kHalf)) / kFixed)) + 1);
+    if (!(x_min <= x_max)) lo = 1, hi = 0;
+  };
   // The depth Z where the ray through pixel (i, j)'s centre meets the face's plane (within its range).
   const auto depth = [&](const Face& f, int i, int j) {
     const double dc = (i + 0.5) - half_w, dr = (j + 0.5) - half_h;
@@ -225,7 +252,9 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
       for (int j = f.row_lo; j <= f.row_hi; ++j) {
         if (!owns_row(j, t, threads)) continue;
         std::uint32_t* row = &count[std::size_t(j) * std::size_t(camera.width)];
-        for (int i = f.column_lo; i <= f.column_hi; ++i)
+        int lo, hi;
+        row_span(f, j, lo, hi);
+        for (int i = lo; i <= hi; ++i)
           if (covers(f, i, j)) ++row[i];
       }
   });
@@ -246,7 +275,9 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
       for (int j = f.row_lo; j <= f.row_hi; ++j) {
         if (!owns_row(j, t, threads)) continue;
         const std::size_t base = std::size_t(j) * std::size_t(camera.width);
-        for (int i = f.column_lo; i <= f.column_hi; ++i)
+        int lo, hi;
+        row_span(f, j, lo, hi);
+        for (int i = lo; i <= hi; ++i)
           if (covers(f, i, j)) {
             const std::size_t v = base + std::size_t(i);
             crossings[start[v] + --count[v]] = {depth(f, i, j), f.enter ? 1 : 0};

@@ -86,6 +86,7 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max) {
   const Eigen::Matrix2d a_inv = a.inverse();
   p.i00 = a_inv(0, 0), p.i01 = a_inv(0, 1), p.i11 = a_inv(1, 1);
   p.column_step = std::exp(-p.i00);
+  p.inverse_i00 = 1.0 / p.i00;
   p.peak = kernel.amplitude * obliquity * std::sqrt(2.0 * M_PI * ray.determinant() / det_a);
   p.half_column = std::sqrt(m2_max * a(0, 0));
   p.half_row = std::sqrt(m2_max * a(1, 1));
@@ -143,8 +144,8 @@ class FootprintRow {
     const double discriminant = half_b * half_b - f.i00 * c;
     if (!(discriminant >= 0.0)) return;
     const double root = std::sqrt(discriminant);
-    first = std::max(x0, int(std::ceil((-half_b - root) / f.i00 + f.column - 0.5)));
-    last = std::min(x1, int(std::floor((-half_b + root) / f.i00 + f.column - 0.5)));
+    first = std::max(x0, int(std::ceil((-half_b - root) * f.inverse_i00 + f.column - 0.5)));
+    last = std::min(x1, int(std::floor((-half_b + root) * f.inverse_i00 + f.column - 0.5)));
     column_ = first;
     direct_ = f.i00 > 50.0;
     const double dc0 = (first + 0.5) - f.column;
@@ -180,16 +181,17 @@ double normal_cdf(double x) {
 }
 
 // The standard normal CDF from a table: cubic Hermite interpolation of Phi and its derivative phi on
-// [-9, 9] in steps of 1/128 (error below 2e-11, against ~25 ns for erfc). Outside, 0 or 1 (Phi(-9) = 1e-19).
-// with_pdf() also gives phi as the derivative of the same interpolant (error below 1e-8; no further table
-// reads).
+// [-9, 9] in steps of 1/128 (error below 2e-11, against ~25 ns for erfc), each step's cubic stored in the
+// power basis of its offset u in [0, 1) (one 32-byte read, Horner's rule). Outside, 0 or 1
+// (Phi(-9) = 1e-19). with_pdf() also gives phi as the derivative of the same cubic (error below 1e-8).
 class NormalCdfTable {
  public:
   NormalCdfTable() {
-    for (int k = 0; k <= kSteps; ++k) {
-      const double x = -kRange + k / kPerUnit;
-      cdf_[k] = normal_cdf(x);
-      pdf_[k] = std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI) / kPerUnit;  // per table step
+    const auto pdf = [](double x) { return std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI) / kPerUnit; };
+    for (int k = 0; k < kSteps; ++k) {
+      const double x0 = -kRange + k / kPerUnit, x1 = -kRange + (k + 1) / kPerUnit;
+      const double c0 = normal_cdf(x0), p0 = pdf(x0), c1 = normal_cdf(x1), p1 = pdf(x1);  // p per step
+      cubic_[k] = {c0, p0, 3.0 * (c1 - c0) - 2.0 * p0 - p1, 2.0 * (c0 - c1) + p0 + p1};
     }
   }
   double operator()(double x) const {
@@ -197,9 +199,9 @@ class NormalCdfTable {
     if (!(t > 0.0)) return 0.0;
     if (!(t < kSteps)) return 1.0;
     const int k = int(t);
-    const double u = t - k, u2 = u * u, u3 = u2 * u;
-    return (2 * u3 - 3 * u2 + 1) * cdf_[k] + (u3 - 2 * u2 + u) * pdf_[k] + (-2 * u3 + 3 * u2) * cdf_[k + 1] +
-           (u3 - u2) * pdf_[k + 1];
+    const double u = t - k;
+    const std::array<double, 4>& c = cubic_[k];
+    return c[0] + u * (c[1] + u * (c[2] + u * c[3]));
   }
   // Phi(x) (the same number as operator()) and phi(x).
   double with_pdf(double x, double& pdf) const {
@@ -208,16 +210,16 @@ class NormalCdfTable {
     if (!(t > 0.0)) return 0.0;
     if (!(t < kSteps)) return 1.0;
     const int k = int(t);
-    const double u = t - k, u2 = u * u, u3 = u2 * u;
-    const double c0 = cdf_[k], p0 = pdf_[k], c1 = cdf_[k + 1], p1 = pdf_[k + 1];
-    pdf = kPerUnit * ((6 * u2 - 6 * u) * (c0 - c1) + (3 * u2 - 4 * u + 1) * p0 + (3 * u2 - 2 * u) * p1);
-    return (2 * u3 - 3 * u2 + 1) * c0 + (u3 - 2 * u2 + u) * p0 + (-2 * u3 + 3 * u2) * c1 + (u3 - u2) * p1;
+    const double u = t - k;
+    const std::array<double, 4>& c = cubic_[k];
+    pdf = kPerUnit * (c[1] + u * (2.0 * c[2] + u * (3.0 * c[3])));
+    return c[0] + u * (c[1] + u * (c[2] + u * c[3]));
   }
 
  private:
   static constexpr double kRange = 9.0, kPerUnit = 128.0;
   static constexpr int kSteps = int(2 * kRange * kPerUnit);
-  double cdf_[kSteps + 1], pdf_[kSteps + 1];
+  alignas(32) std::array<double, 4> cubic_[kSteps];
 };
 
 }  // namespace
@@ -236,12 +238,21 @@ XrayImage empty_xray(const Camera& camera) {
   return image;
 }
 
-// Every kernel in ray space (skipped ones unused).
+// Every kernel in ray space (skipped ones unused), in `threads` contiguous parts at once.
 std::vector<Projected> project_all(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
-                                   const Camera& camera, double m2_max) {
+                                   const Camera& camera, double m2_max, unsigned threads) {
   std::vector<Projected> prints(kernels.size());
-  for (std::size_t k = 0; k < kernels.size(); ++k)
-    if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
+  const auto project_part = [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k)
+      if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
+  };
+  constexpr std::size_t kPart = 4096;  // fewer kernels than this are not worth a thread
+  threads = unsigned(std::max<std::size_t>(1, std::min<std::size_t>(threads, kernels.size() / kPart)));
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t)
+    pool.emplace_back(project_part, kernels.size() * t / threads, kernels.size() * (t + 1) / threads);
+  project_part(0, kernels.size() / threads);
+  for (auto& thread : pool) thread.join();
   return prints;
 }
 
@@ -339,6 +350,34 @@ class BandBins {
     s0[1] += gv - u * gv;
     s1[0] += u * g;
     s1[1] += u * gv;
+  }
+
+  // The pairs of pixels first..last of row j whose chords all lie inside (add<true> for each), along a
+  // footprint's row: weights from `row` (advanced), terms from `term` and depths from `mu`, which advance
+  // by d_term and d_mu per pixel. The node row r stays the same over stretches of pixels, so it is found
+  // once per stretch (r = 0 takes every mu before the first node, r = count - 1 every one after the
+  // last, the split u clamped to [0, 1] there: the same sums as add<true>'s clamp).
+  void add_inside_run(int j, int first, int last, FootprintRow& row, double& term, double d_term, double& mu,
+                      double d_mu) {
+    const std::size_t p0 = std::size_t(j - j0_) * std::size_t(width_);
+    const std::size_t top = std::size_t(bins_.count - 1);
+    double x = (mu - bins_.origin) * bins_.inverse + 0.5;  // node k at row k + 1
+    const double d_x = d_mu * bins_.inverse;
+    for (int i = first; i <= last;) {
+      const std::size_t r = std::min(std::size_t(x > 0.0 ? x : 0.0), top);
+      const double lo = r == 0 ? -HUGE_VAL : double(r), hi = r == top ? HUGE_VAL : double(r + 1);
+      std::array<double, 2>* s0 = &sums_[r * pixels_ + p0];
+      std::array<double, 2>* s1 = s0 + pixels_;
+      do {
+        const double u = std::clamp(x - double(r), 0.0, 1.0);
+        const double g = row.value(), gv = g * term;
+        s0[i][0] += g - u * g;
+        s0[i][1] += gv - u * gv;
+        s1[i][0] += u * g;
+        s1[i][1] += u * gv;
+        ++i, row.next(), term += d_term, mu += d_mu, x += d_x;
+      } while (i <= last && x >= lo && x < hi);
+    }
   }
 
   // The band's pixels: the weight channel (the nodes' W), the value channel, the inside lengths. The
@@ -444,7 +483,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
   const double reach = std::sqrt(m2_max);
-  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max);
+  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
   double clamp_lo = -HUGE_VAL, clamp_hi = HUGE_VAL;
   clamp_band(kernels, clamp_lo, clamp_hi);
   const DepthBins bins = depth_bins(domain);
@@ -552,11 +591,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
         double term = f.value + f.slope_row * dr + f.slope_column * dc0;
         double mu = f.depth + f.drift_row * dr + f.drift_column * dc0;
         if (inside) {  // as unclipped
-          for (int i = row.first; i <= row.last;
-               ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
-            const double g = row.value();
-            sums.add<true>(j, i, mu, g, g * term);
-          }
+          sums.add_inside_run(j, row.first, row.last, row, term, f.slope_column, mu, f.drift_column);
           continue;
         }
         // The row in runs over the 8-column tiles: a run whose pixels all hold the kernel's reach in their
@@ -578,10 +613,8 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
             continue;
           }
           if (tile.single && tile.latest_entry <= run_lo && tile.earliest_exit >= run_hi) {
-            for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
-              const double g = row.value();
-              sums.add<true>(j, i, mu, g, g * term);
-            }
+            sums.add_inside_run(j, i, run_end, row, term, f.slope_column, mu, f.drift_column);
+            i = run_end + 1;
             continue;
           }
           for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {
@@ -662,7 +695,7 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
   XrayImage image = empty_xray(camera);
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
-  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max);
+  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
   std::vector<std::thread> pool;

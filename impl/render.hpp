@@ -43,6 +43,7 @@ struct Projected {
   double depth = 0, depth_sigma = 1, drift_column = 0, drift_row = 0, depth_lo = 0, depth_hi = 0;
   double slope_column = 0, slope_row = 0, slope_depth = 0;
   double column_step = 1;  // exp(-i00): the footprint's ratio between neighbouring columns changes by it
+  double inverse_i00 = 1;  // 1 / i00
 };
 Projected project(const Kernel& kernel, const Camera& camera, double m2_max);
 
