@@ -246,7 +246,7 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
     for (auto& thread : pool) thread.join();
   };
   // Pass 1: the crossings per pixel.
-  std::vector<std::uint32_t> count(pixels, 0);
+  LargeArray<std::uint32_t> count(pixels, 0);
   parallel([&](unsigned t) {
     for (const Face& f : faces)
       for (int j = f.row_lo; j <= f.row_hi; ++j) {
@@ -258,7 +258,7 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
           if (covers(f, i, j)) ++row[i];
       }
   });
-  std::vector<std::size_t> start(pixels + 1, 0);
+  LargeArray<std::size_t> start(pixels + 1, 0);
   for (std::size_t v = 0; v < pixels; ++v) {
     if (start[v] > std::numeric_limits<std::size_t>::max() / (2 * sizeof(Crossing)) - count[v])
       throw Error(ErrorCode::OutOfRange, "render: too many boundary crossings for memory");
@@ -266,9 +266,9 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
   }
   domain.crossings = start[pixels];
   // Pass 2: the crossings, sorted per pixel (entries first among equal depths), paired into intervals.
-  std::vector<Crossing> crossings(start[pixels]);
-  std::vector<std::uint32_t> intervals(pixels, 0);
-  std::vector<double> scratch(start[pixels]);  // pixel v's intervals at [start[v], start[v] + 2 count)
+  LargeArray<Crossing> crossings(start[pixels]);
+  LargeArray<std::uint32_t> intervals(pixels, 0);
+  LargeArray<double> scratch(start[pixels]);  // pixel v's intervals at [start[v], start[v] + 2 count)
   parallel([&](unsigned t) {
     std::vector<std::size_t> cursor;
     for (const Face& f : faces)

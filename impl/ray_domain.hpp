@@ -66,9 +66,9 @@ class BoundaryCache {
 struct RayDomain {
   bool available = false;
   int width = 0, height = 0;
-  std::vector<std::size_t> offsets;  // width * height + 1
-  std::vector<double> bounds;        // 2 per interval
-  std::size_t crossings = 0;         // boundary crossings found (before pairing)
+  LargeArray<std::size_t> offsets;  // width * height + 1
+  LargeArray<double> bounds;        // 2 per interval
+  std::size_t crossings = 0;        // boundary crossings found (before pairing)
 };
 // Throws Error (OutOfRange) where the crossings would not fit in memory.
 RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned threads);

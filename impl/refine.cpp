@@ -7,14 +7,12 @@
 #include <cstdlib>
 #include <limits>
 #include <new>
-#ifdef __linux__
-#include <sys/mman.h>
-#endif
 
 #include "errors.hpp"
 #include "evaluate.hpp"
 #include "geometry.hpp"
 #include "ghosts.hpp"
+#include "large_array.hpp"
 #include "parallel.hpp"
 #include "reconstruct.hpp"
 
@@ -27,46 +25,8 @@ constexpr std::size_t kGroup = 8;           // kernels that share one search of 
 constexpr std::size_t kBlock = 1024;        // kernels per block: G's storage and the scatter's unit
 constexpr std::size_t kSampleChunk = 4096;  // samples per unit of the gather
 
-// Memory for the large arrays (1 MiB and up): 2 MiB-aligned and advised as transparent huge pages where
-// the system has them, so that it faults in once per 2 MiB instead of once per 4 KiB. That matters where
-// faults are dear: on the 2-core virtual machine of the benchmarks, Blunt Fin's 60 MB (15,000 faults in
-// 4 KiB pages) cost about 0.4 s of wall time, 2,000 faults with the advice.
-constexpr std::size_t kHugePage = std::size_t(2) << 20;
-
-void* allocate_large(std::size_t bytes) {
-  if (bytes < kHugePage / 2) {
-    if (void* p = std::malloc(std::max<std::size_t>(bytes, 1))) return p;
-    throw std::bad_alloc();
-  }
-  const std::size_t size = (bytes + kHugePage - 1) / kHugePage * kHugePage;
-  void* p = std::aligned_alloc(kHugePage, size);
-  if (!p) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-  madvise(p, size, MADV_HUGEPAGE);  // advice only: without it the memory takes 4 KiB pages
-#endif
-  return p;
-}
-
 template <class T>
-struct LargeAllocator {
-  using value_type = T;
-  LargeAllocator() = default;
-  template <class U>
-  LargeAllocator(const LargeAllocator<U>&) {}
-  T* allocate(std::size_t n) { return static_cast<T*>(allocate_large(n * sizeof(T))); }
-  void deallocate(T* p, std::size_t) { std::free(p); }
-  template <class U>
-  bool operator==(const LargeAllocator<U>&) const {
-    return true;
-  }
-  template <class U>
-  bool operator!=(const LargeAllocator<U>&) const {
-    return false;
-  }
-};
-
-template <class T>
-using Array = std::vector<T, LargeAllocator<T>>;
+using Array = LargeArray<T>;
 
 // The samples in the search tree's order: positions (one array per axis), weights and targets.
 struct Samples {

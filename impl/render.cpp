@@ -239,9 +239,9 @@ XrayImage empty_xray(const Camera& camera) {
 }
 
 // Every kernel in ray space (skipped ones unused), in `threads` contiguous parts at once.
-std::vector<Projected> project_all(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
-                                   const Camera& camera, double m2_max, unsigned threads) {
-  std::vector<Projected> prints(kernels.size());
+LargeArray<Projected> project_all(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
+                                  const Camera& camera, double m2_max, unsigned threads) {
+  LargeArray<Projected> prints(kernels.size());
   const auto project_part = [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k)
       if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
@@ -455,7 +455,7 @@ class BandBins {
   int width_, j0_ = 0, rows_ = 0;
   std::size_t pixels_;  // the most a band has
   std::vector<Cell> cells_;
-  std::vector<std::array<double, 2>> sums_;
+  LargeArray<std::array<double, 2>> sums_;
 };
 
 // The X-ray inside the domain. Along pixel p's ray kernel k's weight is F(p) times the normal density of
@@ -483,7 +483,7 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
   const double reach = std::sqrt(m2_max);
-  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
+  const LargeArray<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
   double clamp_lo = -HUGE_VAL, clamp_hi = HUGE_VAL;
   clamp_band(kernels, clamp_lo, clamp_hi);
   const DepthBins bins = depth_bins(domain);
@@ -695,7 +695,7 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
   XrayImage image = empty_xray(camera);
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
-  const std::vector<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
+  const LargeArray<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
   std::vector<std::thread> pool;
@@ -1106,7 +1106,7 @@ RenderedImage render(const std::vector<Kernel>& kernels, const std::vector<char>
     image.width = rendered.composite.width;
     image.height = rendered.composite.height;
     image.pixel_size = rendered.composite.pixel_size;
-    image.weight = rendered.composite.weight_sum;
+    image.weight.assign(rendered.composite.weight_sum.begin(), rendered.composite.weight_sum.end());
     image.value_sum.assign(image.weight.size(), 0.0);
   }
   for (int c = 0; c < 3; ++c) rendered.background[c] = std::clamp(s.background[c], 0.0, 1.0);

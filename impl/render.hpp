@@ -2,6 +2,7 @@
 #pragma once
 #include <vector>
 
+#include "large_array.hpp"
 #include "triangulation.hpp"
 #include "types.hpp"
 
@@ -50,12 +51,12 @@ Projected project(const Kernel& kernel, const Camera& camera, double m2_max);
 struct XrayImage {
   int width = 0, height = 0;
   double pixel_size = 1.0;
-  std::vector<double> weight;  // sum_k  integral along the ray of amp_k g_k
+  LargeArray<double> weight;  // sum_k  integral along the ray of amp_k g_k
   // Unclipped: sum_k integral along the ray of amp_k g_k (c_k + grad_k . (x - x_k)). Clipped to a domain:
   // the reconstruction contract's field integrated over the ray's inside intervals, normalised in depth
   // bins (render_xray).
-  std::vector<double> value_sum;
-  std::vector<double> length;  // clipped to a domain: the length of the ray's inside intervals; else empty
+  LargeArray<double> value_sum;
+  LargeArray<double> length;  // clipped to a domain: the length of the ray's inside intervals; else empty
 };
 
 // Each kernel's footprint is the line integral of amp * 0.25^q. With Sigma = R diag(a^2/(2 ln 4)) R^T, the

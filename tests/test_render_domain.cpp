@@ -333,7 +333,7 @@ ClippedErrors clipped_errors(const Mesh& m, const Camera& camera) {
         exact[v] += ray_length * (1.5 + slope.dot(a + 0.5 * (z0 + z1) * b));
       }
     }
-  const auto peak = [](const std::vector<double>& x) {
+  const auto peak = [](const auto& x) {
     double p = 0.0;
     for (double e : x) p = std::max(p, std::abs(e));
     return p;

@@ -424,8 +424,8 @@ KernelXray kernel_xray(const std::vector<Kernel>& kernels, const Camera& camera,
                        const RayDomain* domain, double cutoff = RenderSettings().cutoff) {
   const XrayImage image = render_xray(kernels, skip_of(kernels), camera, cutoff, threads, domain);
   KernelXray k;
-  k.integral = image.value_sum;
-  k.weight = image.weight;
+  k.integral.assign(image.value_sum.begin(), image.value_sum.end());
+  k.weight.assign(image.weight.begin(), image.weight.end());
   const double peak = peak_weight(image);
   k.average.resize(image.weight.size());
   for (std::size_t v = 0; v < image.weight.size(); ++v) k.average[v] = normalised_at(image, v, peak);
