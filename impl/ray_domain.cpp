@@ -1,6 +1,7 @@
 #include "ray_domain.hpp"
 
 #include "errors.hpp"
+#include "large_array.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -39,74 +40,79 @@ struct Crossing {
 
 }  // namespace
 
-Boundary mesh_boundary(const std::vector<Vec3>& points, const std::vector<Tet>& tets) {
-  Boundary boundary;
-  boundary.points = points;
+namespace {
+
+// The tetrahedra's faces, outward, in buckets by their smallest index (a counting sort: two passes over
+// the tetrahedra), each as the other two indices sorted (its key) and its sign: +1 where its outward
+// order is a rotation of the sorted one. Then each bucket sorted by key. Each copy of a face counts +1 or
+// -1; a face is on the boundary as often as that sum says, with its sign: once for a face of one
+// tetrahedron, never for one shared by two tetrahedra on its two sides, twice where a fold puts two on
+// the same side (the winding number of the faces then counts the tetrahedra over a point, so the inside
+// is their union). I holds an index (32 bits where the points allow: the keys are the largest array).
+template <class I>
+void boundary_faces(const std::vector<Vec3>& points, const std::vector<Tet>& tets, Boundary& boundary) {
   const Index n = Index(points.size());
-  struct Oriented {
-    Index v[3];
-  };
-  std::vector<Oriented> faces;
-  faces.reserve(4 * tets.size());
   static const int kLocal[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};  // outward for det > 0
-  for (const Tet& t : tets) {
-    if (std::any_of(t.begin(), t.end(), [n](Index i) { return i < 0 || i >= n; })) continue;
-    const Vec3 e1 = points[t[1]] - points[t[0]], e2 = points[t[2]] - points[t[0]],
-               e3 = points[t[3]] - points[t[0]];
-    const double det = e1.dot(e2.cross(e3));
-    if (!(std::abs(det) > 1e-12 * e1.norm() * e2.norm() * e3.norm())) continue;  // flat: no volume
-    for (const auto& local : kLocal) {
-      Oriented f{{t[local[0]], t[local[1]], t[local[2]]}};
-      if (det < 0.0) std::swap(f.v[1], f.v[2]);
-      if (f.v[0] == f.v[1] || f.v[1] == f.v[2] || f.v[0] == f.v[2]) continue;
-      faces.push_back(f);
-    }
-  }
-  // Buckets by the smallest index (a counting sort), then within a bucket by the other two. Each copy of
-  // a face counts +1 or -1 by its orientation against the sorted order of its indices; a face is on the
-  // boundary as often as that sum says, with its sign: once for a face of one tetrahedron, never for one
-  // shared by two tetrahedra on its two sides, twice where a fold puts two on the same side (the winding
-  // number of the faces then counts the tetrahedra over a point, so the inside is their union).
-  std::vector<std::size_t> start(std::size_t(n) + 1, 0);
-  const auto smallest = [](const Oriented& f) { return std::min({f.v[0], f.v[1], f.v[2]}); };
-  for (const Oriented& f : faces) ++start[std::size_t(smallest(f)) + 1];
-  for (std::size_t i = 0; i < std::size_t(n); ++i) start[i + 1] += start[i];
-  // Per face in its bucket: the other two indices, sorted (its key), and its sign: +1 if (v0, v1, v2) is
-  // a rotation of the sorted order.
-  struct Keyed {
-    Index mid, hi;
-    std::size_t face;
-    bool operator<(const Keyed& o) const {
-      return mid != o.mid ? mid < o.mid : hi != o.hi ? hi < o.hi : face < o.face;
+  // Visits the faces of the tetrahedra with volume: visit(lo, mid, hi, sign).
+  const auto for_each_face = [&](auto&& visit) {
+    for (const Tet& t : tets) {
+      if (std::any_of(t.begin(), t.end(), [n](Index i) { return i < 0 || i >= n; })) continue;
+      const Vec3 e1 = points[t[1]] - points[t[0]], e2 = points[t[2]] - points[t[0]],
+                 e3 = points[t[3]] - points[t[0]];
+      const double det = e1.dot(e2.cross(e3));
+      if (!(std::abs(det) > 1e-12 * e1.norm() * e2.norm() * e3.norm())) continue;  // flat: no volume
+      for (const auto& local : kLocal) {
+        Index v[3] = {t[local[0]], t[local[1]], t[local[2]]};
+        if (det < 0.0) std::swap(v[1], v[2]);
+        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;
+        const Index lo = std::min({v[0], v[1], v[2]}), hi = std::max({v[0], v[1], v[2]});
+        const int sign = (v[0] < v[1]) + (v[1] < v[2]) + (v[2] < v[0]) == 2 ? 1 : -1;
+        visit(lo, v[0] + v[1] + v[2] - lo - hi, hi, sign);
+      }
     }
   };
-  std::vector<Keyed> keyed(faces.size());
+  struct Keyed {
+    I mid, hi;
+    int sign;
+  };
+  std::vector<std::size_t> start(std::size_t(n) + 1, 0);
+  for_each_face([&](Index lo, Index, Index, int) { ++start[std::size_t(lo) + 1]; });
+  for (std::size_t i = 0; i < std::size_t(n); ++i) start[i + 1] += start[i];
+  LargeArray<Keyed> keyed(start.back());
   {
     std::vector<std::size_t> cursor(start.begin(), start.end() - 1);
-    for (std::size_t k = 0; k < faces.size(); ++k) {
-      const Oriented& f = faces[k];
-      const Index lo = std::min({f.v[0], f.v[1], f.v[2]}), hi = std::max({f.v[0], f.v[1], f.v[2]});
-      keyed[cursor[std::size_t(lo)]++] = {f.v[0] + f.v[1] + f.v[2] - lo - hi, hi, k};
-    }
+    for_each_face([&](Index lo, Index mid, Index hi, int sign) {
+      keyed[cursor[std::size_t(lo)]++] = {I(mid), I(hi), sign};
+    });
   }
-  const auto sign = [](const Oriented& f) {
-    return (f.v[0] < f.v[1]) + (f.v[1] < f.v[2]) + (f.v[2] < f.v[0]) == 2 ? 1 : -1;
-  };
   for (std::size_t b = 0; b < std::size_t(n); ++b) {
     const auto first = keyed.begin() + std::ptrdiff_t(start[b]);
     const auto last = keyed.begin() + std::ptrdiff_t(start[b + 1]);
-    std::sort(first, last);
+    // The order among equal keys does not matter: only their sum does.
+    std::sort(first, last,
+              [](const Keyed& x, const Keyed& y) { return x.mid != y.mid ? x.mid < y.mid : x.hi < y.hi; });
     for (auto i = first; i != last;) {
       auto j = i;
       int net = 0;
-      for (; j != last && j->mid == i->mid && j->hi == i->hi; ++j) net += sign(faces[j->face]);
-      const Index lo = Index(b), mid = i->mid, hi = i->hi;
+      for (; j != last && j->mid == i->mid && j->hi == i->hi; ++j) net += j->sign;
+      const Index lo = Index(b), mid = Index(i->mid), hi = Index(i->hi);
       for (int copy = 0; copy < std::abs(net); ++copy)
         boundary.faces.push_back(net > 0 ? std::array<Index, 3>{lo, mid, hi}
                                          : std::array<Index, 3>{lo, hi, mid});
       i = j;
     }
   }
+}
+
+}  // namespace
+
+Boundary mesh_boundary(const std::vector<Vec3>& points, const std::vector<Tet>& tets) {
+  Boundary boundary;
+  boundary.points = points;
+  if (points.size() <= std::numeric_limits<std::uint32_t>::max())
+    boundary_faces<std::uint32_t>(points, tets, boundary);
+  else
+    boundary_faces<Index>(points, tets, boundary);
   return boundary;
 }
 
@@ -266,11 +272,12 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
   }
   domain.crossings = start[pixels];
   // Pass 2: the crossings, sorted per pixel (entries first among equal depths), paired into intervals.
+  // A pixel's intervals overwrite the depths of its first crossings (interval k's bounds at 2k and 2k + 1,
+  // behind the crossing being read: every interval takes two crossings at least), and their count that of
+  // its crossings (which the scatter has brought to 0).
   LargeArray<Crossing> crossings(start[pixels]);
-  LargeArray<std::uint32_t> intervals(pixels, 0);
-  LargeArray<double> scratch(start[pixels]);  // pixel v's intervals at [start[v], start[v] + 2 count)
+  LargeArray<std::uint32_t>& intervals = count;
   parallel([&](unsigned t) {
-    std::vector<std::size_t> cursor;
     for (const Face& f : faces)
       for (int j = f.row_lo; j <= f.row_hi; ++j) {
         if (!owns_row(j, t, threads)) continue;
@@ -292,7 +299,7 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
         std::sort(first, last, [](const Crossing& a, const Crossing& b) {
           return a.z < b.z || (a.z == b.z && a.enter > b.enter);
         });
-        double* out = scratch.data() + start[v];
+        const auto out = [first](std::uint32_t k) -> double& { return first[k].z; };
         std::uint32_t made = 0;
         long winding = 0;
         double entry = 0.0;
@@ -301,10 +308,11 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
           winding += c->enter ? 1 : -1;
           if (before <= 0 && winding > 0) entry = c->z;
           if (before > 0 && winding <= 0 && c->z > entry) {
-            if (made > 0 && entry <= out[2 * made - 1]) {
-              out[2 * made - 1] = std::max(out[2 * made - 1], c->z);
+            const double exit = c->z;
+            if (made > 0 && entry <= out(2 * made - 1)) {
+              out(2 * made - 1) = std::max(out(2 * made - 1), exit);
             } else {
-              out[2 * made] = entry, out[2 * made + 1] = c->z;
+              out(2 * made) = entry, out(2 * made + 1) = exit;
               ++made;
             }
           }
@@ -313,11 +321,19 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
       }
     }
   });
-  domain.offsets.assign(pixels + 1, 0);
-  for (std::size_t v = 0; v < pixels; ++v) domain.offsets[v + 1] = domain.offsets[v] + intervals[v];
-  domain.bounds.resize(2 * domain.offsets[pixels]);
-  for (std::size_t v = 0; v < pixels; ++v)
-    std::copy_n(scratch.data() + start[v], 2 * intervals[v], domain.bounds.data() + 2 * domain.offsets[v]);
+  // The offsets in place of the crossings' starts (never above them), which the domain then takes.
+  std::size_t total = 0;
+  for (std::size_t v = 0; v < pixels; ++v) total += intervals[v];
+  domain.bounds.resize(2 * total);
+  std::size_t running = 0;
+  for (std::size_t v = 0; v < pixels; ++v) {
+    const Crossing* from = crossings.data() + start[v];
+    start[v] = running;
+    for (std::uint32_t k = 0; k < 2 * intervals[v]; ++k) domain.bounds[2 * running + k] = from[k].z;
+    running += intervals[v];
+  }
+  start[pixels] = running;
+  domain.offsets = std::move(start);
   domain.available = true;
   return domain;
 }

@@ -227,14 +227,21 @@ class NormalCdfTable {
 namespace {
 
 // An X-ray image of the camera's size, both channels 0.
-XrayImage empty_xray(const Camera& camera) {
+XrayImage empty_xray(const Camera& camera, bool with_length = false) {
   XrayImage image;
   image.width = camera.width;
   image.height = camera.height;
   image.pixel_size = camera.pixel_size;
   const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
-  image.weight.assign(pixels, 0.0);
+  // Fresh memory costs its page faults and the system's zeroing (about 1 ms per MB on the benchmarks'
+  // virtual machine): the channels are made at once on threads of their own.
+  std::thread weight([&] { image.weight.assign(pixels, 0.0); });
+  std::thread length([&] {
+    if (with_length) image.length.assign(pixels, 0.0);
+  });
   image.value_sum.assign(pixels, 0.0);
+  weight.join();
+  length.join();
   return image;
 }
 
@@ -475,11 +482,10 @@ class BandBins {
 XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vector<char>& skip,
                               const Camera& camera, double cutoff, unsigned threads,
                               const RayDomain& domain) {
-  XrayImage image = empty_xray(camera);
+  XrayImage image = empty_xray(camera, true);
   const std::size_t pixels = image.weight.size();
   if (domain.offsets.size() != pixels + 1 || domain.bounds.size() != 2 * domain.offsets[pixels])
     throw Error(ErrorCode::InvalidArgument, "render: the ray domain's arrays do not match its size");
-  image.length.assign(pixels, 0.0);
 
   const double m2_max = 2.0 * std::log(1.0 / cutoff);
   const double reach = std::sqrt(m2_max);
