@@ -607,9 +607,11 @@ int timing(const Options& options) {
       std::sort(x.begin(), x.end());
       return x[x.size() / 2];
     };
-    std::printf("%s %u^2, 2 threads: median of %d: %.3f s wall (egk_image_info %.3f s), %.3f s CPU\n",
+    // The first render also finds the mesh's boundary (the ensemble keeps it) and meets fresh memory.
+    std::printf("%s %u^2, 2 threads: median of %d: %.3f s wall (egk_image_info %.3f s), %.3f s CPU; the "
+                "first %.3f s\n",
                 composite ? "composite" : "X-ray", render.width, options.repeats, median(wall),
-                median(reported), median(cpu));
+                median(reported), median(cpu), wall.front());
   }
   if (options.mode == "composite") return 0;
   // The core's X-ray of the same ensemble and camera, unclipped and clipped to the mesh (egk::render with
