@@ -619,8 +619,20 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
             continue;
           }
           if (tile.single && tile.latest_entry <= run_lo && tile.earliest_exit >= run_hi) {
-            sums.add_inside_run(j, i, run_end, row, term, f.slope_column, mu, f.drift_column);
-            i = run_end + 1;
+            // The runs after it that pass the same test join it: one stretch for add_inside_run.
+            int stretch_end = run_end;
+            while (stretch_end < row.last) {
+              const int next_end = std::min(row.last, stretch_end + kTile);
+              const Tile& next = tile_row[(stretch_end + 1) / kTile];
+              const double mu_a = mu + f.drift_column * (stretch_end + 1 - i);
+              const double mu_b = mu + f.drift_column * (next_end - i);
+              if (!(next.single && next.latest_entry <= std::min(mu_a, mu_b) - extent &&
+                    next.earliest_exit >= std::max(mu_a, mu_b) + extent))
+                break;
+              stretch_end = next_end;
+            }
+            sums.add_inside_run(j, i, stretch_end, row, term, f.slope_column, mu, f.drift_column);
+            i = stretch_end + 1;
             continue;
           }
           for (; i <= run_end; ++i, row.next(), term += f.slope_column, mu += f.drift_column) {

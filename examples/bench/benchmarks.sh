@@ -383,8 +383,13 @@ EOF
 
 Where the renderer's time goes (docs/rendering.md):
 
-- Rows are dealt to the workers in stripes of 4, so that kernels crowded into the middle of the image do
-  not leave one worker with most of the work.
+- The X-ray clipped to the mesh (the default) deals bands of 8 rows to the workers in turn, each with its
+  own depth nodes; pairs whose chord lies inside the pixel's interval find their depth node once per
+  stretch of pixels, and the normal CDF is a table of cubics read once per lookup. The unclipped X-ray
+  deals rows in stripes of 4, so that kernels crowded into the middle of the image do not leave one
+  worker with most of the work.
+- The large arrays (images, ray domain, depth nodes) come in 2 MiB transparent huge pages: fresh memory
+  costs about 1 ms per MB on this virtual machine.
 - Along a row a footprint's exponent is quadratic in the column: `exp(-m²/2)` follows a
   two-multiplication recurrence, the row clipped to the quadratic's roots (a direct `exp` for footprints
   narrower than a pixel).
