@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdlib>
 #include <new>
+#include <utility>
 #include <vector>
 #ifdef __linux__
 #include <sys/mman.h>
@@ -57,5 +58,32 @@ struct LargeAllocator {
 // A vector whose storage comes from allocate_large.
 template <class T>
 using LargeArray = std::vector<T, LargeAllocator<T>>;
+
+// As LargeAllocator, but a vector's elements made without a value are default-initialised: for a
+// trivial type, not written at all. For scratch arrays that threads fill, so that their pages are first
+// touched (faulted in and zeroed by the system) in parallel, not by a serial fill beforehand.
+template <class T>
+struct UninitialisedAllocator : LargeAllocator<T> {
+  template <class U>
+  struct rebind {
+    using other = UninitialisedAllocator<U>;
+  };
+  UninitialisedAllocator() = default;
+  template <class U>
+  UninitialisedAllocator(const UninitialisedAllocator<U>&) {}
+  template <class U>
+  void construct(U* p) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
+// A vector of elements that `ScratchArray<T> a(n)` leaves unwritten (T trivial): every one must be
+// written before it is read.
+template <class T>
+using ScratchArray = std::vector<T, UninitialisedAllocator<T>>;
 
 }  // namespace egk

@@ -251,9 +251,12 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
     for (unsigned t = 0; t < threads; ++t) pool.emplace_back([&, t] { work(t); });
     for (auto& thread : pool) thread.join();
   };
-  // Pass 1: the crossings per pixel.
-  LargeArray<std::uint32_t> count(pixels, 0);
+  // Pass 1: the crossings per pixel (each worker zeroes its own rows first).
+  ScratchArray<std::uint32_t> count(pixels);
   parallel([&](unsigned t) {
+    for (int j = 0; j < camera.height; ++j)
+      if (owns_row(j, t, threads))
+        std::fill_n(&count[std::size_t(j) * std::size_t(camera.width)], camera.width, 0u);
     for (const Face& f : faces)
       for (int j = f.row_lo; j <= f.row_hi; ++j) {
         if (!owns_row(j, t, threads)) continue;
@@ -275,8 +278,8 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
   // A pixel's intervals overwrite the depths of its first crossings (interval k's bounds at 2k and 2k + 1,
   // behind the crossing being read: every interval takes two crossings at least), and their count that of
   // its crossings (which the scatter has brought to 0).
-  LargeArray<Crossing> crossings(start[pixels]);
-  LargeArray<std::uint32_t>& intervals = count;
+  ScratchArray<Crossing> crossings(start[pixels]);  // every one written by the scatter below
+  ScratchArray<std::uint32_t>& intervals = count;
   parallel([&](unsigned t) {
     for (const Face& f : faces)
       for (int j = f.row_lo; j <= f.row_hi; ++j) {
