@@ -1,6 +1,7 @@
 #include "render.hpp"
 
 #include "errors.hpp"
+#include "parallel.hpp"
 #include "ray_domain.hpp"
 #include "reconstruct.hpp"
 #include "settings.hpp"
@@ -226,7 +227,7 @@ class NormalCdfTable {
 
 namespace {
 
-// An X-ray image of the camera's size, both channels 0.
+// An X-ray image of the camera's size, its channels 0 (the length channel too with with_length).
 XrayImage empty_xray(const Camera& camera, bool with_length = false) {
   XrayImage image;
   image.width = camera.width;
@@ -235,13 +236,13 @@ XrayImage empty_xray(const Camera& camera, bool with_length = false) {
   const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
   // Fresh memory costs its page faults and the system's zeroing (about 1 ms per MB on the benchmarks'
   // virtual machine): the channels are made at once on threads of their own.
-  std::thread weight([&] { image.weight.assign(pixels, 0.0); });
-  std::thread length([&] {
-    if (with_length) image.length.assign(pixels, 0.0);
-  });
-  image.value_sum.assign(pixels, 0.0);
-  weight.join();
-  length.join();
+  LargeArray<double>* channels[3] = {&image.weight, &image.value_sum, &image.length};
+  parallel_for(
+      with_length ? 3 : 2, 2, 1,
+      [&](std::size_t begin, std::size_t end) {
+        for (std::size_t c = begin; c < end; ++c) channels[c]->assign(pixels, 0.0);
+      },
+      nullptr);
   return image;
 }
 
@@ -689,15 +690,17 @@ XrayImage render_xray_clipped(const std::vector<Kernel>& kernels, const std::vec
     sums.finish(clamp_lo, clamp_hi, image.weight.data(), image.value_sum.data(), image.length.data());
   };
 
-  std::vector<std::thread> pool;
+  // A worker's buffers are allocated on its thread: parallel_for passes a failure (bad_alloc) on to the
+  // caller.
   std::atomic<int> next_band{0};
-  for (unsigned t = 0; t < threads; ++t)
-    pool.emplace_back([&] {
-      BandBins sums(bins, domain, camera, kTile);
-      BandDomain near;
-      for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums, near);
-    });
-  for (auto& thread : pool) thread.join();
+  parallel_for(
+      threads, threads, 1,
+      [&](std::size_t, std::size_t) {
+        BandBins sums(bins, domain, camera, kTile);
+        BandDomain near;
+        for (int band = next_band++; band < tiles_y; band = next_band++) splat_band(band, sums, near);
+      },
+      nullptr);
   return image;
 }
 
