@@ -2,6 +2,7 @@
 
 #include "errors.hpp"
 #include "large_array.hpp"
+#include "parallel.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -53,17 +54,26 @@ template <class I>
 void boundary_faces(const std::vector<Vec3>& points, const std::vector<Tet>& tets, Boundary& boundary) {
   const Index n = Index(points.size());
   static const int kLocal[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};  // outward for det > 0
+  // Each tetrahedron's orientation, found once (both passes must see the same faces): +1 or -1, 0 for
+  // one that is flat or has an index out of range.
+  std::vector<signed char> orientation(tets.size(), 0);
+  for (std::size_t k = 0; k < tets.size(); ++k) {
+    const Tet& t = tets[k];
+    if (std::any_of(t.begin(), t.end(), [n](Index i) { return i < 0 || i >= n; })) continue;
+    const Vec3 e1 = points[t[1]] - points[t[0]], e2 = points[t[2]] - points[t[0]],
+               e3 = points[t[3]] - points[t[0]];
+    const double det = e1.dot(e2.cross(e3));
+    if (!(std::abs(det) > 1e-12 * e1.norm() * e2.norm() * e3.norm())) continue;  // flat: no volume
+    orientation[k] = det > 0.0 ? 1 : -1;
+  }
   // Visits the faces of the tetrahedra with volume: visit(lo, mid, hi, sign).
   const auto for_each_face = [&](auto&& visit) {
-    for (const Tet& t : tets) {
-      if (std::any_of(t.begin(), t.end(), [n](Index i) { return i < 0 || i >= n; })) continue;
-      const Vec3 e1 = points[t[1]] - points[t[0]], e2 = points[t[2]] - points[t[0]],
-                 e3 = points[t[3]] - points[t[0]];
-      const double det = e1.dot(e2.cross(e3));
-      if (!(std::abs(det) > 1e-12 * e1.norm() * e2.norm() * e3.norm())) continue;  // flat: no volume
+    for (std::size_t k = 0; k < tets.size(); ++k) {
+      if (orientation[k] == 0) continue;
+      const Tet& t = tets[k];
       for (const auto& local : kLocal) {
         Index v[3] = {t[local[0]], t[local[1]], t[local[2]]};
-        if (det < 0.0) std::swap(v[1], v[2]);
+        if (orientation[k] < 0) std::swap(v[1], v[2]);
         if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;
         const Index lo = std::min({v[0], v[1], v[2]}), hi = std::max({v[0], v[1], v[2]});
         const int sign = (v[0] < v[1]) + (v[1] < v[2]) + (v[2] < v[0]) == 2 ? 1 : -1;
@@ -227,9 +237,15 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
       x_min = std::min({x_min, x, yk == yl ? xl : x});
       x_max = std::max({x_max, x, yk == yl ? xl : x});
     }
-    lo = std::max(f.column_lo, int(std::ceil((x_min - double(kHalf)) / kFixed)) - 1);
-    hi = std::min(f.column_hi, int(std::floor((x_max - double(kHalf)) / kFixed)) + 1);
-    if (!(x_min <= x_max)) lo = 1, hi = 0;
+    if (!(x_min <= x_max)) {
+      lo = 1, hi = 0;
+      return;
+    }
+    // Clamped in double first: the crossings may lie far outside the image.
+    const double first = std::ceil((x_min - double(kHalf)) / kFixed) - 1.0;
+    const double last = std::floor((x_max - double(kHalf)) / kFixed) + 1.0;
+    lo = int(std::max(double(f.column_lo), first));
+    hi = int(std::min(double(f.column_hi), last));
   };
   // The depth Z where the ray through pixel (i, j)'s centre meets the face's plane (within its range).
   const auto depth = [&](const Face& f, int i, int j) {
@@ -247,9 +263,12 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(camera.height)));
   const auto parallel = [&](auto&& work) {
-    std::vector<std::thread> pool;
-    for (unsigned t = 0; t < threads; ++t) pool.emplace_back([&, t] { work(t); });
-    for (auto& thread : pool) thread.join();
+    parallel_for(
+        threads, threads, 1,
+        [&](std::size_t begin, std::size_t end) {
+          for (std::size_t t = begin; t < end; ++t) work(unsigned(t));
+        },
+        nullptr);
   };
   // Pass 1: the crossings per pixel (each worker zeroes its own rows first).
   ScratchArray<std::uint32_t> count(pixels);

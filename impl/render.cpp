@@ -255,12 +255,14 @@ LargeArray<Projected> project_all(const std::vector<Kernel>& kernels, const std:
       if (skip.empty() || !skip[k]) prints[k] = project(kernels[k], camera, m2_max);
   };
   constexpr std::size_t kPart = 4096;  // fewer kernels than this are not worth a thread
-  threads = unsigned(std::max<std::size_t>(1, std::min<std::size_t>(threads, kernels.size() / kPart)));
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t)
-    pool.emplace_back(project_part, kernels.size() * t / threads, kernels.size() * (t + 1) / threads);
-  project_part(0, kernels.size() / threads);
-  for (auto& thread : pool) thread.join();
+  const std::size_t parts = std::max<std::size_t>(1, std::min<std::size_t>(threads, kernels.size() / kPart));
+  parallel_for(
+      parts, unsigned(parts), 1,
+      [&](std::size_t begin, std::size_t end) {
+        for (std::size_t t = begin; t < end; ++t)
+          project_part(kernels.size() * t / parts, kernels.size() * (t + 1) / parts);
+      },
+      nullptr);
   return prints;
 }
 
@@ -372,12 +374,13 @@ class BandBins {
     double x = (mu - bins_.origin) * bins_.inverse + 0.5;  // node k at row k + 1
     const double d_x = d_mu * bins_.inverse;
     for (int i = first; i <= last;) {
-      const std::size_t r = std::min(std::size_t(x > 0.0 ? x : 0.0), top);
+      const std::size_t r = std::size_t(x > 0.0 ? std::min(x, double(top)) : 0.0);  // NaN: 0
       const double lo = r == 0 ? -HUGE_VAL : double(r), hi = r == top ? HUGE_VAL : double(r + 1);
       std::array<double, 2>* s0 = &sums_[r * pixels_ + p0];
       std::array<double, 2>* s1 = s0 + pixels_;
       do {
-        const double u = std::clamp(x - double(r), 0.0, 1.0);
+        double u = x - double(r);
+        u = u > 0.0 ? (u < 1.0 ? u : 1.0) : 0.0;  // NaN: 0, as add<true>
         const double g = row.value(), gv = g * term;
         s0[i][0] += g - u * g;
         s0[i][1] += gv - u * gv;
