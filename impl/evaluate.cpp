@@ -5,6 +5,7 @@
 #include <limits>
 #include <thread>
 
+#include "parallel.hpp"
 #include "reconstruct.hpp"
 
 namespace egk {
@@ -15,12 +16,7 @@ template <class Body>
 void for_each_slab(const Grid& grid, unsigned threads, Body&& body) {
   const std::size_t nz = grid.dims[2];
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max<std::size_t>(nz, 1))));
-  std::vector<std::thread> pool;
-  for (unsigned t = 0; t < threads; ++t) {
-    const std::size_t begin = nz * t / threads, end = nz * (t + 1) / threads;
-    pool.emplace_back([&body, begin, end] { body(begin, end); });
-  }
-  for (auto& thread : pool) thread.join();
+  for_each_worker(threads, [&](unsigned t) { body(nz * t / threads, nz * (t + 1) / threads); });
 }
 
 // Grid index range [lo, hi) along one axis covering the world interval [a, b].

@@ -6,6 +6,7 @@
 #include <condition_variable>
 #include <exception>
 #include <mutex>
+#include <system_error>
 #include <thread>
 #include <vector>
 #ifdef __unix__
@@ -48,7 +49,16 @@ void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
 
   std::vector<std::thread> pool;
   pool.reserve(threads);
-  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
+  try {
+    for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
+  } catch (const std::system_error&) {  // no more threads to be had: those started do all the work
+    std::lock_guard<std::mutex> lock(mutex);
+    running -= threads - unsigned(pool.size());
+  }
+  if (pool.empty()) {  // not one: the calling thread does it
+    running = 1;
+    worker();
+  }
   bool cancelled = false;
   {
     std::unique_lock<std::mutex> lock(mutex);

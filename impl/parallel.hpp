@@ -15,6 +15,19 @@ using ProgressPoll = std::function<bool(double fraction)>;
 void parallel_for(std::size_t count, unsigned threads, std::size_t chunk,
                   const std::function<void(std::size_t, std::size_t)>& body, const ProgressPoll& progress);
 
+// Runs work(t) for t = 0 .. workers - 1 (workers >= 1), each on a thread of its own where threads can be
+// had (else some one after another: work that splits by t gives the same results), and rethrows the first
+// exception one threw, once all have stopped.
+template <class Work>
+void for_each_worker(unsigned workers, Work&& work) {
+  parallel_for(
+      workers, workers, 1,
+      [&](std::size_t begin, std::size_t end) {
+        for (std::size_t t = begin; t < end; ++t) work(unsigned(t));
+      },
+      nullptr);
+}
+
 // Bytes that each large sparse matrix of the fit (the refinement's G, the terms' Phi) may keep stored:
 // an eighth of the physical memory (1 GiB where it cannot be read). What does not fit is computed again
 // at each use, with the same numbers, so this trades time for memory and never changes a result.

@@ -722,30 +722,26 @@ XrayImage render_xray(const std::vector<Kernel>& kernels, const std::vector<char
   const LargeArray<Projected> prints = project_all(kernels, skip, camera, m2_max, threads);
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::max(1, camera.height))));
-  std::vector<std::thread> pool;
-  for (unsigned t = 0; t < threads; ++t) {
-    pool.emplace_back([&, t] {
-      for (const Projected& f : prints) {
-        if (!f.used) continue;
-        const auto [x0, x1, y0, y1] = pixel_box(f, camera);
-        for (int j = y0; j <= y1; ++j) {
-          if (!owns_row(j, t, threads)) continue;
-          const double dr = (j + 0.5) - f.row;
-          FootprintRow row(f, dr, x0, x1, m2_max);
-          double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
-          double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
-          // The kernel's term at the conditional mean depth, linear along the row.
-          double term = f.value + f.slope_row * dr + f.slope_column * ((row.first + 0.5) - f.column);
-          for (int i = row.first; i <= row.last; ++i, row.next(), term += f.slope_column) {
-            const double g = row.value();
-            weight[i] += g;
-            value_sum[i] += g * term;
-          }
+  for_each_worker(threads, [&](unsigned t) {
+    for (const Projected& f : prints) {
+      if (!f.used) continue;
+      const auto [x0, x1, y0, y1] = pixel_box(f, camera);
+      for (int j = y0; j <= y1; ++j) {
+        if (!owns_row(j, t, threads)) continue;
+        const double dr = (j + 0.5) - f.row;
+        FootprintRow row(f, dr, x0, x1, m2_max);
+        double* weight = &image.weight[std::size_t(j) * std::size_t(camera.width)];
+        double* value_sum = &image.value_sum[std::size_t(j) * std::size_t(camera.width)];
+        // The kernel's term at the conditional mean depth, linear along the row.
+        double term = f.value + f.slope_row * dr + f.slope_column * ((row.first + 0.5) - f.column);
+        for (int i = row.first; i <= row.last; ++i, row.next(), term += f.slope_column) {
+          const double g = row.value();
+          weight[i] += g;
+          value_sum[i] += g * term;
         }
       }
-    });
-  }
-  for (auto& thread : pool) thread.join();
+    }
+  });
   return image;
 }
 
@@ -908,112 +904,107 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
   for (int first = 0; first < sheets; first += int(chunk)) {
     const int count = std::min(int(chunk), sheets - first);
     const double c0 = depth_lo + first * thickness, c1 = c0 + count * thickness;
-    std::vector<std::thread> pool;
-    for (unsigned t = 0; t < threads; ++t) {
-      pool.emplace_back([&, t] {
-        const std::size_t row_slots = 2 * std::size_t(camera.width) * chunk;
-        for (int j = 0; j < camera.height; ++j)
-          if (owns_row(j, t, threads)) {
-            std::fill_n(&sums[std::size_t(j) * row_slots], row_slots, 0.0);
+    for_each_worker(threads, [&](unsigned t) {
+      const std::size_t row_slots = 2 * std::size_t(camera.width) * chunk;
+      for (int j = 0; j < camera.height; ++j)
+        if (owns_row(j, t, threads)) {
+          std::fill_n(&sums[std::size_t(j) * row_slots], row_slots, 0.0);
+        }
+      for (const Projected& k : slabs) {
+        if (k.depth_lo > c1 || k.depth_hi < c0) continue;
+        const auto [x0, x1, y0, y1] = pixel_box(k, camera);
+        const double sigma = k.depth_sigma, inv_sigma = 1.0 / sigma, step = thickness * inv_sigma;
+        // Along a row mu is linear in the column: only the columns whose mu +- reach sigma meets the
+        // chunk's depths [c0, c1] can add to it (one column of slack for rounding; each pixel's sheet
+        // range below is exact).
+        const double lo_mu = c0 - reach * sigma, hi_mu = c1 + reach * sigma;
+        for (int j = y0; j <= y1; ++j) {
+          if (!owns_row(j, t, threads)) continue;
+          const double dr = (j + 0.5) - k.row;
+          const double mu_row = k.depth + k.drift_row * dr;  // at dc = 0
+          int first_column = x0, last_column = x1;
+          if (k.drift_column != 0.0) {
+            double dc_a = (lo_mu - mu_row) / k.drift_column, dc_b = (hi_mu - mu_row) / k.drift_column;
+            if (dc_a > dc_b) std::swap(dc_a, dc_b);
+            first_column = std::max(x0, int(std::clamp(std::ceil(dc_a + k.column - 0.5), -1e9, 1e9)) - 1);
+            last_column = std::min(x1, int(std::clamp(std::floor(dc_b + k.column - 0.5), -1e9, 1e9)) + 1);
+          } else if (mu_row < lo_mu || mu_row > hi_mu) {
+            continue;
           }
-        for (const Projected& k : slabs) {
-          if (k.depth_lo > c1 || k.depth_hi < c0) continue;
-          const auto [x0, x1, y0, y1] = pixel_box(k, camera);
-          const double sigma = k.depth_sigma, inv_sigma = 1.0 / sigma, step = thickness * inv_sigma;
-          // Along a row mu is linear in the column: only the columns whose mu +- reach sigma meets the
-          // chunk's depths [c0, c1] can add to it (one column of slack for rounding; each pixel's sheet
-          // range below is exact).
-          const double lo_mu = c0 - reach * sigma, hi_mu = c1 + reach * sigma;
-          for (int j = y0; j <= y1; ++j) {
-            if (!owns_row(j, t, threads)) continue;
-            const double dr = (j + 0.5) - k.row;
-            const double mu_row = k.depth + k.drift_row * dr;  // at dc = 0
-            int first_column = x0, last_column = x1;
-            if (k.drift_column != 0.0) {
-              double dc_a = (lo_mu - mu_row) / k.drift_column, dc_b = (hi_mu - mu_row) / k.drift_column;
-              if (dc_a > dc_b) std::swap(dc_a, dc_b);
-              first_column = std::max(x0, int(std::clamp(std::ceil(dc_a + k.column - 0.5), -1e9, 1e9)) - 1);
-              last_column = std::min(x1, int(std::clamp(std::floor(dc_b + k.column - 0.5), -1e9, 1e9)) + 1);
-            } else if (mu_row < lo_mu || mu_row > hi_mu) {
-              continue;
-            }
-            if (first_column > last_column) continue;
-            const double row_term = k.value + k.slope_row * dr;
-            FootprintRow row(k, dr, first_column, last_column, m2_max);
-            for (int i = row.first; i <= row.last; ++i, row.next()) {
-              const double dc = (i + 0.5) - k.column;
-              const double footprint = row.value();
-              const double mu = mu_row + k.drift_column * dc;
-              const int s_lo = std::max(first, int(std::floor((mu - reach * sigma - depth_lo) / thickness)));
-              const int s_hi =
-                  std::min(first + count - 1, int(std::floor((mu + reach * sigma - depth_lo) / thickness)));
-              if (s_lo > s_hi) continue;
-              const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-              double* slot = &sums[2 * (v * chunk + std::size_t(s_lo - first))];
-              // The sheets' near sides in units of sigma from mu, x = (depth_lo + sheet thickness - mu) /
-              // sigma.
-              double x = (depth_lo + s_lo * thickness - mu) * inv_sigma;
-              // The kernel's term at mu; along the ray it changes by slope_depth per unit depth, whose
-              // slab integral is F slope_depth s [phi(a) - phi(b)] (the truncated normal's first moment).
-              const double term = row_term + k.slope_column * dc;
-              if (k.slope_depth == 0.0) {
-                double below = cdf(x);
-                for (int n = s_hi - s_lo; n >= 0; --n, slot += 2) {
-                  x += step;
-                  const double above = cdf(x);
-                  const double g = footprint * (above - below);
-                  below = above;
-                  slot[0] += g;
-                  slot[1] += g * term;
-                }
-              } else {
-                const double moment = footprint * k.slope_depth * sigma;
-                double below_pdf, above_pdf;
-                double below = cdf.with_pdf(x, below_pdf);
-                for (int n = s_hi - s_lo; n >= 0; --n, slot += 2) {
-                  x += step;
-                  const double above = cdf.with_pdf(x, above_pdf);
-                  const double g = footprint * (above - below);
-                  slot[0] += g;
-                  slot[1] += g * term + moment * (below_pdf - above_pdf);
-                  below = above;
-                  below_pdf = above_pdf;
-                }
+          if (first_column > last_column) continue;
+          const double row_term = k.value + k.slope_row * dr;
+          FootprintRow row(k, dr, first_column, last_column, m2_max);
+          for (int i = row.first; i <= row.last; ++i, row.next()) {
+            const double dc = (i + 0.5) - k.column;
+            const double footprint = row.value();
+            const double mu = mu_row + k.drift_column * dc;
+            const int s_lo = std::max(first, int(std::floor((mu - reach * sigma - depth_lo) / thickness)));
+            const int s_hi =
+                std::min(first + count - 1, int(std::floor((mu + reach * sigma - depth_lo) / thickness)));
+            if (s_lo > s_hi) continue;
+            const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+            double* slot = &sums[2 * (v * chunk + std::size_t(s_lo - first))];
+            // The sheets' near sides in units of sigma from mu, x = (depth_lo + sheet thickness - mu) /
+            // sigma.
+            double x = (depth_lo + s_lo * thickness - mu) * inv_sigma;
+            // The kernel's term at mu; along the ray it changes by slope_depth per unit depth, whose
+            // slab integral is F slope_depth s [phi(a) - phi(b)] (the truncated normal's first moment).
+            const double term = row_term + k.slope_column * dc;
+            if (k.slope_depth == 0.0) {
+              double below = cdf(x);
+              for (int n = s_hi - s_lo; n >= 0; --n, slot += 2) {
+                x += step;
+                const double above = cdf(x);
+                const double g = footprint * (above - below);
+                below = above;
+                slot[0] += g;
+                slot[1] += g * term;
+              }
+            } else {
+              const double moment = footprint * k.slope_depth * sigma;
+              double below_pdf, above_pdf;
+              double below = cdf.with_pdf(x, below_pdf);
+              for (int n = s_hi - s_lo; n >= 0; --n, slot += 2) {
+                x += step;
+                const double above = cdf.with_pdf(x, above_pdf);
+                const double g = footprint * (above - below);
+                slot[0] += g;
+                slot[1] += g * term + moment * (below_pdf - above_pdf);
+                below = above;
+                below_pdf = above_pdf;
               }
             }
           }
         }
-        // The worker's rows are complete: their sheet values v = clamp(V / W) min(1, W / thickness),
-        // in place of V.
-        for (int j = 0; j < camera.height; ++j) {
-          if (!owns_row(j, t, threads)) continue;
-          for (int i = 0; i < camera.width; ++i) {
-            const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
-            for (int sheet = 0; sheet < count; ++sheet) {
-              const std::size_t slot = v * chunk + std::size_t(sheet);
-              const double w = sums[2 * slot];
-              const double normalised = w > 0.0 ? std::clamp(sums[2 * slot + 1] / w, clamp_lo, clamp_hi) *
-                                                      std::min(1.0, w / thickness)
-                                                : 0.0;
-              sums[2 * slot + 1] = normalised;
-              if (settings.sample_values)
-                (*settings.sample_values)[std::size_t(first + sheet) * pixels + v] = normalised;
-            }
+      }
+      // The worker's rows are complete: their sheet values v = clamp(V / W) min(1, W / thickness),
+      // in place of V.
+      for (int j = 0; j < camera.height; ++j) {
+        if (!owns_row(j, t, threads)) continue;
+        for (int i = 0; i < camera.width; ++i) {
+          const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
+          for (int sheet = 0; sheet < count; ++sheet) {
+            const std::size_t slot = v * chunk + std::size_t(sheet);
+            const double w = sums[2 * slot];
+            const double normalised = w > 0.0 ? std::clamp(sums[2 * slot + 1] / w, clamp_lo, clamp_hi) *
+                                                    std::min(1.0, w / thickness)
+                                              : 0.0;
+            sums[2 * slot + 1] = normalised;
+            if (settings.sample_values)
+              (*settings.sample_values)[std::size_t(first + sheet) * pixels + v] = normalised;
           }
         }
-      });
-    }
-    for (auto& thread : pool) thread.join();
+      }
+    });
     // Classify, shade and composite the chunk's sheets front to back, a band of rows per worker
     // (neighbouring rows are read from the chunk's buffers, so bands are independent).
     const auto normalised_at = [&](int sheet, std::size_t v) {
       return sums[2 * (v * chunk + std::size_t(sheet)) + 1];
     };
-    std::vector<std::thread> compositors;
-    for (unsigned t = 0; t < threads; ++t) {
+    for_each_worker(threads, [&](unsigned t) {
       const int row_begin = int(std::size_t(camera.height) * t / threads);
       const int row_end = int(std::size_t(camera.height) * (t + 1) / threads);
-      compositors.emplace_back([&, row_begin, row_end] {
+      {
         for (int sheet = 0; sheet < count; ++sheet)
           for (int j = row_begin; j < row_end; ++j)
             for (int i = 0; i < camera.width; ++i) {
@@ -1050,9 +1041,8 @@ CompositeImage render_composite(const std::vector<Kernel>& kernels, const std::v
             const std::size_t v = std::size_t(j) * std::size_t(camera.width) + std::size_t(i);
             previous[v] = normalised_at(count - 1, v);
           }
-      });
-    }
-    for (auto& thread : compositors) thread.join();
+      }
+    });
   }
   for (std::size_t v = 0; v < pixels; ++v) {
     for (int c = 0; c < 3; ++c) image.rgba[4 * v + c] = float(color[3 * v + c]);
