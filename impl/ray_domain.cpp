@@ -262,14 +262,7 @@ RayDomain ray_domain(const Boundary& boundary, const Camera& camera, unsigned th
   };
 
   threads = std::max(1u, std::min<unsigned>(threads, unsigned(camera.height)));
-  const auto parallel = [&](auto&& work) {
-    parallel_for(
-        threads, threads, 1,
-        [&](std::size_t begin, std::size_t end) {
-          for (std::size_t t = begin; t < end; ++t) work(unsigned(t));
-        },
-        nullptr);
-  };
+  const auto parallel = [&](auto&& work) { for_each_worker(threads, work); };
   // Pass 1: the crossings per pixel (each worker zeroes its own rows first).
   ScratchArray<std::uint32_t> count(pixels);
   parallel([&](unsigned t) {

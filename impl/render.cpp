@@ -256,13 +256,9 @@ LargeArray<Projected> project_all(const std::vector<Kernel>& kernels, const std:
   };
   constexpr std::size_t kPart = 4096;  // fewer kernels than this are not worth a thread
   const std::size_t parts = std::max<std::size_t>(1, std::min<std::size_t>(threads, kernels.size() / kPart));
-  parallel_for(
-      parts, unsigned(parts), 1,
-      [&](std::size_t begin, std::size_t end) {
-        for (std::size_t t = begin; t < end; ++t)
-          project_part(kernels.size() * t / parts, kernels.size() * (t + 1) / parts);
-      },
-      nullptr);
+  for_each_worker(unsigned(parts), [&](unsigned t) {
+    project_part(kernels.size() * t / parts, kernels.size() * (t + 1) / parts);
+  });
   return prints;
 }
 
